@@ -1,0 +1,3 @@
+//! One module per top-level subcommand group.
+
+pub mod eval;

@@ -1,0 +1,60 @@
+//! `focusdrive`: the command-line front of FocusDrive.
+//!
+//! The binary is glue: each subcommand module parses its arguments into a validated
+//! options struct and calls the library crates. Errors travel as `anyhow::Error` with
+//! context naming the file, line or field, and are mapped to an exit code in one place
+//! ([`main`]): 0 success, 1 failure of the job, 2 bad usage (clap's own code).
+
+mod commands;
+mod output;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// FocusDrive: a vision-language driving model that reasons through explicit visual focus.
+#[derive(Debug, Parser)]
+#[command(name = "focusdrive", version, about, propagate_version = true)]
+struct Cli {
+    /// Log filter (tracing `EnvFilter` syntax), e.g. `info` or `focusdrive_pdm=debug`.
+    /// `RUST_LOG` is used when this is absent; the default is `warn`.
+    #[arg(long, global = true)]
+    log: Option<String>,
+
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Evaluate predictions against ground truth.
+    #[command(subcommand)]
+    Eval(commands::eval::EvalCommand),
+}
+
+fn init_logging(filter: Option<&str>) {
+    use tracing_subscriber::EnvFilter;
+    let filter = match filter {
+        Some(f) => EnvFilter::new(f),
+        None => EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("warn")),
+    };
+    // Logs go to stderr so that stdout stays clean for tables and JSON.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    init_logging(cli.log.as_deref());
+    let result = match cli.command {
+        Command::Eval(cmd) => commands::eval::run(cmd),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(1)
+        }
+    }
+}
