@@ -11,44 +11,59 @@
 
 use crate::distribution::FIXATION_THRESHOLD;
 use crate::mt19937::NumpyLegacyRng;
-use crate::numeric::{pairwise_sum, round4, trapz};
+use crate::numeric::{min_max, min_max_normalise, pairwise_sum, round4, trapz};
+use crate::GazeMap;
 
 /// A prediction prepared for both AUCs: `S = mm(P)` and the fixation mask of the GT.
-#[derive(Debug)]
-pub struct AucInputs<'a> {
+#[derive(Debug, Clone)]
+pub struct AucInputs {
     /// `mm(P)`, float32, row-major; NaN everywhere for a constant prediction.
-    pub s: &'a [f32],
+    pub s: Vec<f32>,
     /// `mm(G) ≥ 0.7 − 1e-6`, row-major.
-    pub fixated: &'a [bool],
+    pub fixated: Vec<bool>,
+    /// Number of fixated pixels.
+    pub nfix: usize,
+    /// Whether `S` is the min-max map of a non-constant, NaN-free prediction. The
+    /// reference asserts `max(S) == 1` in AUC-Judd and aborts the evaluation
+    /// otherwise; both AUCs return NaN instead (the sample is skipped).
+    pub valid: bool,
     /// Map width (pixels).
     pub width: usize,
     /// Map height (pixels).
     pub height: usize,
 }
 
-impl AucInputs<'_> {
-    /// Whether `S` is the min-max map of a non-constant, NaN-free prediction. The
-    /// reference asserts `max(S) == 1` in AUC-Judd and aborts the evaluation otherwise;
-    /// we return NaN for both AUCs instead (the sample is skipped).
-    fn prediction_is_valid(&self) -> bool {
-        self.s.iter().fold(f32::NEG_INFINITY, |m, &v| {
-            if v.is_nan() || m.is_nan() {
-                f32::NAN
-            } else {
-                m.max(v)
-            }
-        }) == 1.0
-    }
-
-    fn fixation_count(&self) -> usize {
-        self.fixated.iter().filter(|&&f| f).count()
+impl AucInputs {
+    /// Normalises `pred` and thresholds `gt` once for both AUCs. The maps must have
+    /// the same size (checked by the caller, [`crate::evaluate_pair`]).
+    pub fn new(pred: &GazeMap, gt: &GazeMap) -> Self {
+        let (lo, hi) = min_max(pred.values());
+        let range = hi - lo;
+        let s = min_max_normalise(pred.values());
+        let fixated = fixations(gt.values());
+        let nfix = fixated.iter().map(|&f| f as usize).sum();
+        Self {
+            s,
+            fixated,
+            nfix,
+            // max(S) = range / range is exactly 1 for a finite nonzero range, and NaN
+            // otherwise (constant map, NaN or infinite values).
+            valid: range.is_finite() && range > 0.0,
+            width: pred.width(),
+            height: pred.height(),
+        }
     }
 }
 
-/// Fixation mask for the AUCs: `mm(G) ≥ float32(0.7 − 1e-6)` (an all-zero GT gives
-/// NaN and therefore no fixation).
-pub fn fixations(gt_minmax: &[f32]) -> Vec<bool> {
-    gt_minmax.iter().map(|&g| g >= FIXATION_THRESHOLD).collect()
+/// Fixation mask for the AUCs from the raw ground truth:
+/// `mm(G) ≥ float32(0.7 − 1e-6)`, with `mm` in float32 exactly as the reference (an
+/// all-zero GT gives 0/0 = NaN and therefore no fixation).
+pub fn fixations(gt: &[f32]) -> Vec<bool> {
+    let (lo, hi) = min_max(gt);
+    let range = hi - lo;
+    gt.iter()
+        .map(|&g| (g - lo) / range >= FIXATION_THRESHOLD)
+        .collect()
 }
 
 /// The points `(0,0), pts…, (1,1)` stable-sorted by TP only, integrated with
@@ -72,14 +87,14 @@ fn tp_sorted_trapz(points: impl Iterator<Item = (f64, f64)>) -> f64 {
 /// non-fixated pixels; a block of tied values is one threshold (no MIT jitter).
 /// 0.5 without fixations; NaN for a constant or NaN prediction.
 pub fn auc_judd(inp: &AucInputs) -> f64 {
-    if !inp.prediction_is_valid() {
+    if !inp.valid {
         return f64::NAN;
     }
     let n = inp.s.len();
     let mut fix_keys: Vec<u32> = inp
         .s
         .iter()
-        .zip(inp.fixated)
+        .zip(&inp.fixated)
         .filter(|(_, &f)| f)
         .map(|(v, _)| v.to_bits())
         .collect();
@@ -94,7 +109,7 @@ pub fn auc_judd(inp: &AucInputs) -> f64 {
             fix_ge.push(nfix - i);
         }
     }
-    let all_ge = count_at_or_above(inp.s, &thresholds);
+    let all_ge = count_at_or_above(&inp.s, &thresholds);
     let (nfix_f, neg_f) = (nfix as f64, (n - nfix) as f64);
     let points = (0..thresholds.len()).map(|j| {
         let tp = fix_ge[j] as f64 / nfix_f;
@@ -126,8 +141,13 @@ fn count_at_or_above(s: &[f32], t: &[u32]) -> Vec<usize> {
         let k = v.to_bits();
         let b = ((k >> 16) as usize).min(BUCKETS - 1);
         let (lo, hi) = (first[b] as usize, first[b + 1] as usize);
-        let within = t[lo..hi].partition_point(|&x| x <= k);
-        hist[lo + within] += 1;
+        // Mostly zero or one threshold share a bucket: skip the search then.
+        let pos = match hi - lo {
+            0 => lo,
+            1 => lo + (t[lo] <= k) as usize,
+            _ => lo + t[lo..hi].partition_point(|&x| x <= k),
+        };
+        hist[pos] += 1;
     }
     // Values ≥ t[j] are those with more than j thresholds ≤ them.
     let mut out = vec![0usize; t.len()];
@@ -145,13 +165,18 @@ fn borji_thresholds() -> [f32; 9] {
     std::array::from_fn(|j| ((j + 1) as f64 / 10.0) as f32)
 }
 
-/// The pixel the reference reads for a drawn integer `k`: row `(k mod H) − 1`
-/// (Python wraps −1 to the last row) and column `⌊k / H⌋`.
-#[inline]
-fn reference_pixel(k: usize, width: usize, height: usize) -> usize {
-    let row = (k % height + height - 1) % height;
-    let col = k / height;
-    row * width + col
+/// `table[p]` rearranged into the order of the drawn integers: entry `k` is the
+/// value at the pixel the reference reads for `k`, row `(k mod H) − 1` (Python wraps
+/// −1 to the last row) and column `⌊k / H⌋`.
+fn in_draw_order(table: &[u8], width: usize, height: usize) -> Vec<u8> {
+    let mut out = Vec::with_capacity(table.len());
+    for col in 0..width {
+        out.push(table[(height - 1) * width + col]);
+        for row in 0..height - 1 {
+            out.push(table[row * width + col]);
+        }
+    }
+    out
 }
 
 /// How AUC-Borji orders and compares its ROC points.
@@ -163,6 +188,16 @@ pub enum BorjiFlavour {
     /// MIT `AUC_Borji.m`: thresholds `0:0.1:max` descending, ≥ for both, no rounding,
     /// points in threshold order (properly sorted); NaN with ≤ 1 fixation.
     Mit,
+}
+
+/// The ROC data of one AUC-Borji call, thresholds ascending. For the benchmark
+/// flavour the values are the reference's 4-decimal ones.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BorjiRun {
+    /// TP per threshold (the same for every split).
+    pub tp: Vec<f64>,
+    /// Per split: FP per threshold, and the split's area.
+    pub splits: Vec<(Vec<f64>, f64)>,
 }
 
 /// AUC-Borji over `splits` random splits, each drawing as many pixels as there are
@@ -179,76 +214,108 @@ pub fn auc_borji(
     splits: usize,
     rng: &mut NumpyLegacyRng,
 ) -> f64 {
-    let nfix = inp.fixation_count();
-    if nfix == 0 || splits == 0 || !inp.prediction_is_valid() {
-        return f64::NAN;
+    match auc_borji_run(inp, flavour, splits, rng) {
+        Some(run) => {
+            let aucs: Vec<f64> = run.splits.iter().map(|(_, auc)| *auc).collect();
+            pairwise_sum(&aucs) / splits as f64
+        }
+        None => f64::NAN,
     }
-    if flavour == BorjiFlavour::Mit && nfix <= 1 {
-        return f64::NAN;
+}
+
+/// [`auc_borji`] with its ROC points; `None` where the metric is NaN. Consumes `rng`
+/// only when the metric is defined.
+pub fn auc_borji_run(
+    inp: &AucInputs,
+    flavour: BorjiFlavour,
+    splits: usize,
+    rng: &mut NumpyLegacyRng,
+) -> Option<BorjiRun> {
+    let nfix = inp.nfix;
+    let too_few = match flavour {
+        BorjiFlavour::Benchmark => nfix == 0,
+        BorjiFlavour::Mit => nfix <= 1,
+    };
+    if too_few || splits == 0 || !inp.valid {
+        return None;
     }
     let (w, h, n) = (inp.width, inp.height, inp.s.len());
-    let levels = match flavour {
-        BorjiFlavour::Benchmark => 9,
-        BorjiFlavour::Mit => 11,
+    debug_assert_eq!(n, w * h);
+    // How many thresholds each pixel passes with the FP compare (LLada: strict >,
+    // MIT: ≥), and with the TP compare (≥ for both).
+    let thresholds: Vec<f64> = match flavour {
+        BorjiFlavour::Benchmark => borji_thresholds().iter().map(|&t| t as f64).collect(),
+        BorjiFlavour::Mit => (0..=10).map(|j| j as f64 * 0.1).collect(),
     };
-    // bin[k] = how many thresholds the value read for draw k passes (FP compare).
-    let thresholds = borji_thresholds();
-    let mit_thresholds: [f64; 11] = std::array::from_fn(|j| j as f64 * 0.1);
-    let pass_count = |v: f32| -> u8 {
+    let levels = thresholds.len();
+    let mut fp_passes = vec![0u8; n];
+    for &t in &thresholds {
         match flavour {
-            BorjiFlavour::Benchmark => thresholds.iter().filter(|&&t| v > t).count() as u8,
-            BorjiFlavour::Mit => mit_thresholds.iter().filter(|&&t| v as f64 >= t).count() as u8,
-        }
-    };
-    let bin: Vec<u8> = (0..n)
-        .map(|k| pass_count(inp.s[reference_pixel(k, w, h)]))
-        .collect();
-    // TP per threshold, identical for every split.
-    let mut fix_pass = vec![0usize; levels + 1];
-    for (&v, &f) in inp.s.iter().zip(inp.fixated) {
-        if f {
-            let c = match flavour {
-                BorjiFlavour::Benchmark => thresholds.iter().filter(|&&t| v >= t).count(),
-                BorjiFlavour::Mit => pass_count(v) as usize,
-            };
-            fix_pass[c] += 1;
-        }
-    }
-    let at_or_above = |hist: &[usize], j: usize| hist[j + 1..].iter().sum::<usize>();
-    let nfix_f = nfix as f64;
-    let tp: Vec<f64> = (0..levels)
-        .map(|j| at_or_above(&fix_pass, j) as f64 / nfix_f)
-        .collect();
-
-    // Each split draws its nfix integers in turn.
-    let mut hist = vec![[0usize; 12]; splits];
-    for split_hist in hist.iter_mut() {
-        for _ in 0..nfix {
-            split_hist[bin[rng.below(n as u64) as usize] as usize] += 1;
-        }
-    }
-    let aucs: Vec<f64> = hist
-        .iter()
-        .map(|split_hist| {
-            let fp = (0..levels).map(|j| at_or_above(&split_hist[..=levels], j) as f64 / nfix_f);
-            match flavour {
-                BorjiFlavour::Benchmark => {
-                    tp_sorted_trapz(tp.iter().zip(fp).map(|(&t, f)| (round4(t), round4(f))))
-                }
-                BorjiFlavour::Mit => {
-                    // Thresholds descending: TP and FP both rise, no sort needed.
-                    let mut tps = vec![0.0];
-                    let mut fps = vec![0.0];
-                    for (t, f) in tp.iter().zip(fp).rev() {
-                        tps.push(*t);
-                        fps.push(f);
-                    }
-                    tps.push(1.0);
-                    fps.push(1.0);
-                    trapz(&tps, &fps)
+            // float32 compare against float32(t), exactly as the reference.
+            BorjiFlavour::Benchmark => {
+                let t = t as f32;
+                for (c, &v) in fp_passes.iter_mut().zip(&inp.s) {
+                    *c += (v > t) as u8;
                 }
             }
-        })
-        .collect();
-    pairwise_sum(&aucs) / splits as f64
+            BorjiFlavour::Mit => {
+                for (c, &v) in fp_passes.iter_mut().zip(&inp.s) {
+                    *c += (v as f64 >= t) as u8;
+                }
+            }
+        }
+    }
+    let bin = in_draw_order(&fp_passes, w, h);
+    let mut fix_hist = vec![0usize; levels + 1];
+    for (&v, _) in inp.s.iter().zip(&inp.fixated).filter(|(_, &f)| f) {
+        fix_hist[thresholds.iter().filter(|&&t| v as f64 >= t).count()] += 1;
+    }
+    // Counts "passing threshold j" are the histogram mass above bin j.
+    let rate =
+        |hist: &[usize], j: usize| hist[j + 1..=levels].iter().sum::<usize>() as f64 / nfix as f64;
+    let rounding = |x: f64| match flavour {
+        BorjiFlavour::Benchmark => round4(x),
+        BorjiFlavour::Mit => x,
+    };
+    let tp: Vec<f64> = (0..levels).map(|j| rounding(rate(&fix_hist, j))).collect();
+
+    let mut out = Vec::with_capacity(splits);
+    for _ in 0..splits {
+        // Four interleaved histograms keep consecutive increments of the same bin
+        // from waiting on each other.
+        let mut partial = [[0u32; 16]; 4];
+        rng.draw_blocks(n as u64, nfix, |block| {
+            let quads = block.chunks_exact(4);
+            let rest = quads.remainder();
+            for q in quads {
+                for l in 0..4 {
+                    partial[l][(bin[q[l] as usize] & 15) as usize] += 1;
+                }
+            }
+            for &k in rest {
+                partial[0][(bin[k as usize] & 15) as usize] += 1;
+            }
+        });
+        let hist: Vec<usize> = (0..16)
+            .map(|b| partial.iter().map(|p| p[b] as usize).sum())
+            .collect();
+        let fp: Vec<f64> = (0..levels).map(|j| rounding(rate(&hist, j))).collect();
+        let auc = match flavour {
+            BorjiFlavour::Benchmark => tp_sorted_trapz(tp.iter().copied().zip(fp.iter().copied())),
+            BorjiFlavour::Mit => {
+                // Thresholds descending: TP and FP both rise; MIT never sorts.
+                let tps: Vec<f64> = std::iter::once(0.0)
+                    .chain(tp.iter().rev().copied())
+                    .chain([1.0])
+                    .collect();
+                let fps: Vec<f64> = std::iter::once(0.0)
+                    .chain(fp.iter().rev().copied())
+                    .chain([1.0])
+                    .collect();
+                trapz(&tps, &fps)
+            }
+        };
+        out.push((fp, auc));
+    }
+    Some(BorjiRun { tp, splits: out })
 }

@@ -1,50 +1,70 @@
 //! The distribution-based metrics: KLdiv, CC, SIM and NSS, as LLada's
 //! `utils/sal_metrics.py` computes them (spec `gaze-metrics-and-data.md` §1.3).
 //!
-//! These four are computed in float64; the reference reduces in float32 torch, and
-//! the difference (≤ 1.2e-6 for KLdiv, 7e-5 for NSS at values near 77) is far below
-//! what any table prints. They are not the MIT benchmark's definitions: KLdiv uses
-//! eps = 1e-7 in three places, and SIM min-max normalises only the prediction (the
-//! `mit` variant normalises both, as MIT's `similarity.m`).
+//! These four are computed in float64 with eight interleaved accumulators (so the
+//! loops vectorise); the reference reduces in float32 torch, and the difference
+//! (≤ 1.2e-6 for KLdiv, 7e-5 for NSS at values near 77) is far below what any table
+//! prints. They are not the MIT benchmark's definitions: KLdiv uses eps = 1e-7 in
+//! three places, and SIM min-max normalises only the prediction (MIT's
+//! `similarity.m`, [`similarity_mit`], normalises both).
 
 /// Fixation threshold of the reference, `float32(0.7 − 1e-6)`, compared in float32.
 pub const FIXATION_THRESHOLD: f32 = (0.7f64 - 1e-6) as f32;
 
 const EPS: f64 = 1e-7;
+const LANES: usize = 8;
+
+/// `Σ f(a[i], b[i])` in float64 with eight accumulators.
+#[inline(always)]
+fn sum_pairs(a: &[f32], b: &[f32], f: impl Fn(f64, f64) -> f64) -> f64 {
+    let mut acc = [0.0f64; LANES];
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (xa, xb) in ca.zip(cb) {
+        for l in 0..LANES {
+            acc[l] += f(xa[l] as f64, xb[l] as f64);
+        }
+    }
+    let tail: f64 = ra
+        .iter()
+        .zip(rb)
+        .map(|(&x, &y)| f(x as f64, y as f64))
+        .sum();
+    acc.iter().sum::<f64>() + tail
+}
 
 fn sum(values: &[f32]) -> f64 {
-    values.iter().map(|&v| v as f64).sum()
+    sum_pairs(values, values, |x, _| x)
 }
 
 /// KL divergence of the ground truth from the prediction (natural log):
 /// `Σ q · ln(1e-7 + q / (1e-7 + p))` with `p = P / (1e-7 + ΣP)`, `q = G / (1e-7 + ΣG)`.
 pub fn kl_divergence(pred: &[f32], gt: &[f32]) -> f64 {
-    let p_norm = EPS + sum(pred);
-    let g_norm = EPS + sum(gt);
-    pred.iter()
-        .zip(gt)
-        .map(|(&p, &g)| {
-            let p = p as f64 / p_norm;
-            let q = g as f64 / g_norm;
+    let inv_p = 1.0 / (EPS + sum(pred));
+    let inv_g = 1.0 / (EPS + sum(gt));
+    let mut total = 0.0;
+    for (&p, &g) in pred.iter().zip(gt) {
+        let p = p as f64 * inv_p;
+        total += if g == 0.0 {
+            // q = 0: the term is 0 · ln(1e-7 + 0 / (1e-7 + p)), which is 0 unless the
+            // quotient is NaN; `0 · (0 / (1e-7 + p))` has the same NaN cases, no log.
+            0.0 * (0.0 / (EPS + p))
+        } else {
+            let q = g as f64 * inv_g;
             q * (EPS + q / (EPS + p)).ln()
-        })
-        .sum()
+        };
+    }
+    total
 }
 
 /// Pearson correlation of the two maps; NaN (a constant map) becomes 0, as the
 /// reference does after audtorch's `pearsonr`.
 pub fn correlation(pred: &[f32], gt: &[f32]) -> f64 {
     let n = pred.len() as f64;
-    let mean_p = sum(pred) / n;
-    let mean_g = sum(gt) / n;
-    let (mut cov, mut var_p, mut var_g) = (0.0, 0.0, 0.0);
-    for (&p, &g) in pred.iter().zip(gt) {
-        let dp = p as f64 - mean_p;
-        let dg = g as f64 - mean_g;
-        cov += dp * dg;
-        var_p += dp * dp;
-        var_g += dg * dg;
-    }
+    let (mp, mg) = (sum(pred) / n, sum(gt) / n);
+    let cov = sum_pairs(pred, gt, |p, g| (p - mp) * (g - mg));
+    let var_p = sum_pairs(pred, pred, |p, _| (p - mp) * (p - mp));
+    let var_g = sum_pairs(gt, gt, |g, _| (g - mg) * (g - mg));
     let r = cov / (var_p * var_g).sqrt();
     if r.is_nan() {
         0.0
@@ -63,10 +83,8 @@ pub fn similarity(pred: &[f32], gt: &[f32]) -> f64 {
     if !(sp > 0.0 && sg > 0.0) {
         return f64::NAN;
     }
-    pred.iter()
-        .zip(gt)
-        .map(|(&p, &g)| (p as f64 / sp).min(g as f64 / sg))
-        .sum()
+    let (ip, ig) = (1.0 / sp, 1.0 / sg);
+    sum_pairs(pred, gt, |p, g| (p * ip).min(g * ig))
 }
 
 /// MIT `similarity.m`: each map that has a nonzero value is min-max normalised and
@@ -78,8 +96,8 @@ pub fn similarity_mit(pred: &[f32], gt: &[f32]) -> f64 {
             return vec![0.0; values.len()];
         }
         let mm = crate::numeric::min_max_normalise(values);
-        let total = sum(&mm);
-        mm.iter().map(|&v| v as f64 / total).collect()
+        let inv = 1.0 / sum(&mm);
+        mm.iter().map(|&v| v as f64 * inv).collect()
     }
     let (p, g) = (unit(pred), unit(gt));
     p.iter()
@@ -100,14 +118,9 @@ pub fn similarity_mit(pred: &[f32], gt: &[f32]) -> f64 {
 pub fn nss(pred: &[f32], gt: &[f32]) -> f64 {
     let n = pred.len() as f64;
     let mean = sum(pred) / n;
-    let var = pred.iter().map(|&p| (p as f64 - mean).powi(2)).sum::<f64>() / n;
-    let std = var.sqrt();
-    let (mut total, mut count) = (0.0, 0usize);
-    for (&p, &g) in pred.iter().zip(gt) {
-        if g >= FIXATION_THRESHOLD {
-            total += (p as f64 - mean) / std;
-            count += 1;
-        }
-    }
-    total / count as f64
+    let std = (sum_pairs(pred, pred, |p, _| (p - mean) * (p - mean)) / n).sqrt();
+    let fixated = |g: f64| (g as f32 >= FIXATION_THRESHOLD) as u8 as f64;
+    let count = sum_pairs(gt, gt, |g, _| fixated(g));
+    let total = sum_pairs(pred, gt, |p, g| fixated(g) * (p - mean));
+    total / std / count
 }

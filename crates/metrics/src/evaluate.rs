@@ -1,10 +1,9 @@
 //! One (prediction, ground truth) pair through all six metrics, computing the shared
 //! normalisations once.
 
-use crate::auc::{auc_borji, auc_judd, fixations, AucInputs, BorjiFlavour};
+use crate::auc::{auc_borji, auc_judd, AucInputs, BorjiFlavour};
 use crate::distribution::{correlation, kl_divergence, nss, similarity, similarity_mit};
 use crate::mt19937::NumpyLegacyRng;
-use crate::numeric::min_max_normalise;
 use crate::{GazeMap, MetricError};
 use serde::{Deserialize, Serialize};
 
@@ -77,19 +76,11 @@ pub fn evaluate_pair(
         });
     }
     let (p, g) = (pred.values(), gt.values());
-    let s = min_max_normalise(p);
-    let g_mm = min_max_normalise(g);
-    let fixated = fixations(&g_mm);
-    let auc_inputs = AucInputs {
-        s: &s,
-        fixated: &fixated,
-        width: pred.width(),
-        height: pred.height(),
-    };
+    let auc_inputs = AucInputs::new(pred, gt);
     // Quirk reproduced (LLada SIM): the code computes mm(G) and then overwrites it
     // with G / ΣG, so only the prediction is min-max normalised.
     let (sim, flavour) = match options.variant {
-        Variant::Benchmark => (similarity(&s, g), BorjiFlavour::Benchmark),
+        Variant::Benchmark => (similarity(&auc_inputs.s, g), BorjiFlavour::Benchmark),
         Variant::Mit => (similarity_mit(p, g), BorjiFlavour::Mit),
     };
     Ok(Scores {

@@ -25,7 +25,8 @@
 //! let gt = GazeMap::new(64, 64, gt).unwrap();
 //! let pred = GazeMap::new(64, 64, pred).unwrap();
 //! let s = evaluate_pair(&pred, &gt, &MetricOptions::default(), &mut NumpyLegacyRng::new(0)).unwrap();
-//! assert!(s.cc > 0.8 && s.auc_j > 0.9);
+//! // The prediction ranks the eight fixated columns above all others.
+//! assert!(s.auc_j > 0.99 && s.cc > 0.5 && s.auc_b > 0.85);
 //! ```
 #![deny(missing_docs)]
 
@@ -41,7 +42,7 @@ mod numeric;
 pub mod resize;
 
 pub use aggregate::{DatasetMeans, MeanReport, Skipped};
-pub use auc::{auc_borji, auc_judd, fixations, AucInputs, BorjiFlavour};
+pub use auc::{auc_borji, auc_borji_run, auc_judd, fixations, AucInputs, BorjiFlavour, BorjiRun};
 pub use distribution::{
     correlation, kl_divergence, nss, similarity, similarity_mit, FIXATION_THRESHOLD,
 };

@@ -23,6 +23,8 @@ pub struct NumpyLegacyRng {
     /// The tempered outputs of the current block, consumed in order.
     block: Box<[u32; N]>,
     next: usize,
+    /// Bounded draws handed out by [`Self::draw_blocks`].
+    scratch: Box<[u32; N]>,
 }
 
 impl std::fmt::Debug for NumpyLegacyRng {
@@ -48,18 +50,18 @@ impl NumpyLegacyRng {
             state,
             block: Box::new([0u32; N]),
             next: N,
+            scratch: Box::new([0u32; N]),
         }
     }
 
     /// Regenerates the whole state (the "twist") and tempers it into `block`.
-    /// Written as three straight loops so that the compiler can vectorise them.
     fn refill(&mut self) {
-        let mt = &mut *self.state;
         #[inline(always)]
         fn mix(cur: u32, next: u32, far: u32) -> u32 {
             let y = (cur & UPPER_MASK) | (next & LOWER_MASK);
             far ^ (y >> 1) ^ ((y & 1).wrapping_neg() & MATRIX_A)
         }
+        let mt = &mut *self.state;
         for i in 0..N - M {
             mt[i] = mix(mt[i], mt[i + 1], mt[i + M]);
         }
@@ -87,6 +89,40 @@ impl NumpyLegacyRng {
         let v = self.block[self.next];
         self.next += 1;
         v
+    }
+
+    /// `count` draws of `np.random.randint(0, n)`, in order, handed to `f` a block
+    /// (at most 624 values) at a time. The same stream as [`Self::below`]; when `n` is
+    /// a power of two no rejection is possible, so whole generator blocks are masked
+    /// at once.
+    pub fn draw_blocks(&mut self, n: u64, count: usize, mut f: impl FnMut(&[u32])) {
+        let mut left = count;
+        if n.is_power_of_two() && n <= 1 << 32 {
+            let mask = (n - 1) as u32;
+            while left > 0 {
+                if self.next == N {
+                    self.refill();
+                }
+                let take = left.min(N - self.next);
+                let src = &self.block[self.next..self.next + take];
+                for (out, &v) in self.scratch.iter_mut().zip(src) {
+                    *out = v & mask;
+                }
+                self.next += take;
+                left -= take;
+                f(&self.scratch[..take]);
+            }
+        } else {
+            while left > 0 {
+                let take = left.min(N);
+                for i in 0..take {
+                    let v = self.below(n) as u32;
+                    self.scratch[i] = v;
+                }
+                left -= take;
+                f(&self.scratch[..take]);
+            }
+        }
     }
 
     /// One draw of `np.random.randint(0, n)` for `1 ≤ n ≤ 2³²` (legacy masked
@@ -126,6 +162,19 @@ mod tests {
             rng.next_u32();
         }
         assert_eq!(rng.next_u32(), 4_123_659_995);
+    }
+
+    #[test]
+    fn block_draws_are_the_single_draw_stream() {
+        for n in [65_536u64, 1000, 1 << 31] {
+            let (mut a, mut b) = (NumpyLegacyRng::new(9), NumpyLegacyRng::new(9));
+            let mut bulk = Vec::new();
+            a.draw_blocks(n, 2000, |block| {
+                bulk.extend(block.iter().map(|&k| k as u64))
+            });
+            let single: Vec<u64> = (0..2000).map(|_| b.below(n)).collect();
+            assert_eq!(bulk, single, "n = {n}");
+        }
     }
 
     #[test]

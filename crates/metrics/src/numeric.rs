@@ -57,18 +57,34 @@ pub fn trapz(y: &[f64], x: &[f64]) -> f64 {
 
 /// Minimum and maximum of a map; NaN if any value is NaN (torch/NumPy semantics).
 pub fn min_max(values: &[f32]) -> (f32, f32) {
-    let mut lo = f32::INFINITY;
-    let mut hi = f32::NEG_INFINITY;
-    let mut nan = false;
-    for &v in values {
-        nan |= v.is_nan();
-        lo = lo.min(v);
-        hi = hi.max(v);
+    // Eight lanes of compare-and-select (what `minps`/`maxps` do), NaNs tracked apart.
+    const LANES: usize = 8;
+    let mut lo = [f32::INFINITY; LANES];
+    let mut hi = [f32::NEG_INFINITY; LANES];
+    let mut nan = [false; LANES];
+    let chunks = values.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for l in 0..LANES {
+            let v = c[l];
+            lo[l] = if v < lo[l] { v } else { lo[l] };
+            hi[l] = if v > hi[l] { v } else { hi[l] };
+            nan[l] |= v.is_nan();
+        }
     }
-    if nan || values.is_empty() {
+    let mut any_nan = nan.iter().any(|&n| n);
+    let (mut min, mut max) = (f32::INFINITY, f32::NEG_INFINITY);
+    for &v in lo.iter().chain(tail) {
+        min = min.min(v);
+    }
+    for &v in hi.iter().chain(tail) {
+        max = max.max(v);
+    }
+    any_nan |= tail.iter().any(|v| v.is_nan());
+    if any_nan || values.is_empty() {
         (f32::NAN, f32::NAN)
     } else {
-        (lo, hi)
+        (min, max)
     }
 }
 

@@ -5,8 +5,8 @@
 mod common;
 
 use focusdrive_metrics::{
-    auc_borji, evaluate_pair, fixations, min_max_normalise, read_map, AucInputs, BorjiFlavour,
-    DatasetMeans, GazeMap, MetricOptions, NumpyLegacyRng, Scores, Variant,
+    auc_borji_run, evaluate_pair, read_map, AucInputs, BorjiFlavour, DatasetMeans, GazeMap,
+    MetricOptions, NumpyLegacyRng, Scores, Variant,
 };
 use serde_json::Value;
 use std::path::Path;
@@ -147,18 +147,8 @@ fn check_splits(dir: &Path) {
         let id = item["id"].as_str().unwrap();
         let gt = load(dir, item["gt"].as_str().unwrap());
         let pred = load(dir, item["pred"].as_str().unwrap());
-        let s = min_max_normalise(pred.values());
-        let fix = fixations(&min_max_normalise(gt.values()));
-        assert_eq!(
-            fix.iter().filter(|&&f| f).count() as u64,
-            item["nfix"].as_u64().unwrap()
-        );
-        let inputs = AucInputs {
-            s: &s,
-            fixated: &fix,
-            width: 256,
-            height: 256,
-        };
+        let inputs = AucInputs::new(&pred, &gt);
+        assert_eq!(inputs.nfix as u64, item["nfix"].as_u64().unwrap());
         for split in item["splits"].as_array().unwrap() {
             let seed = split["seed"].as_u64().unwrap() as u32;
             let mut rng = NumpyLegacyRng::new(seed);
@@ -170,15 +160,23 @@ fn check_splits(dir: &Path) {
                 .collect();
             let drawn: Vec<u64> = (0..k.len()).map(|_| rng.below(65_536)).collect();
             assert_eq!(drawn, k, "case {id} seed {seed}: drawn integers");
-            let got = auc_borji(
+            let run = auc_borji_run(
                 &inputs,
                 BorjiFlavour::Benchmark,
                 1,
                 &mut NumpyLegacyRng::new(seed),
+            )
+            .expect("defined for these pairs");
+            let nums = |v: &Value| -> Vec<f64> { v.as_array().unwrap().iter().map(num).collect() };
+            assert_eq!(run.tp, nums(&item["tp"]), "case {id}: tp");
+            assert_eq!(
+                run.splits[0].0,
+                nums(&split["fp"]),
+                "case {id} seed {seed}: fp"
             );
             close(
                 &format!("case {id} split seed {seed}"),
-                got,
+                run.splits[0].1,
                 num(&split["value"]),
                 1e-12,
             );
