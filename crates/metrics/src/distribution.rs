@@ -39,6 +39,9 @@ fn sum(values: &[f32]) -> f64 {
 
 /// KL divergence of the ground truth from the prediction (natural log):
 /// `Σ q · ln(1e-7 + q / (1e-7 + p))` with `p = P / (1e-7 + ΣP)`, `q = G / (1e-7 + ΣG)`.
+///
+/// The logarithm is taken in float32, as the float32 reference takes it; the rest
+/// is float64.
 pub fn kl_divergence(pred: &[f32], gt: &[f32]) -> f64 {
     let inv_p = 1.0 / (EPS + sum(pred));
     let inv_g = 1.0 / (EPS + sum(gt));
@@ -51,7 +54,7 @@ pub fn kl_divergence(pred: &[f32], gt: &[f32]) -> f64 {
             0.0 * (0.0 / (EPS + p))
         } else {
             let q = g as f64 * inv_g;
-            q * (EPS + q / (EPS + p)).ln()
+            q * ((EPS + q / (EPS + p)) as f32).ln() as f64
         };
     }
     total

@@ -62,11 +62,28 @@ impl NumpyLegacyRng {
             far ^ (y >> 1) ^ ((y & 1).wrapping_neg() & MATRIX_A)
         }
         let mt = &mut *self.state;
-        for i in 0..N - M {
-            mt[i] = mix(mt[i], mt[i + 1], mt[i + M]);
+        // Four words at a time (one SSE2 vector): each group reads words that are
+        // still old (i + 1 … i + 4) or already new (i + M − N …), as the scalar
+        // recurrence does.
+        let mut i = 0;
+        while i + 4 <= N - M {
+            let v: [u32; 4] = std::array::from_fn(|l| mix(mt[i + l], mt[i + l + 1], mt[i + l + M]));
+            mt[i..i + 4].copy_from_slice(&v);
+            i += 4;
         }
-        for i in N - M..N - 1 {
+        while i < N - M {
+            mt[i] = mix(mt[i], mt[i + 1], mt[i + M]);
+            i += 1;
+        }
+        while i + 4 <= N - 1 {
+            let v: [u32; 4] =
+                std::array::from_fn(|l| mix(mt[i + l], mt[i + l + 1], mt[i + l + M - N]));
+            mt[i..i + 4].copy_from_slice(&v);
+            i += 4;
+        }
+        while i < N - 1 {
             mt[i] = mix(mt[i], mt[i + 1], mt[i + M - N]);
+            i += 1;
         }
         mt[N - 1] = mix(mt[N - 1], mt[0], mt[M - 1]);
         for (out, &y) in self.block.iter_mut().zip(mt.iter()) {
