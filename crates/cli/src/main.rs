@@ -29,6 +29,12 @@ enum Command {
     /// Evaluate predictions against ground truth.
     #[command(subcommand)]
     Eval(commands::eval::EvalCommand),
+    /// NAVSIM PDM scorer (PDMS v1.1, EPDMS v2) and reference agents.
+    #[command(subcommand)]
+    Pdm(commands::pdm::PdmCommand),
+    /// The embedded synthetic driving world: generate data, show a scene.
+    #[command(subcommand)]
+    World(commands::world::WorldCommand),
 }
 
 fn init_logging(filter: Option<&str>) {
@@ -49,6 +55,8 @@ fn main() -> ExitCode {
     init_logging(cli.log.as_deref());
     let result = match cli.command {
         Command::Eval(cmd) => commands::eval::run(cmd),
+        Command::Pdm(cmd) => commands::pdm::run(cmd),
+        Command::World(cmd) => commands::world::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

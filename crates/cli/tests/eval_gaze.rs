@@ -323,3 +323,29 @@ fn a_missing_folder_is_named() {
         "{err}"
     );
 }
+
+#[test]
+fn w3da_camera_frames_are_not_taken_for_maps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let vid = tmp.path().join("gt/DADA/test/001");
+    std::fs::create_dir_all(vid.join("gazemap_frames")).unwrap();
+    std::fs::create_dir_all(vid.join("raw_frames")).unwrap();
+    std::fs::create_dir_all(tmp.path().join("pred/DADA/test/001/gazemap_frames")).unwrap();
+    for (file, dest) in [
+        ("gt_000.png", "gt/DADA/test/001/gazemap_frames/000001.png"),
+        ("pred_000.png", "gt/DADA/test/001/raw_frames/000001.png"),
+        (
+            "pred_000.png",
+            "pred/DADA/test/001/gazemap_frames/000001.png",
+        ),
+    ] {
+        std::fs::copy(golden_fixtures().join(file), tmp.path().join(dest)).unwrap();
+    }
+    let (ok, out, err) = run_in(tmp.path(), &[]);
+    assert!(ok, "{err}");
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("All") && l.split_whitespace().nth(1) == Some("1")),
+        "{out}"
+    );
+}

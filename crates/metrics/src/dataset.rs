@@ -4,7 +4,11 @@
 //! Pairing: every image file (`.png`, `.jpg`, `.jpeg`, any case) below each folder
 //! is keyed by its relative path without extension, with `/` separators, so
 //! `pred/DADA/01/0001.png` pairs with `gt/DADA/01/0001.jpg` under key `DADA/01/0001`.
-//! Hidden files and folders (names starting with `.`) are ignored.
+//! Hidden files and folders (names starting with `.`) are ignored, and so are
+//! folders named `raw_frames`: in the W3DA layout
+//! (`<Sub>/<split>/<vid>/{raw_frames,gazemap_frames}/…`) they hold camera frames, not
+//! maps, so `--gt` can point at a W3DA split and predictions mirror
+//! `<vid>/gazemap_frames/<frame>`.
 //!
 //! Groups: a file of `PREFIX GROUP` lines (whitespace-separated, `#` comments, `*`
 //! matching every key) or a JSON object `{"PREFIX": "GROUP"}`; a key belongs to the
@@ -97,11 +101,15 @@ pub fn list_maps(root: &Path) -> Result<Vec<MapFile>, DatasetError> {
                 source,
             })?;
             let path = entry.path();
-            if entry.file_name().to_string_lossy().starts_with('.') {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            if name.starts_with('.') {
                 continue;
             }
             if path.is_dir() {
-                stack.push(path);
+                if name != "raw_frames" {
+                    stack.push(path);
+                }
             } else if is_map_file(&path) {
                 let rel = path.strip_prefix(root).unwrap_or(&path).with_extension("");
                 let key = rel

@@ -75,7 +75,7 @@ impl NumpyLegacyRng {
             mt[i] = mix(mt[i], mt[i + 1], mt[i + M]);
             i += 1;
         }
-        while i + 4 <= N - 1 {
+        while i + 4 < N {
             let v: [u32; 4] =
                 std::array::from_fn(|l| mix(mt[i + l], mt[i + l + 1], mt[i + l + M - N]));
             mt[i..i + 4].copy_from_slice(&v);

@@ -1,3 +1,5 @@
 //! One module per top-level subcommand group.
 
 pub mod eval;
+pub mod pdm;
+pub mod world;

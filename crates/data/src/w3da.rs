@@ -1,0 +1,132 @@
+//! The W3DA gaze layout (LLada, `../shared/spec/gaze-metrics-and-data.md` §3.1).
+//!
+//! ```text
+//! <root>/<dataset>/<training|validation|test>/<vid>/
+//!     raw_frames/<frame>.<jpg|png>   gazemap_frames/<frame>.<jpg|png>   <frame>.json
+//! ```
+//!
+//! Each `<frame>.json` holds `raw_frames` and `gazemap_frames` (paths relative to the
+//! root), `questions` and `answers`. The reader follows `utils/attn_dataset.py`: it walks
+//! the videos in sorted order and, per video, `sorted(os.listdir(raw_frames))`, opens the
+//! JSON of each frame stem, and — a quirk kept from the loader — drops frames whose answer
+//! lacks the substring `Reason`, whose files are missing or whose question or answer is
+//! empty. The synthetic world writes PNG frames and maps (lossless, so metrics see exactly
+//! the generated map) and an extra `token` key, which the W3DA loader ignores.
+//! What it is not: a G-W3DA reader (its schema is unpublished).
+
+use crate::error::DataError;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The question template appended to each scene description (ours; W3DA's
+/// `BLANK_QUESTION` asks for the same three things, spec §3.1).
+pub const QUESTION_TEMPLATE: &str = "Where does the driver look? Answer with Number of regions: [n], then Region k: [name] and Reason k: To ... for up to 3 regions, avoiding mirrors and the dashboard.";
+
+/// One `<frame>.json` record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct W3daRecord {
+    /// Image path relative to the root.
+    pub raw_frames: String,
+    /// Gaze-map path relative to the root.
+    pub gazemap_frames: String,
+    /// Scene description followed by the question template.
+    pub questions: String,
+    /// What / why answer (must contain `Reason`).
+    pub answers: String,
+    /// Our addition: the planning token the frame comes from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub token: Option<String>,
+}
+
+/// Paths of one frame, relative to the root: (image, gaze map, json).
+pub fn frame_paths(
+    dataset: &str,
+    split: &str,
+    vid: &str,
+    frame: &str,
+    ext: &str,
+) -> (String, String, String) {
+    let base = format!("{dataset}/{split}/{vid}");
+    (
+        format!("{base}/raw_frames/{frame}.{ext}"),
+        format!("{base}/gazemap_frames/{frame}.{ext}"),
+        format!("{base}/{frame}.json"),
+    )
+}
+
+/// The scenario description of a question: the text before its question template (App. A.2.1),
+/// trimmed. A question without the template is returned whole.
+pub fn scene_from_question(question: &str) -> &str {
+    question
+        .find(QUESTION_TEMPLATE)
+        .map_or(question, |i| &question[..i])
+        .trim()
+}
+
+/// A frame as the loader yields it: absolute paths and its record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct W3daFrame {
+    /// The JSON file.
+    pub json: PathBuf,
+    /// Absolute image path.
+    pub image: PathBuf,
+    /// Absolute gaze-map path.
+    pub gaze_map: PathBuf,
+    /// The record.
+    pub record: W3daRecord,
+}
+
+fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>, DataError> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| DataError::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// Reads `<root>/<dataset>/<split>` as the W3DA loader does (quirks in the module doc).
+pub fn read_w3da(root: &Path, dataset: &str, split: &str) -> Result<Vec<W3daFrame>, DataError> {
+    let mut out = Vec::new();
+    for vid in sorted_entries(&root.join(dataset).join(split))? {
+        let raw = vid.join("raw_frames");
+        if !raw.is_dir() {
+            continue;
+        }
+        for frame in sorted_entries(&raw)? {
+            let Some(stem) = frame.file_stem().map(|s| s.to_string_lossy().to_string()) else {
+                continue;
+            };
+            let json = vid.join(format!("{stem}.json"));
+            let Ok(text) = std::fs::read_to_string(&json) else {
+                continue;
+            };
+            let mut de = serde_json::Deserializer::from_str(&text);
+            let record: W3daRecord =
+                serde_path_to_error::deserialize(&mut de).map_err(|e| DataError::Json {
+                    path: json.clone(),
+                    field: e.path().to_string(),
+                    problem: e.inner().to_string(),
+                })?;
+            let (image, gaze_map) = (
+                root.join(&record.raw_frames),
+                root.join(&record.gazemap_frames),
+            );
+            // Quirks of the loader: no "Reason" in the answer, empty text or missing files drop the frame.
+            if !record.answers.contains("Reason")
+                || record.questions.is_empty()
+                || !image.is_file()
+                || !gaze_map.is_file()
+            {
+                continue;
+            }
+            out.push(W3daFrame {
+                json,
+                image,
+                gaze_map,
+                record,
+            });
+        }
+    }
+    Ok(out)
+}

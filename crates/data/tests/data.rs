@@ -1,0 +1,186 @@
+//! Integration tests of the data layouts: a split written by the synthetic world (fixture),
+//! errors that name file, line and field, and the W3DA reader's loader quirks.
+
+use focusdrive_data::layout::{
+    parse_samples, read_split, samples_to_jsonl, SAMPLES_FILE, SCENES_FILE,
+};
+use focusdrive_data::w3da::{
+    frame_paths, read_w3da, scene_from_question, W3daRecord, QUESTION_TEMPLATE,
+};
+use focusdrive_data::DataError;
+use std::path::{Path, PathBuf};
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
+
+/// A navtrain split of 2 scenes written by
+/// `focusdrive world generate --scenes 2 --seed 12 --width 64 --height 36`.
+#[test]
+fn world_split_fixture_reads() {
+    let split = read_split(&fixture("split")).expect("fixture reads");
+    assert_eq!(split.samples.len(), 2);
+    for (s, scene) in split.samples.iter().zip(&split.scenes) {
+        assert_eq!(s.token, scene.token);
+        assert_eq!(s.future.len(), 8);
+        assert_eq!((s.image_width, s.image_height), (64, 36));
+        assert!(split.image_path(s).is_file());
+        let human = scene.human.as_ref().expect("human");
+        assert!((human[7].x - s.future[7].x).abs() < 1e-9);
+    }
+    // Serialising what was read gives the file back.
+    let text = std::fs::read_to_string(fixture("split").join(SAMPLES_FILE)).expect("read");
+    assert_eq!(samples_to_jsonl(&split.samples), text);
+}
+
+fn first_line() -> String {
+    let text = std::fs::read_to_string(fixture("split").join(SAMPLES_FILE)).expect("read");
+    text.lines().next().expect("a line").to_string()
+}
+
+#[test]
+fn bad_field_names_file_line_and_field() {
+    let line = first_line().replacen("\"driving_command\":[", "\"driving_command\":[7,", 1);
+    let text = format!(
+        "{}\n{line}\n",
+        first_line().replacen("\"token\":\"", "\"token\":\"x", 1)
+    );
+    let err = parse_samples(&text, Path::new("s.jsonl")).expect_err("5 numbers");
+    let msg = err.to_string();
+    assert!(
+        msg.starts_with("s.jsonl line 2: field `driving_command`"),
+        "{msg}"
+    );
+
+    let two_hot = first_line()
+        .replace(
+            "\"driving_command\":[0,1,0,0]",
+            "\"driving_command\":[1,1,0,0]",
+        )
+        .replace(
+            "\"driving_command\":[1,0,0,0]",
+            "\"driving_command\":[1,1,0,0]",
+        )
+        .replace(
+            "\"driving_command\":[0,0,1,0]",
+            "\"driving_command\":[1,1,0,0]",
+        );
+    let msg = parse_samples(&two_hot, Path::new("s.jsonl"))
+        .expect_err("two-hot")
+        .to_string();
+    assert!(
+        msg.contains("line 1: field `driving_command`") && msg.contains("one-hot"),
+        "{msg}"
+    );
+
+    let unknown = first_line().replacen("\"token\"", "\"tokn\"", 1);
+    let msg = parse_samples(&unknown, Path::new("s.jsonl"))
+        .expect_err("unknown field")
+        .to_string();
+    assert!(msg.contains("line 1") && msg.contains("tokn"), "{msg}");
+
+    let dup = format!("{}\n{}\n", first_line(), first_line());
+    let msg = parse_samples(&dup, Path::new("s.jsonl"))
+        .expect_err("duplicate")
+        .to_string();
+    assert!(
+        msg.contains("line 2: field `token`: duplicate token"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn missing_scene_or_image_is_an_error() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let src = fixture("split");
+    std::fs::write(
+        dir.path().join(SAMPLES_FILE),
+        std::fs::read(src.join(SAMPLES_FILE)).expect("read"),
+    )
+    .expect("write");
+    std::fs::create_dir_all(dir.path().join("images")).expect("mkdir");
+    let images: Vec<_> = std::fs::read_dir(src.join("images"))
+        .expect("images")
+        .filter_map(|e| e.ok())
+        .collect();
+    for e in &images {
+        std::fs::copy(e.path(), dir.path().join("images").join(e.file_name())).expect("copy");
+    }
+    let scenes = std::fs::read_to_string(src.join(SCENES_FILE)).expect("read");
+    std::fs::write(
+        dir.path().join(SCENES_FILE),
+        scenes
+            .lines()
+            .next()
+            .map(|l| format!("{l}\n"))
+            .unwrap_or_default(),
+    )
+    .expect("write");
+    match read_split(dir.path()) {
+        Err(DataError::Token { problem, .. }) => {
+            assert!(problem.contains("no PDM scene"), "{problem}")
+        }
+        other => panic!("expected a token error, got {other:?}"),
+    }
+    std::fs::write(dir.path().join(SCENES_FILE), scenes).expect("write");
+    std::fs::remove_file(
+        images[0]
+            .path()
+            .strip_prefix(&src)
+            .map(|p| dir.path().join(p))
+            .expect("inside"),
+    )
+    .expect("remove");
+    match read_split(dir.path()) {
+        Err(DataError::Token { problem, .. }) => {
+            assert!(problem.contains("does not exist"), "{problem}")
+        }
+        other => panic!("expected a missing-image error, got {other:?}"),
+    }
+}
+
+#[test]
+fn w3da_reader_follows_the_loader() {
+    let root = tempfile::tempdir().expect("tmp");
+    let write = |vid: &str, frame: &str, answer: &str| {
+        let (raw, gaze, json) = frame_paths("SYNTH", "test", vid, frame, "png");
+        for p in [&raw, &gaze] {
+            let p = root.path().join(p);
+            std::fs::create_dir_all(p.parent().expect("parent")).expect("mkdir");
+            std::fs::write(&p, b"not read here").expect("write");
+        }
+        let rec = W3daRecord {
+            raw_frames: raw,
+            gazemap_frames: gaze,
+            questions: format!("A road. {QUESTION_TEMPLATE}"),
+            answers: answer.into(),
+            token: None,
+        };
+        std::fs::write(
+            root.path().join(json),
+            serde_json::to_string(&rec).expect("json"),
+        )
+        .expect("write");
+    };
+    write("0002", "000001", "Region 1: car. Reason 1: To brake.");
+    write("0001", "000002", "Region 1: car. Reason 1: To brake.");
+    write("0001", "000001", "Region 1: car. Reason 1: To brake.");
+    write("0001", "000003", "Region 1: car, no reason given.");
+    let frames = read_w3da(root.path(), "SYNTH", "test").expect("reads");
+    let names: Vec<String> = frames.iter().map(|f| f.record.raw_frames.clone()).collect();
+    assert_eq!(
+        names,
+        vec![
+            "SYNTH/test/0001/raw_frames/000001.png",
+            "SYNTH/test/0001/raw_frames/000002.png",
+            "SYNTH/test/0002/raw_frames/000001.png"
+        ]
+    );
+    assert_eq!(scene_from_question(&frames[0].record.questions), "A road.");
+    assert_eq!(
+        scene_from_question("No template here."),
+        "No template here."
+    );
+}

@@ -1,0 +1,85 @@
+//! Scoring speed over the golden scenes (`../shared/golden/pdm/public.jsonl`): one proposal per
+//! scene on one core, the same over all cores, and the first score of a scene (which also
+//! simulates PDM-Closed and the human). Skips with a note when the shared folder is absent.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use focusdrive_pdm::geometry::Se2;
+use focusdrive_pdm::metrics::Version;
+use focusdrive_pdm::prepare::PreparedScene;
+use focusdrive_pdm::scene::Scene;
+use focusdrive_pdm::score::{ScoreOptions, Scorer};
+use rayon::prelude::*;
+use std::path::Path;
+
+fn load() -> Option<Vec<(Scene, Vec<Se2>)>> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/golden/pdm/public.jsonl");
+    let Ok(text) = std::fs::read_to_string(&p) else {
+        println!(
+            "SKIP: {} not found (shared golden folder absent)",
+            p.display()
+        );
+        return None;
+    };
+    let mut out = Vec::new();
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let v: serde_json::Value = serde_json::from_str(line).ok()?;
+        let scene: Scene = serde_json::from_value(v["scene"].clone()).ok()?;
+        let poses: Vec<Se2> = serde_json::from_value(v["trajectory"]["poses"].clone()).ok()?;
+        out.push((scene, poses));
+    }
+    Some(out)
+}
+
+fn bench(c: &mut Criterion) {
+    let Some(cases) = load() else { return };
+    let n = cases.len() as u64;
+    let opts = ScoreOptions::new(Version::V2);
+    let scorers: Vec<Scorer> = cases
+        .iter()
+        .map(|(s, _)| Scorer::new(PreparedScene::new(s.clone()).expect("valid")))
+        .collect();
+    // Warm the per-scene caches (PDM-Closed and human baselines).
+    for (s, (_, p)) in scorers.iter().zip(&cases) {
+        let _ = s.score(p, opts);
+    }
+    let mut g = c.benchmark_group("pdm_v2");
+    g.throughput(Throughput::Elements(n));
+    g.sample_size(20);
+    g.bench_function("proposal_single_core", |b| {
+        b.iter(|| {
+            for (s, (_, p)) in scorers.iter().zip(&cases) {
+                criterion::black_box(s.score(p, opts).ok());
+            }
+        })
+    });
+    g.bench_function("proposal_all_cores", |b| {
+        b.iter(|| {
+            scorers
+                .par_iter()
+                .zip(cases.par_iter())
+                .for_each(|(s, (_, p))| {
+                    criterion::black_box(s.score(p, opts).ok());
+                })
+        })
+    });
+    g.bench_function("cold_scene_single_core", |b| {
+        b.iter(|| {
+            for (scene, p) in &cases {
+                let s = Scorer::new(PreparedScene::new(scene.clone()).expect("valid"));
+                criterion::black_box(s.score(p, opts).ok());
+            }
+        })
+    });
+    g.bench_function("cold_scene_all_cores", |b| {
+        b.iter(|| {
+            cases.par_iter().for_each(|(scene, p)| {
+                let s = Scorer::new(PreparedScene::new(scene.clone()).expect("valid"));
+                criterion::black_box(s.score(p, opts).ok());
+            })
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

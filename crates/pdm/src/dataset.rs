@@ -1,0 +1,239 @@
+//! Scoring a dataset: parallel per-token scoring, previous-frame pairing for extended comfort,
+//! result lines and the dataset table.
+//!
+//! What it is: the one-stage navtest flow of `run_pdm_score_one_stage.py` — every token scored
+//! independently (in parallel with rayon), EC filled in from the previous frame of the same log
+//! (`infer_start_adjacent_mapping`: original frames sorted by start time, previous frame within
+//! 0.55 s), then the per-column mean over valid rows (failed rows are NaN and skipped, as pandas'
+//! `mean(skipna=True)` does).
+//! What it is not: the two-stage navhard aggregation.
+//! Reference: `../shared/spec/navsim-pdm.md` §2.10 (pairing), §3.2.
+
+use crate::comfort::extended_comfort;
+use crate::geometry::Se2;
+use crate::metrics::Version;
+use crate::scene::SceneType;
+use crate::score::{ScoreOptions, ScoreResult, Scorer};
+use rayon::prelude::*;
+use serde_json::{json, Map, Value};
+
+/// Largest start-time gap (s) between a frame and its previous frame.
+pub const MAX_PAIR_GAP_S: f64 = 0.55;
+
+/// One token's outcome.
+#[derive(Debug, Clone)]
+pub enum Row {
+    /// Scored.
+    Scored(Box<ScoreResult>),
+    /// Not scored (missing trajectory or scoring error); counts as a NaN row.
+    Failed {
+        /// Scene token.
+        token: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+impl Row {
+    /// The token.
+    pub fn token(&self) -> &str {
+        match self {
+            Row::Scored(r) => &r.token,
+            Row::Failed { token, .. } => token,
+        }
+    }
+}
+
+/// For each scorer, the index of its previous frame and the start-time gap (s), if any.
+pub fn previous_frames(scorers: &[Scorer]) -> Vec<Option<(usize, f64)>> {
+    let mut order: Vec<usize> = (0..scorers.len())
+        .filter(|&i| scorers[i].scene().scene.scene_type == SceneType::Original)
+        .collect();
+    order.sort_by(|&a, &b| {
+        let (sa, sb) = (&scorers[a].scene().scene, &scorers[b].scene().scene);
+        sa.log_name
+            .cmp(&sb.log_name)
+            .then(sa.timestamp_us.cmp(&sb.timestamp_us))
+    });
+    let mut prev = vec![None; scorers.len()];
+    for w in order.windows(2) {
+        let (p, c) = (&scorers[w[0]].scene().scene, &scorers[w[1]].scene().scene);
+        if p.log_name == c.log_name {
+            let gap = (c.timestamp_us - p.timestamp_us) as f64 * 1e-6;
+            if gap <= MAX_PAIR_GAP_S {
+                prev[w[1]] = Some((w[0], gap));
+            }
+        }
+    }
+    prev
+}
+
+/// Scores every scene with its trajectory (`None`: missing → failed row), in parallel, then (v2)
+/// fills in extended comfort from the previous frame when both frames were scored.
+pub fn score_all(
+    scorers: &[Scorer],
+    trajectories: &[Option<&[Se2]>],
+    opts: ScoreOptions,
+) -> Vec<Row> {
+    score_all_with_progress(scorers, trajectories, opts, &|| {})
+}
+
+/// [`score_all`], calling `done` once per scored token (for a progress bar).
+pub fn score_all_with_progress(
+    scorers: &[Scorer],
+    trajectories: &[Option<&[Se2]>],
+    opts: ScoreOptions,
+    done: &(dyn Fn() + Sync),
+) -> Vec<Row> {
+    let mut rows: Vec<Row> = scorers
+        .par_iter()
+        .zip(trajectories.par_iter())
+        .map(|(s, t)| {
+            let token = s.scene().scene.token.clone();
+            done();
+            match t {
+                None => Row::Failed {
+                    token,
+                    reason: "no trajectory for this token".to_string(),
+                },
+                Some(poses) => match s.score(poses, opts) {
+                    Ok(r) => Row::Scored(Box::new(r)),
+                    Err(e) => Row::Failed {
+                        token,
+                        reason: e.to_string(),
+                    },
+                },
+            }
+        })
+        .collect();
+    if opts.version == Version::V2 {
+        let prev = previous_frames(scorers);
+        let ecs: Vec<Option<f64>> = (0..rows.len())
+            .map(|i| match (&rows[i], prev[i]) {
+                (Row::Scored(cur), Some((j, gap))) => match &rows[j] {
+                    Row::Scored(p) => extended_comfort(&p.states, &cur.states, gap),
+                    Row::Failed { .. } => None,
+                },
+                _ => None,
+            })
+            .collect();
+        for (row, ec) in rows.iter_mut().zip(ecs) {
+            if let Row::Scored(r) = row {
+                r.set_extended_comfort(ec);
+            }
+        }
+    }
+    rows
+}
+
+/// Column names of the result lines, as NAVSIM names them.
+pub fn columns(version: Version) -> &'static [&'static str] {
+    match version {
+        Version::V1 => &["nc", "dac", "ddc", "ttc", "comfort", "ep", "pdms"],
+        Version::V2 => &[
+            "nc", "dac", "ddc", "tlc", "ep", "ttc", "lk", "hc", "ec", "epdms",
+        ],
+    }
+}
+
+fn value_of(r: &ScoreResult, col: &str) -> Option<f64> {
+    let s = &r.scores;
+    Some(match col {
+        "nc" => s.nc,
+        "dac" => s.dac,
+        "ddc" => s.ddc,
+        "tlc" => s.tlc,
+        "ep" => s.ep,
+        "ttc" => s.ttc,
+        "lk" => s.lk,
+        "hc" | "comfort" => s.comfort,
+        "ec" => return r.ec,
+        "pdms" | "epdms" => r.score,
+        _ => return None,
+    })
+}
+
+/// The JSON result line of one row: `token`, `valid`, then the version's columns (`null` when
+/// failed, and for `ec` without a previous frame).
+pub fn result_line(row: &Row, version: Version) -> Value {
+    let mut m = Map::new();
+    m.insert("token".into(), json!(row.token()));
+    m.insert("valid".into(), json!(matches!(row, Row::Scored(_))));
+    for col in columns(version) {
+        let v = match row {
+            Row::Scored(r) => value_of(r, col),
+            Row::Failed { .. } => None,
+        };
+        m.insert((*col).into(), v.map_or(Value::Null, |x| json!(x)));
+    }
+    if let Row::Failed { reason, .. } = row {
+        m.insert("error".into(), json!(reason));
+    }
+    Value::Object(m)
+}
+
+/// The dataset table: mean of every column over the valid rows (EC over the rows that have one).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// Version.
+    pub version: Version,
+    /// Rows in total.
+    pub rows: usize,
+    /// Failed rows (skipped in the means).
+    pub failed: usize,
+    /// `(column, mean, count)` in column order; the mean is NaN when no row has the column.
+    pub means: Vec<(&'static str, f64, usize)>,
+}
+
+/// Builds the dataset table.
+pub fn summarize(rows: &[Row], version: Version) -> Summary {
+    let failed = rows
+        .iter()
+        .filter(|r| matches!(r, Row::Failed { .. }))
+        .count();
+    let means = columns(version)
+        .iter()
+        .map(|col| {
+            let vals: Vec<f64> = rows
+                .iter()
+                .filter_map(|r| match r {
+                    Row::Scored(s) => value_of(s, col),
+                    Row::Failed { .. } => None,
+                })
+                .collect();
+            let mean = if vals.is_empty() {
+                f64::NAN
+            } else {
+                vals.iter().sum::<f64>() / vals.len() as f64
+            };
+            (*col, mean, vals.len())
+        })
+        .collect();
+    Summary {
+        version,
+        rows: rows.len(),
+        failed,
+        means,
+    }
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let name = match self.version {
+            Version::V1 => "PDMS (v1.1)",
+            Version::V2 => "EPDMS (v2)",
+        };
+        writeln!(
+            f,
+            "{name}: {} tokens, {} scored, {} failed",
+            self.rows,
+            self.rows - self.failed,
+            self.failed
+        )?;
+        writeln!(f, "{:<8} {:>10} {:>7}", "metric", "mean", "n")?;
+        for (col, mean, n) in &self.means {
+            writeln!(f, "{:<8} {:>10.4} {:>7}", col, mean, n)?;
+        }
+        Ok(())
+    }
+}

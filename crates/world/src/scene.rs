@@ -1,0 +1,355 @@
+//! One generated scene with every output the data layout stores.
+//!
+//! What it is: the pipeline seed → [`generate`] → [`simulate`] → labels. Per scene it
+//! gives the front-camera image, the planning sample (command, ego status, history,
+//! future, meta-action plan, focus and warm-up objects), the PDM scene with its PDM-Closed
+//! stand-in, the ground-truth gaze map and the W3DA question / answer texts.
+//!
+//! The command is ours: NAVSIM derives it from the nuPlan route, which the world does not
+//! model; we take the route's heading change over the next [`COMMAND_LOOKAHEAD`] m of the
+//! ego's route — above +[`COMMAND_TURN`] rad `turn left`, below −[`COMMAND_TURN`] `turn
+//! right`, otherwise `go straight` (the world never emits `unknown`).
+//! The focus is the flagged candidate of highest risk ([`crate::risk`]) that is ahead of the
+//! ego and visible (≥ [`MIN_VISIBLE_PX`] rendered pixels); scenes without one carry no focus.
+//! What it is not: the file writer (`focusdrive world generate` in the CLI).
+
+use crate::camera::{Box3, Camera, ImageBox};
+use crate::describe::{category, describe_actor, describe_light, relative_position};
+use crate::gaze::{gaze_map, object_sigma, Blob, ROAD_PRIOR};
+use crate::geometry::Pose;
+use crate::pdm_closed::pdm_closed;
+use crate::pdm_export::pdm_scene;
+use crate::render::{render, scene_drawables, signal_head_box};
+use crate::risk::{screen_light, screen_object, PathRelation, Screen, NEAR_PATH_M};
+use crate::scenario::{generate, LayoutKind, World};
+use crate::sim::{simulate, Simulation, EGO_FRONT, EGO_WIDTH, T0_INDEX};
+use focusdrive_data::sample::{
+    EgoStatus, FocusCategory, FocusLabel, HistoryPose, Intrinsics, ObjectLabel, PlanningSample,
+};
+use focusdrive_format::{DrivingCommand, MetaAction, Waypoint};
+use focusdrive_pdm::scene::Scene;
+use image::{GrayImage, RgbImage};
+
+/// Route length over which the command looks for a turn, m.
+pub const COMMAND_LOOKAHEAD: f64 = 50.0;
+/// Heading change that makes a turn command, rad.
+pub const COMMAND_TURN: f64 = 0.5;
+/// Rendered pixels an object needs to be a focus or warm-up object.
+pub const MIN_VISIBLE_PX: usize = 12;
+/// Most warm-up objects per scene.
+pub const MAX_OBJECTS: usize = 6;
+
+/// How to generate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SceneOptions {
+    /// Image width, px.
+    pub width: u32,
+    /// Image height, px.
+    pub height: u32,
+}
+
+impl Default for SceneOptions {
+    fn default() -> Self {
+        Self {
+            width: crate::render::DEFAULT_WIDTH,
+            height: crate::render::DEFAULT_HEIGHT,
+        }
+    }
+}
+
+/// Every output of one scene.
+#[derive(Debug, Clone)]
+pub struct WorldScene {
+    /// The generated world.
+    pub world: World,
+    /// Its simulation.
+    pub sim: Simulation,
+    /// Front-camera image at t0.
+    pub image: RgbImage,
+    /// Ground-truth gaze map (same size as the image).
+    pub gaze: GrayImage,
+    /// The planning sample (its `image` path is `images/<token>.png`).
+    pub sample: PlanningSample,
+    /// The PDM scene.
+    pub pdm: Scene,
+    /// Scenario description (the gaze prompt's `{scene}`).
+    pub description: String,
+    /// W3DA-style answer: regions and reasons.
+    pub answer: String,
+}
+
+/// The token of a scene seed: 16 hex digits (NAVSIM tokens are 16; 17 would mark synthetic scenes).
+pub fn token_of(seed: u64) -> String {
+    let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03;
+    x = (x ^ (x >> 31)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    format!("{:016x}", x ^ (x >> 29))
+}
+
+struct Candidate {
+    label: ObjectLabel,
+    screen: Screen,
+    ahead: bool,
+}
+
+fn label(
+    token: String,
+    category: FocusCategory,
+    description: String,
+    relative_position: String,
+    b: ImageBox,
+    cam: &Camera,
+) -> ObjectLabel {
+    let (cu, cv) = b.centre();
+    ObjectLabel {
+        token,
+        category,
+        description,
+        relative_position,
+        image_box: [b.u0, b.v0, b.u1, b.v1],
+        location: [cu / cam.width as f64, cv / cam.height as f64],
+    }
+}
+
+fn command_of(world: &World, sim: &Simulation) -> DrivingCommand {
+    let route = &world.ego.route;
+    let s = sim.ego[T0_INDEX].s;
+    let dh =
+        crate::geometry::wrap_angle(route.heading_at(s + COMMAND_LOOKAHEAD) - route.heading_at(s));
+    if dh > COMMAND_TURN {
+        DrivingCommand::TurnLeft
+    } else if dh < -COMMAND_TURN {
+        DrivingCommand::TurnRight
+    } else {
+        DrivingCommand::GoStraight
+    }
+}
+
+fn scene_text(world: &World, light: Option<crate::lights::LightState>) -> String {
+    let lanes = world.map.arms.first().map_or(1, |a| a.incoming.len());
+    let lanes_word = if lanes == 1 { "one lane" } else { "two lanes" };
+    let road = match world.kind {
+        LayoutKind::Straight => "a straight urban road",
+        LayoutKind::Curve => "a curving road",
+        LayoutKind::Intersection => "an urban road approaching a signalised intersection",
+    };
+    let mut s = format!("Daytime, clear weather, {road} with {lanes_word} in the ego direction.");
+    if let Some(l) = light {
+        s.push_str(&format!(
+            " The ego signal shows {}.",
+            describe_light(l).trim_end_matches(" traffic light")
+        ));
+    }
+    s
+}
+
+/// Generates scene `seed` with its outputs.
+pub fn generate_scene(seed: u64, opts: SceneOptions) -> WorldScene {
+    let world = generate(seed);
+    let sim = simulate(&world.plan, &world.actors, &world.ego);
+    let e0 = sim.ego[T0_INDEX];
+    let ego = e0.pose;
+    let cam = Camera::new(opts.width, opts.height, ego);
+    let poses: Vec<Pose> = sim.actors.iter().map(|tr| tr[T0_INDEX].pose).collect();
+    let drawables = scene_drawables(&world.map, &world.plan, &world.actors, &poses, 0.0);
+    let rendered = render(&world.map, &cam, &drawables);
+    let token = token_of(seed);
+    // 1. Candidates: every actor, then the ego's signal.
+    let mut cands: Vec<Candidate> = Vec::new();
+    for (i, a) in world.actors.iter().enumerate() {
+        let s = sim.actors[i][T0_INDEX];
+        let rel = ego.relative(s.pose);
+        let vel = Pose::new(0.0, 0.0, -ego.heading).rotate(s.velocity);
+        let (sj, lat) = world
+            .ego
+            .route
+            .project_near(s.pose.pos(), e0.s - 10.0, e0.s + 100.0);
+        let corridor = EGO_WIDTH / 2.0 + a.width / 2.0 + 0.3;
+        let in_corridor = sj > e0.s && lat.abs() < corridor && rel.x > 0.0;
+        let path = if in_corridor {
+            PathRelation::Corridor
+        } else if sj > e0.s && lat.abs() < corridor + NEAR_PATH_M {
+            PathRelation::Near
+        } else {
+            PathRelation::Off
+        };
+        let screen = screen_object(a.class, rel, vel, (a.length, a.width), path, e0.v);
+        let Some(b) = cam.image_box(&drawables[i].bound) else {
+            continue;
+        };
+        if rendered.visible_pixels[i] < MIN_VISIBLE_PX {
+            continue;
+        }
+        cands.push(Candidate {
+            label: label(
+                a.id.clone(),
+                category(a.class),
+                describe_actor(a),
+                relative_position(rel, vel, in_corridor),
+                b,
+                &cam,
+            ),
+            screen,
+            ahead: rel.x > EGO_FRONT,
+        });
+    }
+    let mut ego_light = None;
+    if let Some(&(s_stop, group)) = world
+        .ego
+        .stops
+        .iter()
+        .find(|(s, _)| *s > e0.s + EGO_FRONT - 0.5)
+    {
+        let state = world.plan.state(group, 0.0);
+        ego_light = Some(state);
+        let li = world.map.lights.iter().position(|l| l.arm == 0);
+        if let Some(li) = li {
+            let head: Box3 = signal_head_box(&world.map.lights[li]);
+            let di = world.actors.len() + li;
+            if let Some(b) = cam
+                .image_box(&head)
+                .filter(|_| rendered.visible_pixels[di] >= MIN_VISIBLE_PX / 3)
+            {
+                let d = s_stop - e0.s - EGO_FRONT;
+                let rel = ego.relative(Pose::new(
+                    world.map.lights[li].head.x,
+                    world.map.lights[li].head.y,
+                    0.0,
+                ));
+                cands.push(Candidate {
+                    label: label(
+                        world.map.lights[li].id.clone(),
+                        FocusCategory::TrafficLight,
+                        describe_light(state),
+                        format!(
+                            "over the ego lane at the stop line, {:.0} m away",
+                            rel.x.hypot(rel.y).max(d)
+                        ),
+                        b,
+                        &cam,
+                    ),
+                    screen: screen_light(state, d),
+                    ahead: true,
+                });
+            }
+        }
+    }
+    // 2. Focus: flagged, ahead, highest risk.
+    let focus = cands
+        .iter()
+        .filter(|c| c.ahead && c.screen.rule.is_some())
+        .max_by(|a, b| a.screen.risk.total_cmp(&b.screen.risk))
+        .map(|c| FocusLabel {
+            object: c.label.clone(),
+            rule: c.screen.rule.unwrap_or("ttc").to_string(),
+            risk: c.screen.risk,
+            ttc_s: c.screen.ttc,
+            safety_field: c.screen.field,
+        });
+    // 3. Warm-up objects: the most risky visible ones ahead.
+    let mut ranked: Vec<&Candidate> = cands.iter().filter(|c| c.ahead).collect();
+    ranked.sort_by(|a, b| b.screen.risk.total_cmp(&a.screen.risk));
+    let objects: Vec<ObjectLabel> = ranked
+        .iter()
+        .take(MAX_OBJECTS)
+        .map(|c| c.label.clone())
+        .collect();
+    // 4. Gaze map: relevant objects weighted by risk, plus the road ahead.
+    let mut blobs: Vec<Blob> = ranked
+        .iter()
+        .filter(|c| c.screen.risk >= 0.2)
+        .map(|c| {
+            let [u0, v0, u1, v1] = c.label.image_box;
+            Blob {
+                u: (u0 + u1) / 2.0,
+                v: (v0 + v1) / 2.0,
+                sigma: object_sigma(u1 - u0, v1 - v0, cam.width),
+                weight: c.screen.risk,
+            }
+        })
+        .collect();
+    let ahead = world.ego.route.point_at(e0.s + 30.0);
+    let c_ahead = cam.to_camera((ahead.x, ahead.y, 0.8));
+    if c_ahead.z > 1.0 {
+        let (u, v) = cam.project(c_ahead);
+        blobs.push(Blob {
+            u,
+            v,
+            sigma: 0.06 * cam.width as f64,
+            weight: ROAD_PRIOR,
+        });
+    }
+    let gaze = gaze_map(cam.width, cam.height, &blobs);
+    // 5. Planning targets.
+    let future: Vec<Waypoint> = (1..=8)
+        .map(|k| {
+            let p = ego.relative(sim.ego[T0_INDEX + 5 * k].pose);
+            Waypoint::new(p.x, p.y, p.heading)
+        })
+        .collect();
+    let history: Vec<HistoryPose> = [15usize, 10, 5, 0]
+        .iter()
+        .map(|&d| {
+            let p = ego.relative(sim.ego[T0_INDEX - d].pose);
+            HistoryPose {
+                t: sim.times[T0_INDEX - d],
+                x: p.x,
+                y: p.y,
+                heading: p.heading,
+            }
+        })
+        .collect();
+    let command = command_of(&world, &sim);
+    let closed = pdm_closed(&world, &sim);
+    let log_name = format!("world-{seed:010}");
+    // 10 s apart per seed (modulo 1e9 seeds, so that any u64 seed fits an i64 of µs).
+    let timestamp_us = 1_600_000_000_000_000 + (seed % 1_000_000_000) as i64 * 10_000_000;
+    let pdm = pdm_scene(&world, &sim, &closed, &token, &log_name, timestamp_us);
+    let (cx, cy) = cam.principal();
+    let description = scene_text(&world, ego_light);
+    let answer = match &focus {
+        Some(f) => {
+            let why = match f.rule.as_str() {
+                "traffic_light" => "obey the signal at the stop line",
+                "ttc" => "avoid a collision on its current course",
+                _ => "keep a safe distance from it",
+            };
+            format!("Number of regions: 2. Region 1: the {} {}. Reason 1: To {why}. Region 2: the road ahead. Reason 2: To keep the lane.", f.object.description, f.object.relative_position)
+        }
+        None => "Number of regions: 1. Region 1: the road ahead. Reason 1: To keep the lane and watch for hazards.".to_string(),
+    };
+    let sample = PlanningSample {
+        token: token.clone(),
+        log_name,
+        timestamp_us,
+        image: focusdrive_data::layout::image_rel_path(&token, "png"),
+        image_width: cam.width,
+        image_height: cam.height,
+        intrinsics: Some(Intrinsics {
+            focal: cam.focal,
+            cx,
+            cy,
+        }),
+        driving_command: command.one_hot(),
+        ego: EgoStatus {
+            vx: e0.v,
+            vy: 0.0,
+            ax: e0.a,
+            ay: e0.lat_acc,
+        },
+        history,
+        meta_action: MetaAction::from_future(&future).ok(),
+        future,
+        focus,
+        objects,
+    };
+    WorldScene {
+        world,
+        sim,
+        image: rendered.image,
+        gaze,
+        sample,
+        pdm,
+        description,
+        answer,
+    }
+}
