@@ -165,18 +165,56 @@ fn borji_thresholds() -> [f32; 9] {
     std::array::from_fn(|j| ((j + 1) as f64 / 10.0) as f32)
 }
 
-/// `table[p]` rearranged into the order of the drawn integers: entry `k` is the
-/// value at the pixel the reference reads for `k`, row `(k mod H) − 1` (Python wraps
-/// −1 to the last row) and column `⌊k / H⌋`.
-fn in_draw_order(table: &[u8], width: usize, height: usize) -> Vec<u8> {
-    let mut out = Vec::with_capacity(table.len());
-    for col in 0..width {
-        out.push(table[(height - 1) * width + col]);
-        for row in 0..height - 1 {
-            out.push(table[row * width + col]);
+/// The pixel the reference reads for a drawn integer `k`: row `(k mod H) − 1`
+/// (Python wraps −1 to the last row) and column `⌊k / H⌋`, i.e. a bijection onto
+/// the pixels. Shifts and masks when H is a power of two (256 for W3DA maps).
+#[derive(Debug, Clone, Copy)]
+struct DrawToPixel {
+    width: usize,
+    height: usize,
+    /// `log2(height)` when the height is a power of two.
+    shift: Option<u32>,
+}
+
+impl DrawToPixel {
+    /// `table` (row-major, one entry per pixel) rearranged into draw order: entry
+    /// `k` is the entry of `self.pixel(k)`. A tiled transpose, so that both sides
+    /// stay in cache.
+    fn reorder(&self, table: &[u8]) -> Vec<u8> {
+        const TILE: usize = 16;
+        let (w, h) = (self.width, self.height);
+        let mut out = vec![0u8; w * h];
+        for c0 in (0..w).step_by(TILE) {
+            for r0 in (0..h).step_by(TILE) {
+                for c in c0..(c0 + TILE).min(w) {
+                    for r in r0..(r0 + TILE).min(h) {
+                        let row = if r == 0 { h - 1 } else { r - 1 };
+                        out[c * h + r] = table[row * w + c];
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn new(width: usize, height: usize) -> Self {
+        let shift = height.is_power_of_two().then(|| height.trailing_zeros());
+        Self {
+            width,
+            height,
+            shift,
         }
     }
-    out
+
+    #[inline(always)]
+    fn pixel(&self, k: usize) -> usize {
+        let (r, col) = match self.shift {
+            Some(sh) => (k & (self.height - 1), k >> sh),
+            None => (k % self.height, k / self.height),
+        };
+        let row = if r == 0 { self.height - 1 } else { r - 1 };
+        row * self.width + col
+    }
 }
 
 /// How AUC-Borji orders and compares its ROC points.
@@ -248,24 +286,24 @@ pub fn auc_borji_run(
         BorjiFlavour::Mit => (0..=10).map(|j| j as f64 * 0.1).collect(),
     };
     let levels = thresholds.len();
-    let mut fp_passes = vec![0u8; n];
-    for &t in &thresholds {
+    let benchmark_t = borji_thresholds();
+    let mit_t: [f64; 11] = std::array::from_fn(|j| j as f64 * 0.1);
+    // How many thresholds a value passes with the FP compare. LLada: float32 `>`
+    // against float32(t), exactly as the reference; MIT: float64 `≥`. Fixed-size
+    // arrays, so the count unrolls.
+    let fp_bin = |v: f32| -> u8 {
         match flavour {
-            // float32 compare against float32(t), exactly as the reference.
-            BorjiFlavour::Benchmark => {
-                let t = t as f32;
-                for (c, &v) in fp_passes.iter_mut().zip(&inp.s) {
-                    *c += (v > t) as u8;
-                }
-            }
-            BorjiFlavour::Mit => {
-                for (c, &v) in fp_passes.iter_mut().zip(&inp.s) {
-                    *c += (v as f64 >= t) as u8;
-                }
-            }
+            BorjiFlavour::Benchmark => benchmark_t.iter().map(|&t| (v > t) as u8).sum(),
+            BorjiFlavour::Mit => mit_t.iter().map(|&t| (v as f64 >= t) as u8).sum(),
         }
-    }
-    let bin = in_draw_order(&fp_passes, w, h);
+    };
+    let to_pixel = DrawToPixel::new(w, h);
+    // With many draws a bin table in draw order pays off; with few, classify each
+    // draw where it lands.
+    let table: Option<Vec<u8>> = (nfix * splits >= n / 4).then(|| {
+        let by_pixel: Vec<u8> = inp.s.iter().map(|&v| fp_bin(v)).collect();
+        to_pixel.reorder(&by_pixel)
+    });
     let mut fix_hist = vec![0usize; levels + 1];
     for (&v, _) in inp.s.iter().zip(&inp.fixated).filter(|(_, &f)| f) {
         fix_hist[thresholds.iter().filter(|&&t| v as f64 >= t).count()] += 1;
@@ -284,16 +322,23 @@ pub fn auc_borji_run(
         // Four interleaved histograms keep consecutive increments of the same bin
         // from waiting on each other.
         let mut partial = [[0u32; 16]; 4];
-        rng.draw_blocks(n as u64, nfix, |block| {
-            let quads = block.chunks_exact(4);
-            let rest = quads.remainder();
-            for q in quads {
-                for l in 0..4 {
-                    partial[l][(bin[q[l] as usize] & 15) as usize] += 1;
+        rng.draw_blocks(n as u64, nfix, |block| match &table {
+            Some(bin) => {
+                let quads = block.chunks_exact(4);
+                let rest = quads.remainder();
+                for q in quads {
+                    for l in 0..4 {
+                        partial[l][(bin[q[l] as usize] & 15) as usize] += 1;
+                    }
+                }
+                for &k in rest {
+                    partial[0][(bin[k as usize] & 15) as usize] += 1;
                 }
             }
-            for &k in rest {
-                partial[0][(bin[k as usize] & 15) as usize] += 1;
+            None => {
+                for &k in block {
+                    partial[0][(fp_bin(inp.s[to_pixel.pixel(k as usize)]) & 15) as usize] += 1;
+                }
             }
         });
         let hist: Vec<usize> = (0..16)
