@@ -68,13 +68,3 @@ fn unreadable_files_name_the_path() {
         "{missing}"
     );
 }
-
-fn tempfile_dir() -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "focusdrive-metrics-io-{}-{:?}",
-        std::process::id(),
-        std::thread::current().id()
-    ));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
