@@ -5,8 +5,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use focusdrive_metrics::{
-    auc_borji, auc_judd, evaluate_all, evaluate_pair, min_max_normalise, read_map, AucInputs,
-    BorjiFlavour, GazeMap, MetricOptions, NumpyLegacyRng,
+    auc_borji, auc_judd, evaluate_all, evaluate_pair, read_map, AucInputs, BorjiFlavour, GazeMap,
+    MetricOptions, NumpyLegacyRng,
 };
 use std::path::PathBuf;
 
