@@ -32,6 +32,8 @@ enum Command {
     /// NAVSIM PDM scorer (PDMS v1.1, EPDMS v2) and reference agents.
     #[command(subcommand)]
     Pdm(commands::pdm::PdmCommand),
+    /// Chat with a Qwen3-VL checkpoint about one image.
+    Chat(commands::chat::ChatArgs),
     /// The embedded synthetic driving world: generate data, show a scene.
     #[command(subcommand)]
     World(commands::world::WorldCommand),
@@ -56,6 +58,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Eval(cmd) => commands::eval::run(cmd),
         Command::Pdm(cmd) => commands::pdm::run(cmd),
+        Command::Chat(args) => commands::chat::run(args),
         Command::World(cmd) => commands::world::run(cmd),
     };
     match result {

@@ -1,0 +1,34 @@
+//! FocusDrive's vision-language model: Qwen3-VL on candle, matching transformers and trainable.
+//!
+//! Reference: `../shared/spec/qwen3vl-padt.md` §1–5 (Qwen3-VL-2B-Instruct as implemented by
+//! Hugging Face transformers `modeling_qwen3_vl.py` and the Qwen2-VL image processor).
+//!
+//! Overview ([`qwen3vl`]):
+//! - [`qwen3vl::Checkpoint`] loads an HF checkpoint directory as it is (config, single or
+//!   sharded safetensors in f32 or bf16, tokenizer, processor and generation configs).
+//! - [`qwen3vl::ImageProcessor`] does smart_resize, the antialiased bicubic resize and the
+//!   patch flattening; [`qwen3vl::ChatTokenizer`] renders the one-image chat prompt.
+//! - [`qwen3vl::Qwen3Vl`] is the model: `encode_images` (vision tower, deepstack),
+//!   `forward` (final hidden states for every position, image scatter, embedding overrides,
+//!   MRoPE, KV cache) and `logits` (tied head). All of it is differentiable.
+//! - [`qwen3vl::generate`] runs prefill and incremental decode, greedy or sampled.
+//!
+//! # Example
+//! ```no_run
+//! use focusdrive_model::qwen3vl::{generate, Checkpoint, LoadOptions, SamplingParams};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let ckpt = Checkpoint::load("Qwen3-VL-2B-Instruct".as_ref(), &LoadOptions::default())?;
+//! let image = image::open("front.png")?.to_rgb8();
+//! let processed = ckpt.processor.process(&image)?;
+//! let pixels = ckpt.processor.pixel_values(&processed.levels, ckpt.model.device())?;
+//! let merge = ckpt.model.config().vision_config.spatial_merge_size;
+//! let ids = ckpt.tokenizer.chat_ids("Describe the scene.", processed.grid.merged_tokens(merge))?;
+//! let params = SamplingParams::greedy(32, ckpt.tokenizer.default_stop_ids());
+//! let out = generate(&ckpt.model, &ids, Some((&pixels, &[processed.grid])), &params, false, |_| Ok(()))?;
+//! let ids: Vec<u32> = out.tokens.iter().map(|t| t.id).collect();
+//! println!("{}", ckpt.tokenizer.decode(&ids)?);
+//! # Ok(()) }
+//! ```
+#![deny(missing_docs)]
+
+pub mod qwen3vl;

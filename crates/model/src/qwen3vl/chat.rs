@@ -1,0 +1,118 @@
+//! Tokenizer and chat rendering for one user turn with one image (spec §5).
+//!
+//! What it is: `tokenizer.json` through the `tokenizers` crate (pure-Rust regex back end), the
+//! Qwen3-VL Instruct template for `[image, text]` user content with the generation prompt and
+//! no system turn, and the expansion of `<|image_pad|>` to the image's merged-token count
+//! (as `Qwen3VLProcessor.replace_image_token` does before tokenising).
+//! What it is not: a Jinja engine — multi-turn, system and tool messages are not rendered.
+
+use super::config::Config;
+use super::error::{Qwen3VlError, Result};
+use std::path::Path;
+use tokenizers::Tokenizer;
+
+/// `<|image_pad|>`, the placeholder the processor expands.
+pub const IMAGE_PAD: &str = "<|image_pad|>";
+
+/// The template text for one user turn `[image, text]` and the generation prompt.
+pub fn render_user_image_turn(prompt: &str) -> String {
+    format!(
+        "<|im_start|>user\n<|vision_start|>{IMAGE_PAD}<|vision_end|>{prompt}<|im_end|>\n<|im_start|>assistant\n"
+    )
+}
+
+/// The tokenizer of a checkpoint plus the ids the model needs.
+#[derive(Clone)]
+pub struct ChatTokenizer {
+    tok: Tokenizer,
+    /// `<|image_pad|>` id (from config.json).
+    pub image_token_id: u32,
+    /// `<|im_end|>` id when the tokenizer has it.
+    pub im_end_id: Option<u32>,
+    /// `<|endoftext|>` id when the tokenizer has it.
+    pub endoftext_id: Option<u32>,
+}
+
+impl std::fmt::Debug for ChatTokenizer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ChatTokenizer")
+            .field("vocab", &self.tok.get_vocab_size(true))
+            .field("image_token_id", &self.image_token_id)
+            .finish()
+    }
+}
+
+impl ChatTokenizer {
+    /// Loads `tokenizer.json` and checks that its `<|image_pad|>` is the config's image token.
+    pub fn from_dir(dir: &Path, cfg: &Config) -> Result<Self> {
+        let path = dir.join("tokenizer.json");
+        if !path.exists() {
+            return Err(Qwen3VlError::Missing {
+                dir: dir.to_path_buf(),
+                what: "tokenizer.json".into(),
+            });
+        }
+        let tok = Tokenizer::from_file(&path).map_err(|e| Qwen3VlError::Tokenizer {
+            context: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        match tok.token_to_id(IMAGE_PAD) {
+            Some(id) if id == cfg.image_token_id => {}
+            other => {
+                return Err(Qwen3VlError::Tokenizer {
+                    context: path.display().to_string(),
+                    message: format!(
+                        "`{IMAGE_PAD}` has id {other:?}, but config.json image_token_id is {}",
+                        cfg.image_token_id
+                    ),
+                })
+            }
+        }
+        Ok(Self {
+            image_token_id: cfg.image_token_id,
+            im_end_id: tok.token_to_id("<|im_end|>"),
+            endoftext_id: tok.token_to_id("<|endoftext|>"),
+            tok,
+        })
+    }
+
+    /// Tokenises text as the HF tokenizer does by default (`add_special_tokens = true`).
+    pub fn encode(&self, text: &str) -> Result<Vec<u32>> {
+        let enc = self
+            .tok
+            .encode(text, true)
+            .map_err(|e| Qwen3VlError::Tokenizer {
+                context: "encode".into(),
+                message: e.to_string(),
+            })?;
+        Ok(enc.get_ids().to_vec())
+    }
+
+    /// The prompt ids for one image of `n_image_tokens` merged tokens followed by `prompt`.
+    pub fn chat_ids(&self, prompt: &str, n_image_tokens: usize) -> Result<Vec<u32>> {
+        let text = render_user_image_turn(prompt).replacen(
+            IMAGE_PAD,
+            &IMAGE_PAD.repeat(n_image_tokens),
+            1,
+        );
+        self.encode(&text)
+    }
+
+    /// Decodes ids, keeping special tokens (so `<|im_end|>` is visible).
+    pub fn decode(&self, ids: &[u32]) -> Result<String> {
+        self.tok
+            .decode(ids, false)
+            .map_err(|e| Qwen3VlError::Tokenizer {
+                context: "decode".into(),
+                message: e.to_string(),
+            })
+    }
+
+    /// Default stop ids: `<|im_end|>` and `<|endoftext|>` when present.
+    pub fn default_stop_ids(&self) -> Vec<u32> {
+        self.im_end_id
+            .into_iter()
+            .chain(self.endoftext_id)
+            .collect()
+    }
+}

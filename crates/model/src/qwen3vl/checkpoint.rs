@@ -1,0 +1,180 @@
+//! Loading a Hugging Face Qwen3-VL checkpoint directory as it is.
+//!
+//! What it is: `config.json`, single or sharded safetensors (`model.safetensors` or
+//! `model.safetensors.index.json` + shards), bf16 or f32 storage converted to the requested
+//! dtype, the tied head, `tokenizer.json`, the image processor config
+//! (`preprocessor_config.json`, or `processor_config.json` as transformers ≥ 5 writes it) and
+//! `generation_config.json` when present. Each missing or unsupported piece is a clear error.
+//! What it is not: a downloader — nothing is fetched.
+
+use super::chat::ChatTokenizer;
+use super::config::{Config, GenerationConfig, PreprocessorConfig};
+use super::error::{Qwen3VlError, Result};
+use super::model::Qwen3Vl;
+use super::processor::ImageProcessor;
+use candle_core::{DType, Device};
+use candle_nn::VarBuilder;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// How to load a checkpoint.
+#[derive(Debug, Clone)]
+pub struct LoadOptions {
+    /// Activation and weight dtype (f32 by default; bf16 where candle supports it).
+    pub dtype: DType,
+    /// Where the weights live.
+    pub device: Device,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        Self {
+            dtype: DType::F32,
+            device: Device::Cpu,
+        }
+    }
+}
+
+/// A loaded checkpoint: model, tokenizer, processor and generation defaults.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    /// The checkpoint directory.
+    pub dir: PathBuf,
+    /// The model.
+    pub model: Qwen3Vl,
+    /// Tokenizer and chat template.
+    pub tokenizer: ChatTokenizer,
+    /// Image processor.
+    pub processor: ImageProcessor,
+    /// Generation defaults (empty when the file is absent).
+    pub generation: GenerationConfig,
+}
+
+fn read(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| Qwen3VlError::io(path, e))
+}
+
+/// The safetensors files of a checkpoint directory, from the index when there is one.
+pub fn safetensors_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let index = dir.join("model.safetensors.index.json");
+    if index.exists() {
+        let text = read(&index)?;
+        let v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| Qwen3VlError::json(&index, e))?;
+        let map = v
+            .get("weight_map")
+            .and_then(|m| m.as_object())
+            .ok_or_else(|| Qwen3VlError::Unsupported {
+                path: index.clone(),
+                field: "weight_map".into(),
+                message: "expected an object mapping tensor names to shard files".into(),
+            })?;
+        let mut files = BTreeSet::new();
+        for (name, file) in map {
+            let file = file.as_str().ok_or_else(|| Qwen3VlError::Unsupported {
+                path: index.clone(),
+                field: format!("weight_map.{name}"),
+                message: format!("expected a file name, got {file}"),
+            })?;
+            files.insert(file.to_string());
+        }
+        let files: Vec<PathBuf> = files.into_iter().map(|f| dir.join(f)).collect();
+        if let Some(missing) = files.iter().find(|f| !f.exists()) {
+            return Err(Qwen3VlError::Missing {
+                dir: dir.to_path_buf(),
+                what: format!(
+                    "shard {} named by model.safetensors.index.json",
+                    missing.display()
+                ),
+            });
+        }
+        return Ok(files);
+    }
+    let single = dir.join("model.safetensors");
+    if single.exists() {
+        return Ok(vec![single]);
+    }
+    Err(Qwen3VlError::Missing {
+        dir: dir.to_path_buf(),
+        what: "weights: expected model.safetensors or model.safetensors.index.json with its shards"
+            .into(),
+    })
+}
+
+/// Reads `config.json` of a checkpoint directory.
+pub fn load_config(dir: &Path) -> Result<Config> {
+    let path = dir.join("config.json");
+    if !path.exists() {
+        return Err(Qwen3VlError::Missing {
+            dir: dir.to_path_buf(),
+            what: "config.json".into(),
+        });
+    }
+    Config::from_file(&path)
+}
+
+/// Reads the image processor config (`preprocessor_config.json` or `processor_config.json`).
+pub fn load_preprocessor(dir: &Path) -> Result<PreprocessorConfig> {
+    for name in ["preprocessor_config.json", "processor_config.json"] {
+        let path = dir.join(name);
+        if path.exists() {
+            return PreprocessorConfig::from_json(&read(&path)?, &path);
+        }
+    }
+    Err(Qwen3VlError::Missing {
+        dir: dir.to_path_buf(),
+        what: "preprocessor_config.json (or processor_config.json with an `image_processor` entry)"
+            .into(),
+    })
+}
+
+/// Builds the model from the directory's safetensors.
+pub fn load_model(dir: &Path, cfg: &Config, opts: &LoadOptions) -> Result<Qwen3Vl> {
+    let files = safetensors_files(dir)?;
+    // SAFETY: the files are memory-mapped read-only; they must not be modified while loaded,
+    // which is the contract of every safetensors mmap loader.
+    let vb = unsafe { VarBuilder::from_mmaped_safetensors(&files, opts.dtype, &opts.device)? };
+    for name in [
+        "model.language_model.embed_tokens.weight",
+        "model.visual.patch_embed.proj.weight",
+    ] {
+        if !vb.contains_tensor(name) {
+            return Err(Qwen3VlError::Missing {
+                dir: dir.to_path_buf(),
+                what: format!(
+                    "tensor `{name}` (expected the transformers ≥ 4.57 Qwen3-VL layout `model.visual.*`, `model.language_model.*`)"
+                ),
+            });
+        }
+    }
+    if !cfg.tied() && !vb.contains_tensor("lm_head.weight") {
+        return Err(Qwen3VlError::Missing {
+            dir: dir.to_path_buf(),
+            what: "tensor `lm_head.weight` (tie_word_embeddings is false)".into(),
+        });
+    }
+    Qwen3Vl::new(cfg, vb)
+}
+
+impl Checkpoint {
+    /// Loads everything a checkpoint directory holds.
+    pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Self> {
+        let cfg = load_config(dir)?;
+        let processor = ImageProcessor::new(load_preprocessor(dir)?);
+        let tokenizer = ChatTokenizer::from_dir(dir, &cfg)?;
+        let gen_path = dir.join("generation_config.json");
+        let generation = if gen_path.exists() {
+            GenerationConfig::from_json(&read(&gen_path)?, &gen_path)?
+        } else {
+            GenerationConfig::default()
+        };
+        let model = load_model(dir, &cfg, opts)?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            model,
+            tokenizer,
+            processor,
+            generation,
+        })
+    }
+}

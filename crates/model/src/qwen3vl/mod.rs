@@ -1,0 +1,40 @@
+//! Qwen3-VL on candle, written to match Hugging Face transformers numerically and to train.
+//!
+//! Reference: `transformers/models/qwen3_vl/modeling_qwen3_vl.py` and
+//! `qwen2_vl/image_processing_qwen2_vl.py` (transformers 5.x, same math as 4.57), as
+//! summarised in `../shared/spec/qwen3vl-padt.md` §1–5.
+//!
+//! Read bottom-up: [`config`] → [`processor`] (with [`resize`]) → [`ops`] → [`rope`] →
+//! [`vision`] → [`text`] → [`model`] → [`generate`]; [`checkpoint`] and [`chat`] load a
+//! checkpoint directory and render the prompt.
+//!
+//! Dimension letters used in shape comments across the module: B batch, L positions,
+//! S cached + new positions, D text width, H/K query/key-value heads, d head width,
+//! N_p image patches, N merged image tokens (N_p / merge²), D_v vision width, V vocabulary rows.
+
+pub mod chat;
+pub mod checkpoint;
+pub mod config;
+pub mod error;
+mod fast;
+pub mod generate;
+pub mod model;
+pub mod ops;
+pub mod processor;
+pub mod resize;
+pub mod rope;
+pub mod text;
+pub mod vision;
+
+/// candle types that appear in this module's API.
+pub use candle_core::{DType, Device, Tensor};
+pub use chat::ChatTokenizer;
+pub use checkpoint::{Checkpoint, LoadOptions};
+pub use config::{Config, GenerationConfig, PreprocessorConfig};
+pub use error::{Qwen3VlError, Result};
+pub use generate::{generate, GeneratedToken, Generation, SamplingParams};
+pub use model::{EmbedOverride, ForwardInput, ForwardOutput, Qwen3Vl};
+pub use processor::{GridThw, ImageProcessor, ProcessedImage};
+pub use rope::MropePositions;
+pub use text::KvCache;
+pub use vision::VisionOutput;
