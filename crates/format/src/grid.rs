@@ -28,7 +28,9 @@ pub const MIN_PIXELS: u64 = 65_536;
 /// `preprocessor_config.json` `size.longest_edge` (a pixel count: max_pixels).
 pub const MAX_PIXELS: u64 = 16_777_216;
 
-/// `smart_resize(height, width)`: the processed (height, width), multiples of `factor`.
+/// `smart_resize(height, width)`: the processed (height, width), multiples of `factor`,
+/// as the installed transformers 5.x computes it (the one implementation in the
+/// workspace; the model's image processor calls it too).
 pub fn smart_resize(
     height: u32,
     width: u32,
@@ -41,10 +43,8 @@ pub fn smart_resize(
         height,
         reason,
     };
-    if height < factor || width < factor {
-        return Err(err(
-            "height and width must be at least the merged patch factor (32 px)",
-        ));
+    if height == 0 || width == 0 {
+        return Err(err("image is empty"));
     }
     let (h, w, f) = (height as f64, width as f64, factor as f64);
     if h.max(w) / h.min(w) > 200.0 {
@@ -62,6 +62,13 @@ pub fn smart_resize(
         let beta = (min_pixels as f64 / (h * w)).sqrt();
         h_bar = (h * beta / f).ceil() * f;
         w_bar = (w * beta / f).ceil() * f;
+    }
+    // transformers 5.x accepts images under one block and clamps; only a result that
+    // is still under one block (min_pixels too small) cannot be patched.
+    if h_bar < f || w_bar < f {
+        return Err(err(
+            "resizes below one 32-pixel block; raise min_pixels (size.shortest_edge)",
+        ));
     }
     Ok((h_bar as u32, w_bar as u32))
 }
@@ -251,8 +258,17 @@ mod tests {
     }
 
     #[test]
-    fn rejects_tiny_and_thin() {
-        assert!(PatchGrid::for_image(31, 100).is_err());
+    fn upscales_tiny_images_and_rejects_thin_ones() {
+        // transformers 5.x: an image under one block is scaled up to min_pixels…
+        let g = PatchGrid::for_image(31, 100).unwrap();
+        assert!(
+            g.rows >= 1
+                && g.cols >= 1
+                && g.resized_width as u64 * g.resized_height as u64 >= MIN_PIXELS
+        );
+        // …unless min_pixels is too small to reach one block.
+        assert!(smart_resize(10, 10, FACTOR, 0, MAX_PIXELS).is_err());
         assert!(PatchGrid::for_image(32 * 201, 32).is_err());
+        assert!(smart_resize(0, 64, FACTOR, MIN_PIXELS, MAX_PIXELS).is_err());
     }
 }

@@ -39,7 +39,8 @@ impl GridThw {
     }
 }
 
-/// `smart_resize` (factor = patch·merge): the resized `(height, width)` in pixels.
+/// `smart_resize` (factor = patch·merge): the resized `(height, width)` in pixels,
+/// computed by [`focusdrive_format::grid::smart_resize`].
 pub fn smart_resize(
     height: usize,
     width: usize,
@@ -47,39 +48,19 @@ pub fn smart_resize(
     min_pixels: u64,
     max_pixels: u64,
 ) -> Result<(usize, usize)> {
-    let err = |message: String| Qwen3VlError::Image {
+    let as_u32 = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
+    focusdrive_format::grid::smart_resize(
+        as_u32(height),
+        as_u32(width),
+        as_u32(factor),
+        min_pixels,
+        max_pixels,
+    )
+    .map(|(h, w)| (h as usize, w as usize))
+    .map_err(|e| Qwen3VlError::Image {
         context: format!("{width}×{height}"),
-        message,
-    };
-    if height == 0 || width == 0 {
-        return Err(err("image is empty".into()));
-    }
-    let (h, w, f) = (height as f64, width as f64, factor as f64);
-    if h.max(w) / h.min(w) > 200.0 {
-        return Err(err(format!(
-            "absolute aspect ratio must be smaller than 200, got {}",
-            h.max(w) / h.min(w)
-        )));
-    }
-    // Python `round` is half-to-even.
-    let mut h_bar = (h / f).round_ties_even() * f;
-    let mut w_bar = (w / f).round_ties_even() * f;
-    if h_bar * w_bar > max_pixels as f64 {
-        let beta = (h * w / max_pixels as f64).sqrt();
-        // Keep this exact division order: h / beta / factor.
-        h_bar = f.max((h / beta / f).floor() * f);
-        w_bar = f.max((w / beta / f).floor() * f);
-    } else if h_bar * w_bar < min_pixels as f64 {
-        let beta = (min_pixels as f64 / (h * w)).sqrt();
-        h_bar = (h * beta / f).ceil() * f;
-        w_bar = (w * beta / f).ceil() * f;
-    }
-    if h_bar < f || w_bar < f {
-        return Err(err(format!(
-            "resizes to {w_bar}×{h_bar}, below one {factor}-pixel block; raise min_pixels (size.shortest_edge)"
-        )));
-    }
-    Ok((h_bar as usize, w_bar as usize))
+        message: e.to_string(),
+    })
 }
 
 /// One processed image.
