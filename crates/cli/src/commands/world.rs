@@ -97,6 +97,16 @@ fn generate(a: GenerateArgs) -> Result<()> {
     if a.scenes == 0 {
         bail!("--scenes must be at least 1");
     }
+    // A camera image smaller than one merged patch block (32 px) has no patch cell
+    // for a focus to point at.
+    let block = focusdrive_format::grid::FACTOR;
+    if a.width < block || a.height < block {
+        bail!(
+            "--width {} --height {}: the camera image must be at least {block} px on each side (one merged patch block)",
+            a.width,
+            a.height
+        );
+    }
     PatchGrid::for_image(a.width, a.height)
         .with_context(|| format!("--width {} --height {}", a.width, a.height))?;
     let opts = SceneOptions {
