@@ -137,20 +137,11 @@ pub fn columns(version: Version) -> &'static [&'static str] {
 }
 
 fn value_of(r: &ScoreResult, col: &str) -> Option<f64> {
-    let s = &r.scores;
-    Some(match col {
-        "nc" => s.nc,
-        "dac" => s.dac,
-        "ddc" => s.ddc,
-        "tlc" => s.tlc,
-        "ep" => s.ep,
-        "ttc" => s.ttc,
-        "lk" => s.lk,
-        "hc" | "comfort" => s.comfort,
-        "ec" => return r.ec,
-        "pdms" | "epdms" => r.score,
-        _ => return None,
-    })
+    match col {
+        "ec" => r.ec,
+        "pdms" | "epdms" => Some(r.score),
+        _ => r.scores.get(col),
+    }
 }
 
 /// The JSON result line of one row: `token`, `valid`, then the version's columns (`null` when

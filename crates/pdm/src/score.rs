@@ -102,6 +102,22 @@ pub struct SubScores {
 }
 
 impl SubScores {
+    /// A sub-score by its NAVSIM column name (`hc` and `comfort` both name the comfort
+    /// term); `None` for any other name.
+    pub fn get(&self, column: &str) -> Option<f64> {
+        Some(match column {
+            "nc" => self.nc,
+            "dac" => self.dac,
+            "ddc" => self.ddc,
+            "tlc" => self.tlc,
+            "ep" => self.ep,
+            "ttc" => self.ttc,
+            "lk" => self.lk,
+            "hc" | "comfort" => self.comfort,
+            _ => return None,
+        })
+    }
+
     /// The multiplier product (v1: NC·DAC; v2: NC·DAC·DDC·TLC).
     pub fn multiplier(&self, version: Version) -> f64 {
         match version {

@@ -115,17 +115,7 @@ fn num(v: &Value) -> f64 {
 }
 
 fn v2_value(s: &SubScores, name: &str) -> f64 {
-    match name {
-        "nc" => s.nc,
-        "dac" => s.dac,
-        "ddc" => s.ddc,
-        "tlc" => s.tlc,
-        "ep" => s.ep,
-        "ttc" => s.ttc,
-        "lk" => s.lk,
-        "hc" | "comfort" => s.comfort,
-        _ => f64::NAN,
-    }
+    s.get(name).unwrap_or(f64::NAN)
 }
 
 /// Compares every single-frame case; returns the list of mismatches.
