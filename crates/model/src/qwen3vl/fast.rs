@@ -449,6 +449,17 @@ mod tests {
             .unwrap()
     }
 
+    /// Max difference between the input gradients of `fast` and `slow` (both functions
+    /// of `x`) under the same random upstream gradient.
+    fn grad_diff(x: &Var, fast: &Tensor, slow: &Tensor) -> f32 {
+        let w = Tensor::randn(0f32, 1.0, fast.shape(), fast.device()).unwrap();
+        let grad = |y: &Tensor| {
+            let g = (y * &w).unwrap().sum_all().unwrap().backward().unwrap();
+            g.get(x).unwrap().clone()
+        };
+        max_diff(&grad(fast), &grad(slow))
+    }
+
     #[test]
     fn gelu_matches_candle_forward_and_backward() {
         let x =
@@ -456,10 +467,7 @@ mod tests {
         let fast = x.as_tensor().apply_op1(GeluTanh).unwrap();
         let slow = x.as_tensor().gelu().unwrap();
         assert!(max_diff(&fast, &slow) < 1e-6);
-        let w = Tensor::randn(0f32, 1.0, (7, 33), &Device::Cpu).unwrap();
-        let gf = (fast * &w).unwrap().sum_all().unwrap().backward().unwrap();
-        let gs = (slow * &w).unwrap().sum_all().unwrap().backward().unwrap();
-        assert!(max_diff(gf.get(&x).unwrap(), gs.get(&x).unwrap()) < 1e-5);
+        assert!(grad_diff(&x, &fast, &slow) < 1e-5);
     }
 
     #[test]
@@ -472,10 +480,7 @@ mod tests {
         let (c, s) = (cos.unsqueeze(1).unwrap(), sin.unsqueeze(1).unwrap());
         let slow = crate::qwen3vl::ops::apply_rope(x.as_tensor(), &c, &s).unwrap();
         assert_eq!(max_diff(&fast, &slow), 0.0);
-        let w = Tensor::randn(0f32, 1.0, (6, 3, 8), dev).unwrap();
-        let gf = (fast * &w).unwrap().sum_all().unwrap().backward().unwrap();
-        let gs = (slow * &w).unwrap().sum_all().unwrap().backward().unwrap();
-        assert!(max_diff(gf.get(&x).unwrap(), gs.get(&x).unwrap()) < 1e-5);
+        assert!(grad_diff(&x, &fast, &slow) < 1e-5);
     }
 
     #[test]
@@ -514,10 +519,7 @@ mod tests {
         let fast = x.as_tensor().apply_op1(GeluErf).unwrap();
         let slow = x.as_tensor().gelu_erf().unwrap();
         assert!(max_diff(&fast, &slow) < 1e-6);
-        let w = Tensor::randn(0f32, 1.0, (9, 57), &Device::Cpu).unwrap();
-        let gf = (fast * &w).unwrap().sum_all().unwrap().backward().unwrap();
-        let gs = (slow * &w).unwrap().sum_all().unwrap().backward().unwrap();
-        assert!(max_diff(gf.get(&x).unwrap(), gs.get(&x).unwrap()) < 1e-5);
+        assert!(grad_diff(&x, &fast, &slow) < 1e-5);
     }
 
     #[test]
@@ -526,7 +528,6 @@ mod tests {
         let x =
             Var::from_tensor(&(Tensor::randn(0f32, 2.0, (5, 3, 45), dev).unwrap() + 0.7).unwrap())
                 .unwrap();
-        let w = Tensor::randn(0f32, 1.0, (5, 3, 45), dev).unwrap();
         for centre in [false, true] {
             let fast = x
                 .as_tensor()
@@ -543,9 +544,7 @@ mod tests {
                 .broadcast_div(&(var + 1e-6).unwrap().sqrt().unwrap())
                 .unwrap();
             assert!(max_diff(&fast, &slow) < 1e-5);
-            let gf = (fast * &w).unwrap().sum_all().unwrap().backward().unwrap();
-            let gs = (slow * &w).unwrap().sum_all().unwrap().backward().unwrap();
-            assert!(max_diff(gf.get(&x).unwrap(), gs.get(&x).unwrap()) < 1e-4);
+            assert!(grad_diff(&x, &fast, &slow) < 1e-4);
         }
     }
 
@@ -556,10 +555,7 @@ mod tests {
         let fast = x.as_tensor().apply_op1(Silu).unwrap();
         let slow = x.as_tensor().silu().unwrap();
         assert!(max_diff(&fast, &slow) < 1e-5);
-        let w = Tensor::randn(0f32, 1.0, (9, 31), &Device::Cpu).unwrap();
-        let gf = (fast * &w).unwrap().sum_all().unwrap().backward().unwrap();
-        let gs = (slow * &w).unwrap().sum_all().unwrap().backward().unwrap();
-        assert!(max_diff(gf.get(&x).unwrap(), gs.get(&x).unwrap()) < 1e-5);
+        assert!(grad_diff(&x, &fast, &slow) < 1e-5);
     }
 
     #[test]
@@ -571,10 +567,7 @@ mod tests {
             let scaled = (x.as_tensor() * f64::from(scale)).unwrap();
             let slow = candle_nn::ops::softmax(&scaled, D::Minus1).unwrap();
             assert!(max_diff(&fast, &slow) < 1e-6);
-            let w = Tensor::randn(0f32, 1.0, (2, 5, 17), &Device::Cpu).unwrap();
-            let gf = (fast * &w).unwrap().sum_all().unwrap().backward().unwrap();
-            let gs = (slow * &w).unwrap().sum_all().unwrap().backward().unwrap();
-            assert!(max_diff(gf.get(&x).unwrap(), gs.get(&x).unwrap()) < 1e-5);
+            assert!(grad_diff(&x, &fast, &slow) < 1e-5);
         }
     }
 }
