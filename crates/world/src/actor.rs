@@ -79,6 +79,12 @@ pub struct Colour {
     pub rgb: [u8; 3],
 }
 
+/// Clothing of pedestrians (described as "dark").
+pub const PEDESTRIAN_COLOUR: Colour = Colour {
+    name: "dark",
+    rgb: [60, 50, 70],
+};
+
 /// Body colours of vehicles.
 pub const VEHICLE_COLOURS: [Colour; 6] = [
     Colour {

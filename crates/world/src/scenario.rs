@@ -8,7 +8,7 @@
 //! ChaCha8 stream seeded with the scene seed, so a seed always gives the same scene.
 //! What it is not: the simulation ([`crate::sim`]) or the outputs ([`crate::scene`]).
 
-use crate::actor::{Actor, ActorClass, Behaviour, Colour, Idm, VEHICLE_COLOURS};
+use crate::actor::{Actor, ActorClass, Behaviour, Colour, Idm, PEDESTRIAN_COLOUR, VEHICLE_COLOURS};
 use crate::geometry::{boxes_overlap, Path, Pose, V2};
 use crate::lights::{LightGroup, SignalPlan};
 use crate::road::{intersection, open_road, ArmSpec, RoadMap, LANE_WIDTH};
@@ -358,10 +358,7 @@ fn open_scene(
         let speed = rng.gen_range(1.1..1.7);
         cast.push(
             ActorClass::Pedestrian,
-            Colour {
-                name: "dark",
-                rgb: [60, 50, 70],
-            },
+            PEDESTRIAN_COLOUR,
             Behaviour::Walk {
                 path,
                 s: 0.0,
@@ -526,10 +523,7 @@ fn intersection_scene(
         };
         cast.push(
             ActorClass::Pedestrian,
-            Colour {
-                name: "dark",
-                rgb: [60, 50, 70],
-            },
+            PEDESTRIAN_COLOUR,
             Behaviour::Walk {
                 path,
                 s,
