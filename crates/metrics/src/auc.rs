@@ -11,7 +11,7 @@
 
 use crate::distribution::FIXATION_THRESHOLD;
 use crate::mt19937::NumpyLegacyRng;
-use crate::numeric::{min_max, min_max_normalise, pairwise_sum, round4, trapz};
+use crate::numeric::{min_max, normalise_between, pairwise_sum, round4, trapz};
 use crate::GazeMap;
 
 /// A prediction prepared for both AUCs: `S = mm(P)` and the fixation mask of the GT.
@@ -39,7 +39,7 @@ impl AucInputs {
     pub fn new(pred: &GazeMap, gt: &GazeMap) -> Self {
         let (lo, hi) = min_max(pred.values());
         let range = hi - lo;
-        let s = min_max_normalise(pred.values());
+        let s = normalise_between(pred.values(), lo, hi);
         let fixated = fixations(gt.values());
         let nfix = fixated.iter().map(|&f| f as usize).sum();
         Self {
@@ -60,9 +60,9 @@ impl AucInputs {
 /// all-zero GT gives 0/0 = NaN and therefore no fixation).
 pub fn fixations(gt: &[f32]) -> Vec<bool> {
     let (lo, hi) = min_max(gt);
-    let range = hi - lo;
-    gt.iter()
-        .map(|&g| (g - lo) / range >= FIXATION_THRESHOLD)
+    normalise_between(gt, lo, hi)
+        .into_iter()
+        .map(|g| g >= FIXATION_THRESHOLD)
         .collect()
 }
 

@@ -92,6 +92,11 @@ pub fn min_max(values: &[f32]) -> (f32, f32) {
 /// no epsilon. A constant map becomes NaN everywhere (0/0).
 pub fn min_max_normalise(values: &[f32]) -> Vec<f32> {
     let (lo, hi) = min_max(values);
+    normalise_between(values, lo, hi)
+}
+
+/// `(v − lo) / (hi − lo)` in float32, for a `(lo, hi)` already taken by [`min_max`].
+pub fn normalise_between(values: &[f32], lo: f32, hi: f32) -> Vec<f32> {
     let range = hi - lo;
     values.iter().map(|&v| (v - lo) / range).collect()
 }
