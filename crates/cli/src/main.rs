@@ -37,6 +37,12 @@ enum Command {
     /// The embedded synthetic driving world: generate data, show a scene.
     #[command(subcommand)]
     World(commands::world::WorldCommand),
+    /// The FocusDrive gaze model: train, predict, evaluate.
+    #[command(subcommand)]
+    Gaze(commands::gaze::GazeCommand),
+    /// End to end on the synthetic world: data, a tiny gaze model trained on CPU, evaluation
+    /// against a centre-bias baseline, heatmap overlays and a report.
+    Demo(commands::demo::DemoArgs),
 }
 
 fn init_logging(filter: Option<&str>) {
@@ -60,6 +66,8 @@ fn main() -> ExitCode {
         Command::Pdm(cmd) => commands::pdm::run(cmd),
         Command::Chat(args) => commands::chat::run(args),
         Command::World(cmd) => commands::world::run(cmd),
+        Command::Gaze(cmd) => commands::gaze::run(cmd),
+        Command::Demo(args) => commands::demo::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -11,8 +11,13 @@
 //! JSON of each frame stem, and — a quirk kept from the loader — drops frames whose answer
 //! lacks the substring `Reason`, whose files are missing or whose question or answer is
 //! empty. The synthetic world writes PNG frames and maps (lossless, so metrics see exactly
-//! the generated map) and an extra `token` key, which the W3DA loader ignores.
-//! What it is not: a G-W3DA reader (its schema is unpublished).
+//! the generated map) and two extra keys, which the W3DA loader ignores: `token` (the planning
+//! sample) and `boxes` (image boxes of the annotated focus objects, px of the raw frame, the
+//! primary one first) — the stage-2 boxes that the gaze training samples its reference from
+//! (App. A.2.1). A record without boxes is still read; the gaze trainer then says how it
+//! picks the reference.
+//! What it is not: a G-W3DA reader (its schema is unpublished, spec §3.2): boxes of another
+//! source are accepted in the `boxes` key of each frame's JSON.
 
 use crate::error::DataError;
 use serde::{Deserialize, Serialize};
@@ -36,6 +41,9 @@ pub struct W3daRecord {
     /// Our addition: the planning token the frame comes from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub token: Option<String>,
+    /// Our addition: focus-object boxes `[u0, v0, u1, v1]`, px of the raw frame, primary first.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub boxes: Vec<[f64; 4]>,
 }
 
 /// Paths of one frame, relative to the root: (image, gaze map, json).
@@ -57,8 +65,18 @@ pub fn frame_paths(
 /// The scenario description of a question: the text before its question template (App. A.2.1),
 /// trimmed. A question without the template is returned whole.
 pub fn scene_from_question(question: &str) -> &str {
+    scene_before(question, QUESTION_TEMPLATE)
+}
+
+/// The text of `question` before the first occurrence of `template_start`, trimmed (whole when
+/// absent). Real W3DA questions end with LLada's `BLANK_QUESTION`, whose text is not public:
+/// pass its opening words as `template_start`.
+pub fn scene_before<'a>(question: &'a str, template_start: &str) -> &'a str {
+    if template_start.is_empty() {
+        return question.trim();
+    }
     question
-        .find(QUESTION_TEMPLATE)
+        .find(template_start)
         .map_or(question, |i| &question[..i])
         .trim()
 }

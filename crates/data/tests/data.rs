@@ -5,7 +5,7 @@ use focusdrive_data::layout::{
     parse_samples, read_split, samples_to_jsonl, SAMPLES_FILE, SCENES_FILE,
 };
 use focusdrive_data::w3da::{
-    frame_paths, read_w3da, scene_from_question, W3daRecord, QUESTION_TEMPLATE,
+    frame_paths, read_w3da, scene_before, scene_from_question, W3daRecord, QUESTION_TEMPLATE,
 };
 use focusdrive_data::DataError;
 use std::path::{Path, PathBuf};
@@ -157,6 +157,7 @@ fn w3da_reader_follows_the_loader() {
             questions: format!("A road. {QUESTION_TEMPLATE}"),
             answers: answer.into(),
             token: None,
+            boxes: vec![[1.0, 2.0, 30.0, 40.0]],
         };
         std::fs::write(
             root.path().join(json),
@@ -183,4 +184,20 @@ fn w3da_reader_follows_the_loader() {
         scene_from_question("No template here."),
         "No template here."
     );
+    assert_eq!(frames[0].record.boxes, vec![[1.0, 2.0, 30.0, 40.0]]);
+    assert_eq!(
+        scene_before(
+            "Rain at dusk.  Where is the gaze? List regions.",
+            "Where is"
+        ),
+        "Rain at dusk."
+    );
+}
+
+#[test]
+fn w3da_record_without_boxes_reads_as_the_loader_wrote_it() {
+    let text = r#"{"raw_frames": "a.jpg", "gazemap_frames": "b.jpg", "questions": "q", "answers": "Reason"}"#;
+    let rec: W3daRecord = serde_json::from_str(text).expect("parses");
+    assert!(rec.boxes.is_empty() && rec.token.is_none());
+    assert!(!serde_json::to_string(&rec).expect("json").contains("boxes"));
 }

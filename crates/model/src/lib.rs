@@ -12,6 +12,11 @@
 //!   `forward` (final hidden states for every position, image scatter, embedding overrides,
 //!   MRoPE, KV cache) and `logits` (tied head). All of it is differentiable.
 //! - [`qwen3vl::generate`] runs prefill and incremental decode, greedy or sampled.
+//! - [`padt`] adds PaDT visual-reference tokens (`<|VRT_n|>`): the prototype projector, the
+//!   extended head, the SFT loss and mixed text ∪ reference decoding ([`padt::FocusModel`]).
+//!
+//! Gaze readout ([`gaze`]): [`gaze::GazeAdapter`] decodes reference scores `z = P(I)·h` into
+//! a 256×256 gaze map (paper App. A.2.1); [`gaze::gaze_loss`] is its BCE + KL loss.
 //!
 //! # Example
 //! ```no_run
@@ -31,4 +36,6 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod gaze;
+pub mod padt;
 pub mod qwen3vl;

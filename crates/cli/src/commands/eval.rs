@@ -1,6 +1,6 @@
 //! `focusdrive eval …`: evaluation commands.
 
-mod gaze;
+pub(crate) mod gaze;
 
 use anyhow::Result;
 use clap::Subcommand;

@@ -1,6 +1,8 @@
 //! One module per top-level subcommand group.
 
 pub mod chat;
+pub mod demo;
 pub mod eval;
+pub mod gaze;
 pub mod pdm;
 pub mod world;

@@ -37,22 +37,22 @@ pub enum WorldCommand {
 pub struct GenerateArgs {
     /// Number of scenes.
     #[arg(long, default_value_t = 100)]
-    scenes: u64,
+    pub(crate) scenes: u64,
     /// Seed of the first scene (scene i uses seed + i).
     #[arg(long, default_value_t = 0)]
-    seed: u64,
+    pub(crate) seed: u64,
     /// Output folder.
     #[arg(long)]
-    out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Image width, px.
     #[arg(long, default_value_t = 512)]
-    width: u32,
+    pub(crate) width: u32,
     /// Image height, px.
     #[arg(long, default_value_t = 288)]
-    height: u32,
+    pub(crate) height: u32,
     /// Every n-th scene goes to navtest (0: none).
     #[arg(long, default_value_t = 5)]
-    test_every: u64,
+    pub(crate) test_every: u64,
 }
 
 /// Arguments of `world show`.
@@ -66,7 +66,7 @@ pub struct ShowArgs {
     token: String,
     /// Output PNG.
     #[arg(long)]
-    out: PathBuf,
+    pub(crate) out: PathBuf,
 }
 
 /// Runs a world subcommand.
@@ -93,7 +93,7 @@ struct Encoded {
     answer: String,
 }
 
-fn generate(a: GenerateArgs) -> Result<()> {
+pub(crate) fn generate(a: GenerateArgs) -> Result<()> {
     if a.scenes == 0 {
         bail!("--scenes must be at least 1");
     }
@@ -159,6 +159,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
                 questions: format!("{} {QUESTION_TEMPLATE}", e.description),
                 answers: e.answer,
                 token: Some(e.sample.token.clone()),
+                boxes: e.sample.focus.iter().map(|f| f.object.image_box).collect(),
             };
             write_atomic(
                 &root.join(&json),

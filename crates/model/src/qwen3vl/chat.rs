@@ -78,14 +78,28 @@ impl ChatTokenizer {
 
     /// Tokenises text as the HF tokenizer does by default (`add_special_tokens = true`).
     pub fn encode(&self, text: &str) -> Result<Vec<u32>> {
-        let enc = self
-            .tok
-            .encode(text, true)
-            .map_err(|e| Qwen3VlError::Tokenizer {
-                context: "encode".into(),
-                message: e.to_string(),
-            })?;
+        self.encode_with(text, true)
+    }
+
+    /// Tokenises text without special-token additions (`add_special_tokens = false`).
+    pub fn encode_plain(&self, text: &str) -> Result<Vec<u32>> {
+        self.encode_with(text, false)
+    }
+
+    fn encode_with(&self, text: &str, add_special_tokens: bool) -> Result<Vec<u32>> {
+        let enc =
+            self.tok
+                .encode(text, add_special_tokens)
+                .map_err(|e| Qwen3VlError::Tokenizer {
+                    context: "encode".into(),
+                    message: e.to_string(),
+                })?;
         Ok(enc.get_ids().to_vec())
+    }
+
+    /// Number of tokenizer entries, added tokens included (`len(tokenizer)`).
+    pub fn vocab_size(&self) -> usize {
+        self.tok.get_vocab_size(true)
     }
 
     /// The prompt ids for one image of `n_image_tokens` merged tokens followed by `prompt`.

@@ -46,7 +46,7 @@ impl SamplingParams {
         }
     }
 
-    fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         if !(self.temperature >= 0.0 && self.temperature.is_finite()) {
             return Err(Qwen3VlError::Input(format!(
                 "temperature {} must be a finite number ≥ 0",
@@ -84,19 +84,19 @@ pub struct Generation {
     pub prompt_tokens: usize,
 }
 
-/// A picker of next tokens from logits.
-struct Sampler {
+/// A picker of next tokens from logits (shared with `padt::generate_mixed`).
+pub(crate) struct Sampler {
     params: SamplingParams,
     rng: ChaCha8Rng,
 }
 
 impl Sampler {
-    fn new(params: SamplingParams) -> Self {
+    pub(crate) fn new(params: SamplingParams) -> Self {
         let rng = ChaCha8Rng::seed_from_u64(params.seed);
         Self { params, rng }
     }
 
-    fn pick(&mut self, logits: &[f32]) -> Result<usize> {
+    pub(crate) fn pick(&mut self, logits: &[f32]) -> Result<usize> {
         if logits.is_empty() {
             return Err(Qwen3VlError::Input("empty logits".into()));
         }
@@ -152,7 +152,7 @@ impl Sampler {
     }
 }
 
-fn log_softmax_at(logits: &[f32], i: usize) -> f32 {
+pub(crate) fn log_softmax_at(logits: &[f32], i: usize) -> f32 {
     logits[i] - super::fast::log_sum_exp(logits)
 }
 

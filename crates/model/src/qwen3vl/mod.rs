@@ -24,6 +24,7 @@ pub mod processor;
 pub mod resize;
 pub mod rope;
 pub mod text;
+pub mod tiny;
 pub mod vision;
 
 /// candle types that appear in this module's API.
@@ -37,4 +38,5 @@ pub use model::{EmbedOverride, ForwardInput, ForwardOutput, Qwen3Vl};
 pub use processor::{GridThw, ImageProcessor, ProcessedImage};
 pub use rope::MropePositions;
 pub use text::KvCache;
+pub use tiny::{reinit_seeded, write_tiny_checkpoint, TinySpec};
 pub use vision::VisionOutput;

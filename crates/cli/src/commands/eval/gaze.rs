@@ -287,7 +287,7 @@ pub fn run(args: GazeArgs) -> Result<()> {
 }
 
 /// The paper's Table 1 layout: one row per group, then `All`.
-fn render_table(rows: &[(String, MeanReport)]) -> String {
+pub(crate) fn render_table(rows: &[(String, MeanReport)]) -> String {
     let width = rows.iter().map(|(n, _)| n.len()).max().unwrap_or(5).max(5);
     let mut out = format!(
         "{:<width$} {:>6} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7}\n",

@@ -1,0 +1,479 @@
+//! `focusdrive gaze …`: train, run and evaluate the FocusDrive gaze model (paper Sec. 3.4).
+//!
+//! * `gaze train --data W3DA_ROOT --model DIR|tiny --out DIR` trains Qwen3-VL + visual
+//!   references + gaze adapter jointly (checkpoints `DIR/checkpoint-<step>`, final model
+//!   `DIR/model`); an `--out` that holds a checkpoint resumes from it. `--model tiny` writes a
+//!   fresh tiny Qwen3-VL (tokenizer trained on the training texts) to `DIR/base` first.
+//! * `gaze predict --model DIR --image FILE --scene TEXT --out heatmap.png` runs one forward
+//!   pass and writes the 256×256 map (and, with `--overlay`, the map over the image).
+//! * `gaze eval --model DIR --data W3DA_ROOT` prints Table-1 rows (Normal = DR(eye)VE + LBW,
+//!   Safety = BDD-A, Accident = DADA, other datasets by name, All) with the metrics of
+//!   `eval gaze`; `--baseline` adds the centre-bias rows.
+
+use super::eval::gaze::render_table;
+use crate::output::{progress, write_atomic};
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand, ValueEnum};
+use focusdrive_data::w3da::QUESTION_TEMPLATE;
+use focusdrive_format::completion::gaze_completion;
+use focusdrive_format::prompt::gaze_prompt;
+use focusdrive_metrics::MeanReport;
+use focusdrive_model::gaze::GazeAdapterConfig;
+use focusdrive_model::padt::{PadtConfig, ReferenceMode};
+use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
+use focusdrive_train::gaze::data::resize_rgb;
+use focusdrive_train::gaze::example::user_text;
+use focusdrive_train::gaze::{
+    centre_bias, evaluate, evaluate_with, list_frames, train_gaze, EvalReport, GazeModel,
+    GazeModelConfig, GazeSource, GazeTrainConfig,
+};
+use serde_json::json;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+/// Gaze-model subcommands.
+#[derive(Debug, Subcommand)]
+pub enum GazeCommand {
+    /// Train the gaze model on a W3DA-layout root.
+    Train(TrainArgs),
+    /// Predict one heatmap.
+    Predict(PredictArgs),
+    /// Evaluate on a W3DA-layout split (Table 1 rows).
+    Eval(EvalArgs),
+}
+
+/// Where the frames are.
+#[derive(Debug, Args, Clone)]
+pub struct DataArgs {
+    /// W3DA root (holds `<dataset>/<split>/<video>/…`; `world generate` writes one to `OUT/w3da`).
+    #[arg(long)]
+    pub(crate) data: PathBuf,
+    /// Sub-datasets to use, comma-separated (default: every folder with the split).
+    #[arg(long, value_delimiter = ',')]
+    pub(crate) datasets: Vec<String>,
+    /// The scene description is the question cut before this text (default: the synthetic
+    /// world's question template; for real W3DA pass the first words of LLada's BLANK_QUESTION).
+    #[arg(long)]
+    pub(crate) template_start: Option<String>,
+}
+
+impl DataArgs {
+    pub(crate) fn source(&self, split: &str) -> GazeSource {
+        GazeSource {
+            root: self.data.clone(),
+            split: split.to_string(),
+            datasets: self.datasets.clone(),
+            template_start: self
+                .template_start
+                .clone()
+                .unwrap_or_else(|| QUESTION_TEMPLATE.to_string()),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub(crate) enum ReferenceArg {
+    /// PaDT prototypes as input embeddings.
+    Prototype,
+    /// Learned reference ids (the paper's ablation).
+    LearnedId,
+}
+
+/// Arguments of `gaze train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub(crate) data: DataArgs,
+    /// Training split folder.
+    #[arg(long, default_value = "training")]
+    pub(crate) split: String,
+    /// Evaluation split folder (`none`: no evaluation).
+    #[arg(long, default_value = "test")]
+    pub(crate) eval_split: String,
+    /// A Qwen3-VL (or FocusDrive) checkpoint directory, or `tiny` for a fresh tiny model.
+    #[arg(long)]
+    pub(crate) model: String,
+    /// Output folder: checkpoints, `model/` and, for `--model tiny`, `base/`.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+    /// Epochs (paper: 3).
+    #[arg(long, default_value_t = 3)]
+    pub(crate) epochs: u64,
+    /// Stop after this many optimiser steps.
+    #[arg(long)]
+    pub(crate) max_steps: Option<u64>,
+    /// Samples per micro-batch.
+    #[arg(long, default_value_t = 1)]
+    pub(crate) batch_size: usize,
+    /// Micro-batches per optimiser step.
+    #[arg(long, default_value_t = 1)]
+    pub(crate) grad_accum: usize,
+    /// Learning rate of Qwen3-VL and the projector (paper: 1e-5).
+    #[arg(long, default_value_t = 1e-5)]
+    pub(crate) lr_vlm: f64,
+    /// Learning rate of the gaze adapter (paper: 1e-4).
+    #[arg(long, default_value_t = 1e-4)]
+    pub(crate) lr_adapter: f64,
+    /// AdamW weight decay.
+    #[arg(long, default_value_t = 0.01)]
+    pub(crate) weight_decay: f64,
+    /// Warm-up fraction of all steps.
+    #[arg(long, default_value_t = 0.05)]
+    pub(crate) warmup_ratio: f64,
+    /// Gradient-norm clip.
+    #[arg(long, default_value_t = 1.0)]
+    pub(crate) max_grad_norm: f64,
+    /// PaDT's robust cross-entropy at the reference target.
+    #[arg(long)]
+    pub(crate) robust_ce: bool,
+    /// Seed of the shuffle, the reference draws and fresh parameters.
+    #[arg(long, default_value_t = 0)]
+    pub(crate) seed: u64,
+    /// Checkpoint every N steps (and at the end).
+    #[arg(long, default_value_t = 500)]
+    pub(crate) save_every: u64,
+    /// Checkpoints kept.
+    #[arg(long, default_value_t = 2)]
+    pub(crate) keep: usize,
+    /// Evaluate every N steps (0: at the end only).
+    #[arg(long, default_value_t = 0)]
+    pub(crate) eval_every: u64,
+    /// Frames used by the periodic evaluation (0: all; the final one uses all).
+    #[arg(long, default_value_t = 0)]
+    pub(crate) eval_limit: usize,
+    /// Frame size WxH every image is resized to (paper: 1024x576).
+    #[arg(long, default_value = "1024x576")]
+    pub(crate) frame: String,
+    /// Channels of the adapter's convolutions.
+    #[arg(long, default_value_t = GazeAdapterConfig::default().channels)]
+    pub(crate) adapter_channels: usize,
+    /// Rank of the reference projector (paper: 64).
+    #[arg(long, default_value_t = 64)]
+    pub(crate) rank: usize,
+    /// Reference input embeddings.
+    #[arg(long, value_enum, default_value_t = ReferenceArg::Prototype)]
+    pub(crate) reference: ReferenceArg,
+    /// Rows of the learned reference-id table (`--reference learned-id`).
+    #[arg(long, default_value_t = 2040)]
+    pub(crate) table_size: usize,
+}
+
+/// Arguments of `gaze predict`.
+#[derive(Debug, Args)]
+pub struct PredictArgs {
+    /// A trained gaze model directory (`gaze train`'s `OUT/model` or a checkpoint).
+    #[arg(long)]
+    model: PathBuf,
+    /// Front-camera image.
+    #[arg(long)]
+    image: PathBuf,
+    /// Scenario description.
+    #[arg(long)]
+    scene: String,
+    /// Output heatmap PNG (8-bit, 256×256, level = round(255·Ĝ)).
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the heatmap blended over the image.
+    #[arg(long)]
+    overlay: Option<PathBuf>,
+    /// Also generate the focus span and explanation (greedy, at most N tokens) and print it.
+    #[arg(long, value_name = "N")]
+    explain: Option<usize>,
+}
+
+/// Arguments of `gaze eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// A trained gaze model directory.
+    #[arg(long)]
+    model: PathBuf,
+    #[command(flatten)]
+    data: DataArgs,
+    /// Split folder.
+    #[arg(long, default_value = "test")]
+    split: String,
+    /// Evaluate the first N frames only.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Also score the centre-bias baseline.
+    #[arg(long)]
+    baseline: bool,
+    /// AUC-Borji seed (frame i uses seed + i, as `eval gaze`).
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Write the rows as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+/// Runs a gaze subcommand.
+pub fn run(cmd: GazeCommand) -> Result<()> {
+    match cmd {
+        GazeCommand::Train(a) => train(a).map(|_| ()),
+        GazeCommand::Predict(a) => predict(a),
+        GazeCommand::Eval(a) => eval(a),
+    }
+}
+
+pub(crate) fn parse_frame(text: &str) -> Result<[u32; 2]> {
+    let parsed = text
+        .split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)));
+    match parsed {
+        Some((w, h)) if w >= 32 && h >= 32 => Ok([w, h]),
+        _ => bail!("--frame: expected WxH with both sides ≥ 32 px (e.g. 1024x576), got `{text}`"),
+    }
+}
+
+/// Texts the tiny tokenizer is trained on: every frame's prompt and completion pieces.
+fn tokenizer_corpus(source: &GazeSource) -> Result<Vec<String>> {
+    let frames = list_frames(source)?;
+    let mut corpus = vec!["user\nassistant\n".to_string()];
+    for f in &frames {
+        let scene =
+            focusdrive_data::w3da::scene_before(&f.frame.record.questions, &source.template_start);
+        corpus.push(user_text(&gaze_prompt(scene)).to_string());
+        corpus.push(gaze_completion(0, f.frame.record.answers.trim()));
+    }
+    Ok(corpus)
+}
+
+/// Trains; returns the summary (the demo reads it).
+pub(crate) fn train(a: TrainArgs) -> Result<focusdrive_train::gaze::TrainSummary> {
+    let frame = parse_frame(&a.frame)?;
+    let train_src = a.data.source(&a.split);
+    let eval_src = (a.eval_split != "none").then(|| a.data.source(&a.eval_split));
+    let model_dir = if a.model == "tiny" {
+        let base = a.out.join("base");
+        if !base.exists() {
+            let corpus = tokenizer_corpus(&train_src)?;
+            write_tiny_checkpoint(&base, &corpus, &TinySpec::default(), a.seed)
+                .with_context(|| format!("writing the tiny model to {}", base.display()))?;
+            tracing::info!(dir = %base.display(), "wrote a fresh tiny Qwen3-VL");
+        }
+        base
+    } else {
+        PathBuf::from(&a.model)
+    };
+    let config = GazeModelConfig {
+        padt: PadtConfig {
+            rank: a.rank,
+            reference: match a.reference {
+                ReferenceArg::Prototype => ReferenceMode::Prototype,
+                ReferenceArg::LearnedId => ReferenceMode::LearnedId {
+                    table_size: a.table_size,
+                },
+            },
+            ..PadtConfig::default()
+        },
+        gaze_adapter: GazeAdapterConfig {
+            channels: a.adapter_channels,
+            ..GazeAdapterConfig::default()
+        },
+        frame,
+        ..GazeModelConfig::default()
+    };
+    let model = GazeModel::load(&model_dir, Some(config), a.seed)
+        .with_context(|| format!("loading {}", model_dir.display()))?;
+    let cfg = GazeTrainConfig {
+        epochs: a.epochs,
+        max_steps: a.max_steps,
+        batch_size: a.batch_size,
+        grad_accum: a.grad_accum,
+        lr_vlm: a.lr_vlm,
+        lr_adapter: a.lr_adapter,
+        weight_decay: a.weight_decay,
+        warmup_ratio: a.warmup_ratio,
+        max_grad_norm: a.max_grad_norm,
+        robust_ce: a.robust_ce,
+        seed: a.seed,
+        save_every: a.save_every,
+        keep: a.keep,
+        eval_every: a.eval_every,
+        eval_limit: a.eval_limit,
+    };
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let summary = train_gaze(
+        &model,
+        &model_dir,
+        &train_src,
+        eval_src.as_ref(),
+        &cfg,
+        &a.out,
+        |r| {
+            let bar = bar.get_or_insert_with(|| progress(r.total_steps, "training"));
+            bar.set_position(r.entry.step);
+            tracing::info!(step = r.entry.step, loss = r.entry.loss, lr = r.entry.lr,
+                grad_norm = r.entry.grad_norm, extra = ?r.entry.extra, "step");
+            if let Some(e) = r.eval {
+                if let Some((_, all)) = e.rows.last() {
+                    tracing::info!(
+                        step = r.entry.step,
+                        cc = all.cc,
+                        kld = all.kld,
+                        "evaluation"
+                    );
+                }
+            }
+        },
+    )
+    .with_context(|| format!("training into {}", a.out.display()))?;
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    if summary.resumed_from > 0 {
+        println!("resumed from step {}", summary.resumed_from);
+    }
+    let last = summary.history.last();
+    println!(
+        "trained {} steps; last loss {:.4}; model in {}",
+        summary.steps,
+        last.map_or(f64::NAN, |e| e.loss),
+        summary.model_dir.display()
+    );
+    if let Some(e) = &summary.eval {
+        print!("{}", render_table(&e.rows));
+    }
+    Ok(summary)
+}
+
+/// Encodes an 8-bit gray map as PNG.
+pub(crate) fn gray_png(values: &[f32], (w, h): (usize, usize)) -> Result<Vec<u8>> {
+    let levels: Vec<u8> = values
+        .iter()
+        .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+        .collect();
+    let img = image::GrayImage::from_raw(w as u32, h as u32, levels).context("map size")?;
+    let mut buf = Cursor::new(Vec::new());
+    img.write_to(&mut buf, image::ImageFormat::Png)
+        .context("encoding PNG")?;
+    Ok(buf.into_inner())
+}
+
+/// The map (min–max stretched for display) over `image`: a blue → green → red ramp whose
+/// opacity grows with the value (0 transparent, 1 at 70 %).
+pub(crate) fn overlay_png(
+    image: &image::RgbImage,
+    values: &[f32],
+    (w, h): (usize, usize),
+) -> Result<Vec<u8>> {
+    let (lo, hi) = values
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let level = |t: f32| (255.0 * t.clamp(0.0, 1.0)).round() as u8;
+    // The stretched value, as a one-channel image resized to the frame.
+    let ramp = image::RgbImage::from_fn(w as u32, h as u32, |x, y| {
+        let t = (values[y as usize * w + x as usize] - lo) / span;
+        image::Rgb([level(t), 0, 0])
+    });
+    let ramp = resize_rgb(&ramp, image.dimensions());
+    let mut out = image.clone();
+    for (p, q) in out.pixels_mut().zip(ramp.pixels()) {
+        let t = q.0[0] as f32 / 255.0;
+        let colour = [level(t), level(1.0 - (2.0 * t - 1.0).abs()), level(1.0 - t)];
+        let alpha = 0.7 * t;
+        for (v, c) in p.0.iter_mut().zip(colour) {
+            *v = (*v as f32 * (1.0 - alpha) + c as f32 * alpha).round() as u8;
+        }
+    }
+    let mut buf = Cursor::new(Vec::new());
+    out.write_to(&mut buf, image::ImageFormat::Png)
+        .context("encoding PNG")?;
+    Ok(buf.into_inner())
+}
+
+fn load_trained(dir: &Path) -> Result<GazeModel> {
+    if !dir.join(focusdrive_train::gaze::CONFIG_FILE).is_file() {
+        bail!(
+            "{}: no {} — not a trained gaze model (train one with `focusdrive gaze train`)",
+            dir.display(),
+            focusdrive_train::gaze::CONFIG_FILE
+        );
+    }
+    GazeModel::load(dir, None, 0).with_context(|| format!("loading {}", dir.display()))
+}
+
+fn predict(a: PredictArgs) -> Result<()> {
+    let model = load_trained(&a.model)?;
+    let img = image::open(&a.image)
+        .with_context(|| format!("reading {}", a.image.display()))?
+        .to_rgb8();
+    let frame = resize_rgb(&img, (model.config.frame[0], model.config.frame[1]));
+    let map = model.predict(&frame, &a.scene)?;
+    let [h, w] = model.config.gaze_adapter.out_size;
+    write_atomic(&a.out, &gray_png(&map, (w, h))?)?;
+    if let Some(path) = &a.overlay {
+        write_atomic(path, &overlay_png(&img, &map, (w, h))?)?;
+    }
+    println!("wrote {}", a.out.display());
+    if let Some(n) = a.explain {
+        println!("{}", model.explain(&frame, &a.scene, n)?);
+    }
+    Ok(())
+}
+
+/// The rows of a report as a JSON object.
+pub(crate) fn rows_json(rows: &[(String, MeanReport)]) -> serde_json::Value {
+    rows.iter()
+        .map(|(n, r)| (n.clone(), serde_json::to_value(r).expect("plain numbers")))
+        .collect::<serde_json::Map<_, _>>()
+        .into()
+}
+
+/// Scores the model (and, with `baseline`, the centre bias) on `frames` of `source`.
+pub(crate) fn score(
+    model: &GazeModel,
+    source: &GazeSource,
+    limit: Option<usize>,
+    seed: u32,
+    baseline: bool,
+) -> Result<(EvalReport, Option<EvalReport>)> {
+    let mut frames = list_frames(source)?;
+    if let Some(n) = limit {
+        frames.truncate(n);
+    }
+    let bar = progress(frames.len() as u64, "gaze eval");
+    let report = evaluate(model, &frames, source, seed, |i| bar.set_position(i as u64))?;
+    bar.finish_and_clear();
+    let base = if baseline {
+        let [h, w] = model.config.gaze_adapter.out_size;
+        let map = centre_bias((w, h));
+        let frame = (model.config.frame[0], model.config.frame[1]);
+        Some(evaluate_with(
+            &frames,
+            source,
+            frame,
+            (w, h),
+            seed,
+            |_| Ok(map.clone()),
+            |_| {},
+        )?)
+    } else {
+        None
+    };
+    Ok((report, base))
+}
+
+fn eval(a: EvalArgs) -> Result<()> {
+    let model = load_trained(&a.model)?;
+    let source = a.data.source(&a.split);
+    let (report, base) = score(&model, &source, a.limit, a.seed, a.baseline)?;
+    println!("FocusDrive gaze model ({})", a.model.display());
+    print!("{}", render_table(&report.rows));
+    if let Some(b) = &base {
+        println!("centre-bias baseline");
+        print!("{}", render_table(&b.rows));
+    }
+    if let Some(path) = &a.json {
+        let doc = json!({
+            "model": rows_json(&report.rows),
+            "centre_bias": base.as_ref().map(|b| rows_json(&b.rows)),
+            "frames": report.frames.len(),
+            "seed": a.seed,
+        });
+        let text = serde_json::to_string_pretty(&doc).expect("plain JSON") + "\n";
+        write_atomic(path, text.as_bytes())?;
+    }
+    Ok(())
+}

@@ -1,0 +1,241 @@
+//! `focusdrive gaze train|predict|eval` and `focusdrive demo`, run as a user runs them, on the
+//! synthetic world.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn focusdrive(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_focusdrive"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "status {:?}\nstdout: {}\nstderr: {}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn failed(o: &Output) -> String {
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "stdout: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+#[test]
+fn train_resume_predict_and_eval_on_the_world() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let world = tmp.path().join("world");
+    ok(&focusdrive(&[
+        "world",
+        "generate",
+        "--scenes",
+        "10",
+        "--seed",
+        "4",
+        "--out",
+        s(&world),
+    ]));
+    let w3da = world.join("w3da");
+    let run = tmp.path().join("run");
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "gaze",
+            "train",
+            "--data",
+            s(&w3da),
+            "--model",
+            "tiny",
+            "--out",
+            s(&run),
+            "--max-steps",
+            "4",
+            "--save-every",
+            "2",
+            "--frame",
+            "384x192",
+            "--adapter-channels",
+            "8",
+            "--lr-vlm",
+            "1e-3",
+            "--lr-adapter",
+            "3e-3",
+        ];
+        args.extend_from_slice(extra);
+        focusdrive(&args)
+    };
+    let out = ok(&train(&[]));
+    assert!(out.contains("trained 4 steps"), "{out}");
+    assert!(out.contains("SYNTH") && out.contains("CC"), "{out}");
+    assert!(run.join("base/tokenizer.json").is_file());
+    assert!(run.join("checkpoint-4/state.json").is_file());
+    assert!(run.join("model/focusdrive.json").is_file());
+    // A second run finds the last checkpoint and does not train again.
+    let again = ok(&train(&[]));
+    assert!(again.contains("resumed from step 4"), "{again}");
+    // Other settings on the same folder are refused.
+    let err = failed(&train(&["--seed", "9"]));
+    assert!(err.contains("other settings"), "{err}");
+
+    let frame = std::fs::read_dir(w3da.join("SYNTH/test/0001/raw_frames"))
+        .expect("test frames")
+        .next()
+        .expect("one frame")
+        .expect("entry")
+        .path();
+    let heat = tmp.path().join("heat.png");
+    let overlay = tmp.path().join("overlay.png");
+    let said = ok(&focusdrive(&[
+        "gaze",
+        "predict",
+        "--model",
+        s(&run.join("model")),
+        "--image",
+        s(&frame),
+        "--scene",
+        "A straight road.",
+        "--out",
+        s(&heat),
+        "--overlay",
+        s(&overlay),
+        "--explain",
+        "12",
+    ]));
+    // The heatmap line, then the generated completion (12 tokens of an untrained model).
+    let lines: Vec<&str> = said.lines().collect();
+    assert!(lines.len() >= 2 && lines[0].starts_with("wrote"), "{said}");
+    let h = image::open(&heat).expect("heatmap").to_luma8();
+    assert_eq!(h.dimensions(), (256, 256));
+    let o = image::open(&overlay).expect("overlay");
+    let f = image::open(&frame).expect("frame");
+    assert_eq!((o.width(), o.height()), (f.width(), f.height()));
+
+    let json = tmp.path().join("eval.json");
+    let table = ok(&focusdrive(&[
+        "gaze",
+        "eval",
+        "--model",
+        s(&run.join("model")),
+        "--data",
+        s(&w3da),
+        "--baseline",
+        "--json",
+        s(&json),
+    ]));
+    assert!(table.contains("centre-bias baseline"), "{table}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    for who in ["model", "centre_bias"] {
+        let cc = v[who]["All"]["cc"].as_f64().expect("a CC");
+        assert!((-1.0..=1.0).contains(&cc), "{who}: {cc}");
+    }
+    assert_eq!(v["frames"].as_u64(), Some(2));
+    // The exported model and the last checkpoint predict the same map.
+    let heat2 = tmp.path().join("heat2.png");
+    ok(&focusdrive(&[
+        "gaze",
+        "predict",
+        "--model",
+        s(&run.join("checkpoint-4")),
+        "--image",
+        s(&frame),
+        "--scene",
+        "A straight road.",
+        "--out",
+        s(&heat2),
+    ]));
+    assert_eq!(
+        std::fs::read(&heat).unwrap(),
+        std::fs::read(&heat2).unwrap()
+    );
+}
+
+#[test]
+fn bad_input_is_named() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let missing = tmp.path().join("nowhere");
+    let err = failed(&focusdrive(&[
+        "gaze",
+        "train",
+        "--data",
+        s(&missing),
+        "--model",
+        "tiny",
+        "--out",
+        s(&tmp.path().join("r")),
+    ]));
+    assert!(err.contains("nowhere"), "{err}");
+    let err = failed(&focusdrive(&[
+        "gaze",
+        "train",
+        "--data",
+        s(tmp.path()),
+        "--model",
+        "tiny",
+        "--out",
+        s(&tmp.path().join("r")),
+        "--frame",
+        "10x10",
+    ]));
+    assert!(err.contains("--frame"), "{err}");
+    // A plain Qwen3-VL directory is not a trained gaze model.
+    let qwen =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../model/tests/fixtures/qwen3vl-tiny/model");
+    let err = failed(&focusdrive(&[
+        "gaze",
+        "predict",
+        "--model",
+        s(&qwen),
+        "--image",
+        s(&qwen.join("config.json")),
+        "--scene",
+        "x",
+        "--out",
+        s(&tmp.path().join("h.png")),
+    ]));
+    assert!(err.contains("not a trained gaze model"), "{err}");
+}
+
+/// The demo setting, smaller: the trained tiny model must beat the centre-bias baseline on CC.
+#[test]
+fn demo_beats_the_centre_bias_baseline_on_cc() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("demo");
+    let stdout = ok(&focusdrive(&[
+        "demo",
+        "--out",
+        s(&out),
+        "--scenes",
+        "60",
+        "--epochs",
+        "4",
+    ]));
+    assert!(stdout.contains("beats the baseline"), "{stdout}");
+    let v: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("report.json")).expect("report.json"),
+    )
+    .expect("parses");
+    let model = v["model"]["All"]["cc"].as_f64().expect("model CC");
+    let base = v["centre_bias"]["All"]["cc"].as_f64().expect("baseline CC");
+    assert!(model > base, "model CC {model} vs centre bias {base}");
+    assert_eq!(v["beats_centre_bias_on_cc"], true);
+    assert!(out.join("report.md").is_file());
+    let overlays: Vec<_> = std::fs::read_dir(out.join("overlays"))
+        .expect("overlays")
+        .collect();
+    assert!(overlays.len() >= 4);
+}

@@ -1,0 +1,151 @@
+//! The gaze adapter `f_φ`: reference scores `z` `(B, N)` → gaze logits `(B, H, W)`.
+//!
+//! What it is: the z-score normalisation of paper eq. gaze-score-normalization and the
+//! five-convolution readout of paper App. A.2.1 (design and shape table in the [module
+//! doc](super)). What it is not: the sigmoid or the loss ([`super::loss`]), nor the score
+//! computation `z = P(I)·h` (the caller matches the hidden state against the prototypes).
+
+use super::interp::resize_bilinear;
+use crate::qwen3vl::{Qwen3VlError, Result};
+use candle_core::{DType, Module, Tensor, D};
+use candle_nn::{Conv2d, Conv2dConfig, VarBuilder};
+use serde::{Deserialize, Serialize};
+
+/// The ε of the z-score denominator, `s_z + 10⁻⁶` (paper eq. gaze-score-normalization).
+pub const ZSCORE_EPS: f64 = 1e-6;
+
+/// Variance floor of [`zscore`]: far below any variance f32 scores reach in practice
+/// (`√VAR_FLOOR` = 10⁻¹⁸ ≪ [`ZSCORE_EPS`]), so it only changes the constant-row case.
+pub const VAR_FLOOR: f64 = 1e-36;
+
+/// Number of middle blocks (conv → ReLU → ×2 upsample); with the input and output
+/// convolutions this gives the paper's five convolutional layers.
+pub const MIDDLE_BLOCKS: usize = 3;
+
+/// Shape of the gaze adapter (`gaze_adapter` in a FocusDrive config file).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct GazeAdapterConfig {
+    /// Channel width of the four hidden convolutions (the paper does not give it; 32 trains
+    /// on a laptop CPU in minutes and is ~28 k parameters).
+    pub channels: usize,
+    /// Output map size `[H, W]`: 256×256, the resolution W3DA's ground truth is evaluated at
+    /// (`../shared/spec/gaze-metrics-and-data.md` §1.2).
+    pub out_size: [usize; 2],
+}
+
+impl Default for GazeAdapterConfig {
+    fn default() -> Self {
+        Self {
+            channels: 32,
+            out_size: [256, 256],
+        }
+    }
+}
+
+/// z-score across the last dimension: `(z − μ) / (s + 10⁻⁶)` with the unbiased (N − 1)
+/// standard deviation `s` (paper eq. gaze-score-normalization, torch `z.std(-1)`), in the
+/// input dtype. A constant row gives zeros.
+///
+/// Deviation in the degenerate case only: torch's backward of a constant row is NaN (0/0 in
+/// the derivative of `s` at 0), which is what a fresh PaDT projector (zero LayerNorm, so
+/// P ≡ 0 and z ≡ 0) produces at the first step. Here the variance is clamped to
+/// [`VAR_FLOOR`] before the square root, so the `s` branch has gradient 0 there (its limit:
+/// `(z − μ)·∂s/∂z` → 0) and training starts; for every row with variance ≥ `VAR_FLOOR` the
+/// forward and backward are torch's.
+///
+/// Errors when the last dimension is shorter than 2 (the unbiased std needs two samples).
+pub fn zscore(z: &Tensor) -> Result<Tensor> {
+    let n = z.dim(D::Minus1)?;
+    if n < 2 {
+        return Err(Qwen3VlError::Input(format!(
+            "gaze zscore: the last dimension of z (shape {:?}) has {n} score(s); the unbiased \
+             standard deviation needs at least 2",
+            z.dims()
+        )));
+    }
+    let centred = z.broadcast_sub(&z.mean_keepdim(D::Minus1)?)?;
+    let var = (centred.sqr()?.sum_keepdim(D::Minus1)? / (n - 1) as f64)?;
+    let std = var.maximum(VAR_FLOOR)?.sqrt()?;
+    Ok(centred.broadcast_div(&(std + ZSCORE_EPS)?)?)
+}
+
+/// The gaze adapter: z-score, reshape to the patch grid, five 3×3 convolutions with ReLU and
+/// bilinear ×2 upsampling, bilinear resize to [`GazeAdapterConfig::out_size`].
+///
+/// Weight names under the builder (as the PyTorch module of `tools/golden/gaze_adapter.py`):
+/// `input.{weight,bias}`, `middle.{0,1,2}.{weight,bias}`, `output.{weight,bias}`.
+#[derive(Debug, Clone)]
+pub struct GazeAdapter {
+    input: Conv2d,
+    middle: Vec<Conv2d>,
+    output: Conv2d,
+    out_size: (usize, usize),
+}
+
+impl GazeAdapter {
+    /// Parameters under `vb` (the integrator roots it at `gaze_adapter`), always f32 (bf16
+    /// conv2d does not run on CPU). Errors on a zero channel count or output size.
+    pub fn new(cfg: &GazeAdapterConfig, vb: VarBuilder) -> Result<Self> {
+        let [h, w] = cfg.out_size;
+        if cfg.channels == 0 || h == 0 || w == 0 {
+            return Err(Qwen3VlError::Input(format!(
+                "gaze adapter config: channels = {}, out_size = [{h}, {w}]; all must be at \
+                 least 1 (the default is channels = 32, out_size = [256, 256])",
+                cfg.channels
+            )));
+        }
+        let vb = vb.set_dtype(DType::F32);
+        let c = cfg.channels;
+        let conv = Conv2dConfig {
+            padding: 1,
+            ..Default::default()
+        };
+        let input = candle_nn::conv2d(1, c, 3, conv, vb.pp("input"))?;
+        let middle = (0..MIDDLE_BLOCKS)
+            .map(|i| candle_nn::conv2d(c, c, 3, conv, vb.pp("middle").pp(i)))
+            .collect::<candle_core::Result<Vec<_>>>()?;
+        let output = candle_nn::conv2d(c, 1, 3, conv, vb.pp("output"))?;
+        Ok(Self {
+            input,
+            middle,
+            output,
+            out_size: (h, w),
+        })
+    }
+
+    /// z `(B, N)` raw reference scores (any float dtype; computed in f32), grid `(Hp, Wp)`
+    /// with `Hp·Wp = N` in row-major cell order → logits `(B, H, W)` (pre-sigmoid).
+    pub fn forward(&self, z: &Tensor, grid: (usize, usize)) -> Result<Tensor> {
+        let (hp, wp) = grid;
+        let (b, n) = match z.dims() {
+            &[b, n] => (b, n),
+            dims => {
+                return Err(Qwen3VlError::Input(format!(
+                    "gaze adapter: z has shape {dims:?}; expected (B, N) reference scores"
+                )))
+            }
+        };
+        if hp * wp != n || hp == 0 || wp == 0 {
+            return Err(Qwen3VlError::Input(format!(
+                "gaze adapter: z has N = {n} scores but the grid is Hp × Wp = {hp} × {wp} = {}; \
+                 they must be equal (18 × 32 = 576 at 1024×576)",
+                hp * wp
+            )));
+        }
+        // 1. z̃ = zscore(z), on the grid: (B, 1, Hp, Wp)
+        let x = zscore(&z.to_dtype(DType::F32)?)?.reshape((b, 1, hp, wp))?;
+        // 2. input block: (B, C, Hp, Wp)
+        let mut x = self.input.forward(&x)?.relu()?;
+        // 3. middle blocks: (B, C, 2^k·Hp, 2^k·Wp) after block k
+        for conv in &self.middle {
+            let y = conv.forward(&x)?.relu()?;
+            let (_, _, h, w) = y.dims4()?;
+            x = resize_bilinear(&y, (2 * h, 2 * w))?;
+        }
+        // 4. output block: (B, 1, 8·Hp, 8·Wp)
+        let x = self.output.forward(&x)?;
+        // 5. resize to the output size: (B, H, W)
+        Ok(resize_bilinear(&x, self.out_size)?.squeeze(1)?)
+    }
+}

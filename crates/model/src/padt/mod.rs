@@ -1,0 +1,156 @@
+//! PaDT visual-reference tokens on Qwen3-VL: the FocusDrive VLM.
+//!
+//! Reference: paper `../shared/paper/focusdrive.tex` Sec. 3.3 (eq. reference-decoding) and
+//! App. A.1 (eq. reference-projector); `../shared/spec/qwen3vl-padt.md` §6 (PaDT as
+//! implemented in `Gorilla-Lab-SCUT/PaDT` `padt.py`, `padt_processor.py`,
+//! `padt_sft_trainer.py`) and §8 (the port onto Qwen3-VL).
+//!
+//! What it is: the reference projector ([`VisualProjector`], `P(I) = LN(e) + W_up·W_down·LN(e)`),
+//! the model that feeds a reference token `<|VRT_k|>` (id `V + k`) its own image's prototype
+//! as input embedding and scores text and references in one distribution ([`FocusModel`]),
+//! the PaDT language-model loss with the robust per-token CE ([`lm_loss`]), mixed text ∪
+//! reference decoding ([`generate_mixed`]) and the `<|VRT_n|>` text ↔ id mapping
+//! ([`ReferenceTokenizer`]).
+//! What it is not: PaDT's box/mask decoder (`vl_decoder`, spec §7), the gaze adapter
+//! (`crate::gaze`) or the training loops (`focusdrive-train`).
+//!
+//! Ids: `V` = embedding rows ([`FocusModel::vrt_base`]). Ids below `V` are text; `V + k` is
+//! the reference to merged cell `k` (row-major over the merged grid) of the sample's **own**
+//! image (a *local* id). Inside a batch, [`FocusModel::extended_logits`] uses *global*
+//! columns `V + off_b + k` (`off_b` = merged tokens of the images before sample b); convert
+//! with [`to_global`] / [`to_local`].
+//!
+//! Dimension letters as in [`crate::qwen3vl`]; in addition N_b = merged tokens of sample b's
+//! image and N_total = Σ_b N_b.
+
+mod decode;
+mod loss;
+mod model;
+mod projector;
+mod tokenizer;
+
+pub use decode::{generate_mixed, MixedGeneration};
+pub use loss::{lm_loss, LmTarget, LmTargets};
+pub use model::{FocusInput, FocusModel, FocusOutput};
+pub use projector::VisualProjector;
+pub use tokenizer::ReferenceTokenizer;
+
+use crate::qwen3vl::{Qwen3VlError, Result};
+use serde::{Deserialize, Serialize};
+
+/// Which reference mechanism (paper ablation, Sec. 4.3 and App. "Learned reference-ID
+/// control"): PaDT prototypes, or learned reference ids.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ReferenceMode {
+    /// A reference token's input embedding is its image's prototype `P(I)[k]` (PaDT).
+    Prototype,
+    /// A reference token's input embedding is row `k` of a learned table shared across
+    /// images; its output logit is still `P(I)[k]·h`.
+    LearnedId {
+        /// Rows of the table (2040 = 34×60 for the planning grid).
+        table_size: usize,
+    },
+}
+
+/// Completion style the model is configured for. The text-only variants use the same model
+/// with the plain text head: no reference rows, and reference ids are rejected on input.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FocusVariant {
+    /// FocusDrive: object description + `<|VRT_n|>` patch reference.
+    VisualReference,
+    /// Text-2D control: the focus location as text coordinates.
+    Text2d,
+    /// Text CoT baseline: language reasoning only.
+    TextCot,
+}
+
+/// Configuration of the reference head.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct PadtConfig {
+    /// Bottleneck rank r of the projector (PaDT `lora_r`, paper r = 64).
+    pub rank: usize,
+    /// Epsilon of the projector's LayerNorm (PyTorch `nn.LayerNorm` default 1e-5).
+    pub ln_eps: f64,
+    /// Input embedding of reference tokens.
+    pub reference: ReferenceMode,
+    /// Completion style; only [`FocusVariant::VisualReference`] has references.
+    pub variant: FocusVariant,
+}
+
+impl Default for PadtConfig {
+    fn default() -> Self {
+        Self {
+            rank: 64,
+            ln_eps: 1e-5,
+            reference: ReferenceMode::Prototype,
+            variant: FocusVariant::VisualReference,
+        }
+    }
+}
+
+impl PadtConfig {
+    /// Whether the model has reference tokens (projector, extended head).
+    pub fn has_references(&self) -> bool {
+        self.variant == FocusVariant::VisualReference
+    }
+
+    fn validate(&self) -> Result<()> {
+        if self.rank == 0 {
+            return Err(Qwen3VlError::Input(
+                "padt config: rank 0; the projector needs a bottleneck rank ≥ 1 (PaDT uses 64)"
+                    .into(),
+            ));
+        }
+        if !(self.ln_eps > 0.0 && self.ln_eps.is_finite()) {
+            return Err(Qwen3VlError::Input(format!(
+                "padt config: ln_eps {} must be a finite number > 0 (PyTorch's default is 1e-5)",
+                self.ln_eps
+            )));
+        }
+        match (&self.reference, self.variant) {
+            (ReferenceMode::LearnedId { table_size: 0 }, _) => Err(Qwen3VlError::Input(
+                "padt config: learned_id table_size 0; it needs one row per reference cell".into(),
+            )),
+            (ReferenceMode::LearnedId { .. }, v) if v != FocusVariant::VisualReference => {
+                Err(Qwen3VlError::Input(format!(
+                    "padt config: reference kind learned_id with variant {v:?}; learned ids \
+                     need the visual_reference variant"
+                )))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Local reference id `V + k` of sample b → global column `V + off_b + k`; text ids unchanged
+/// (PaDT `assign_to_global_vrt_id`). Errors when the column does not fit in a `u32`.
+pub fn to_global(id: u32, vrt_base: u32, offset: usize) -> Result<u32> {
+    if id < vrt_base {
+        return Ok(id);
+    }
+    u32::try_from(offset)
+        .ok()
+        .and_then(|o| id.checked_add(o))
+        .ok_or_else(|| {
+            Qwen3VlError::Input(format!(
+                "reference id {id} with image offset {offset} overflows a u32 token id"
+            ))
+        })
+}
+
+/// Global column `V + off_b + k` → local id `V + k`; text ids unchanged
+/// (PaDT `assign_to_local_vrt_id`). Errors when the column lies before sample b's image.
+pub fn to_local(id: u32, vrt_base: u32, offset: usize) -> Result<u32> {
+    if id < vrt_base {
+        return Ok(id);
+    }
+    id.checked_sub(offset as u32)
+        .filter(|&l| l >= vrt_base)
+        .ok_or_else(|| {
+            Qwen3VlError::Input(format!(
+                "global reference id {id} lies before its sample's image columns (base {vrt_base}, offset {offset})"
+            ))
+        })
+}

@@ -1,0 +1,230 @@
+//! One gaze training step, dumped for a side-by-side check against PyTorch and timed.
+//!
+//! What it is: writes a fresh tiny Qwen3-VL (`DIR/model`) and a gaze model on it
+//! (`DIR/gaze_model`: default [`GazeModelConfig`] at the given frame size, the projector's
+//! LayerNorm weight set to 1 so that `P ≠ 0`), encodes the first training frame of a
+//! W3DA-layout root, and writes the example, the Rust loss terms and a few gradient norms to
+//! `DIR/step.safetensors` + `DIR/step.json`; then times `loss` + `backward` over N steps
+//! (median, ms). `tools/bench/gaze_step.py` recomputes the same step in transformers and
+//! compares. What it is not: a training run (no optimiser step; every step sees the same
+//! weights).
+//!
+//! Run (from the repository root):
+//! ```text
+//! target/release/focusdrive world generate --scenes 10 --out /tmp/world
+//! RAYON_NUM_THREADS=1 cargo run --release -p focusdrive-train --example gaze_step -- \
+//!     --data /tmp/world/w3da --out /tmp/gaze-step [--frame 512x288] [--steps 10] [--seed 0]
+//! ```
+
+use candle_core::{DType, Device, Tensor};
+use focusdrive_data::w3da::{scene_before, QUESTION_TEMPLATE};
+use focusdrive_format::completion::gaze_completion;
+use focusdrive_format::prompt::gaze_prompt;
+use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
+use focusdrive_train::gaze::example::user_text;
+use focusdrive_train::gaze::{list_frames, load_example, GazeModel, GazeModelConfig, GazeSource};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde_json::json;
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+type Error = Box<dyn std::error::Error>;
+
+/// Parameters whose gradient norms are dumped (one per part of the model).
+const GRAD_PARAMS: [&str; 8] = [
+    "model.visual.patch_embed.proj.weight",
+    "model.visual.merger.linear_fc2.weight",
+    "model.language_model.embed_tokens.weight",
+    "model.language_model.layers.0.self_attn.q_proj.weight",
+    "model.language_model.layers.1.mlp.down_proj.weight",
+    "vis_norm.weight",
+    "vis_proj.0.weight",
+    "gaze_adapter.input.weight",
+];
+
+struct Args {
+    data: PathBuf,
+    out: PathBuf,
+    frame: [u32; 2],
+    steps: usize,
+    seed: u64,
+}
+
+const USAGE: &str =
+    "usage: gaze_step --data W3DA_ROOT --out DIR [--frame WxH] [--steps N] [--seed S]";
+
+fn parse_args() -> Result<Args, Error> {
+    let mut it = std::env::args().skip(1);
+    let (mut data, mut out) = (None, None);
+    let (mut frame, mut steps, mut seed) = ([512, 288], 10, 0);
+    while let Some(flag) = it.next() {
+        let value = it
+            .next()
+            .ok_or_else(|| format!("{flag}: missing value; {USAGE}"))?;
+        match flag.as_str() {
+            "--data" => data = Some(PathBuf::from(value)),
+            "--out" => out = Some(PathBuf::from(value)),
+            "--frame" => {
+                frame = match value.split_once('x').map(|(w, h)| (w.parse(), h.parse())) {
+                    Some((Ok(w), Ok(h))) if w >= 32 && h >= 32 => [w, h],
+                    _ => {
+                        return Err(format!(
+                            "--frame: expected WxH, both ≥ 32 (e.g. 512x288), got `{value}`"
+                        )
+                        .into())
+                    }
+                }
+            }
+            "--steps" => {
+                steps = value
+                    .parse()
+                    .ok()
+                    .filter(|&n| n >= 1)
+                    .ok_or_else(|| format!("--steps: expected an integer ≥ 1, got `{value}`"))?
+            }
+            "--seed" => {
+                seed = value
+                    .parse()
+                    .map_err(|_| format!("--seed: expected an unsigned integer, got `{value}`"))?
+            }
+            _ => return Err(format!("unknown option `{flag}`; {USAGE}").into()),
+        }
+    }
+    Ok(Args {
+        data: data.ok_or(USAGE)?,
+        out: out.ok_or(USAGE)?,
+        frame,
+        steps,
+        seed,
+    })
+}
+
+/// The frames' prompts and completions: the tiny tokenizer's training texts.
+fn corpus(source: &GazeSource) -> Result<Vec<String>, Error> {
+    let mut texts = vec!["user\nassistant\n".to_string()];
+    for f in list_frames(source)? {
+        let scene = scene_before(&f.frame.record.questions, &source.template_start);
+        texts.push(user_text(&gaze_prompt(scene)).to_string());
+        texts.push(gaze_completion(0, f.frame.record.answers.trim()));
+    }
+    Ok(texts)
+}
+
+fn main() -> Result<(), Error> {
+    let a = parse_args()?;
+    let source = GazeSource {
+        root: a.data.clone(),
+        split: "training".into(),
+        datasets: Vec::new(),
+        template_start: QUESTION_TEMPLATE.into(),
+    };
+    let frames = list_frames(&source)?;
+    let first = frames
+        .first()
+        .ok_or_else(|| format!("{}: no training frames", a.data.display()))?;
+    // 1. A fresh tiny model and the gaze model on it (the run's own output directory).
+    std::fs::create_dir_all(&a.out)?;
+    let base = a.out.join("model");
+    if base.exists() {
+        std::fs::remove_dir_all(&base)?;
+    }
+    write_tiny_checkpoint(&base, &corpus(&source)?, &TinySpec::default(), a.seed)?;
+    let cfg = GazeModelConfig {
+        frame: a.frame,
+        ..GazeModelConfig::default()
+    };
+    let model = GazeModel::load(&base, Some(cfg), a.seed)?;
+    let params = model.params();
+    let ln = params
+        .iter()
+        .find(|p| p.name == "vis_norm.weight")
+        .ok_or("the gaze model has no `vis_norm.weight`")?;
+    ln.var.set(&ln.var.ones_like()?)?;
+    model.export(&base, &a.out.join("gaze_model"))?;
+    // 2. The first training frame, encoded.
+    let c = &model.config;
+    let ex = load_example(
+        first,
+        &source,
+        (c.frame[0], c.frame[1]),
+        (c.gaze_adapter.out_size[1], c.gaze_adapter.out_size[0]),
+    )?;
+    let enc = model.encode(&ex, &mut ChaCha8Rng::seed_from_u64(a.seed), false)?;
+    // 3. Loss and gradients.
+    let terms = model.loss(&enc)?;
+    let grads = terms.total.backward()?;
+    let mut grad_norms = serde_json::Map::new();
+    for name in GRAD_PARAMS {
+        let p = params
+            .iter()
+            .find(|p| p.name == name)
+            .ok_or_else(|| format!("no parameter `{name}`"))?;
+        let g = grads
+            .get(&p.var)
+            .ok_or_else(|| format!("`{name}` received no gradient"))?;
+        let norm = g.sqr()?.sum_all()?.sqrt()?.to_scalar::<f32>()?;
+        grad_norms.insert(name.into(), json!(norm));
+    }
+    // 4. Timing: loss + backward, N times.
+    let mut ms = Vec::with_capacity(a.steps);
+    for _ in 0..a.steps {
+        let t = Instant::now();
+        let terms = model.loss(&enc)?;
+        let grads = terms.total.backward()?;
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+        drop(grads);
+    }
+    let mut sorted = ms.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let threads = candle_core::utils::get_num_threads();
+    println!(
+        "rust: loss+backward median {median:.1} ms over {} steps ({threads} threads); \
+         lm {:.6} bce {:.6} kl {:.6} total {:.6}",
+        a.steps,
+        terms.lm,
+        terms.bce,
+        terms.kl,
+        terms.total.to_scalar::<f32>()?
+    );
+    // 5. The dump.
+    let dev = Device::Cpu;
+    let ids: Vec<i64> = enc.ids.iter().map(|&i| i as i64).collect();
+    let tensors: HashMap<String, Tensor> = [
+        ("ids", Tensor::from_slice(&ids, ids.len(), &dev)?),
+        ("pixel_values", enc.pixel_values.to_dtype(DType::F32)?),
+        ("gaze", enc.gaze.to_dtype(DType::F32)?),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    candle_core::safetensors::save(&tensors, a.out.join("step.safetensors"))?;
+    let step = json!({
+        "frame": first.key,
+        "ids": enc.ids,
+        "prompt_len": enc.prompt_len,
+        "t_star": enc.t_star,
+        "grid": [enc.grid.t, enc.grid.h, enc.grid.w],
+        "cells": [enc.cells.0, enc.cells.1],
+        "reference": enc.reference,
+        "vrt_base": model.focus.vrt_base(),
+        "target_positions": enc.targets.targets.iter().map(|t| t.position).collect::<Vec<_>>(),
+        "target_ids": enc.targets.targets.iter().map(|t| t.id).collect::<Vec<_>>(),
+        "loss": {
+            "lm": terms.lm,
+            "bce": terms.bce,
+            "kl": terms.kl,
+            "total": terms.total.to_scalar::<f32>()?,
+        },
+        "grad_norms": grad_norms,
+        "threads": threads,
+        "step_ms": ms,
+        "median_ms": median,
+    });
+    let path = a.out.join("step.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&step)?)?;
+    println!("wrote {} and step.safetensors", path.display());
+    Ok(())
+}

@@ -1,0 +1,139 @@
+//! The error type of the training core.
+//!
+//! What it is: one enum whose messages name the file, field, parameter and shapes involved and
+//! what would have worked. What it is not: a catch-all — candle errors that carry no such
+//! context (a failing tensor op) pass through as [`TrainError::Candle`].
+
+use std::path::{Path, PathBuf};
+
+/// Errors of the optimiser, gradient bookkeeping and checkpoints.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// A tensor operation failed.
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
+    /// Loading or running the model failed.
+    #[error(transparent)]
+    Model(#[from] focusdrive_model::qwen3vl::Qwen3VlError),
+    /// A dataset that cannot be used, with the file and what is wrong.
+    #[error("{0}")]
+    Data(String),
+    /// Reading or writing a file or directory failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A safetensors file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Tensors {
+        /// The safetensors file.
+        path: PathBuf,
+        /// The underlying error.
+        source: candle_core::Error,
+    },
+    /// A `state.json` that does not parse.
+    #[error("{}: field `{field}`: {message}", path.display())]
+    StateJson {
+        /// The file.
+        path: PathBuf,
+        /// The JSON path of the offending field (`.` for the document itself).
+        field: String,
+        /// What was wrong.
+        message: String,
+    },
+    /// A `state.json` written by a format this build does not read.
+    #[error("{}: field `format_version`: {found} is not supported; expected {expected}", path.display())]
+    FormatVersion {
+        /// The file.
+        path: PathBuf,
+        /// The version in the file.
+        found: u32,
+        /// The version this build reads.
+        expected: u32,
+    },
+    /// A checkpoint directory that lacks one of its files.
+    #[error("{}: incomplete checkpoint, `{missing}` is missing", dir.display())]
+    Incomplete {
+        /// The checkpoint directory.
+        dir: PathBuf,
+        /// The missing file name.
+        missing: String,
+    },
+    /// A tensor that a parameter (or its optimiser state) needs is absent.
+    #[error("{origin}: no tensor `{name}`; it holds {available} tensors")]
+    MissingTensor {
+        /// Where it was looked for: a file, or `optimizer state`.
+        origin: String,
+        /// The tensor name that was looked for.
+        name: String,
+        /// How many tensors the file does hold.
+        available: usize,
+    },
+    /// A tensor that matches no parameter of the run.
+    #[error("{origin}: tensor `{name}` matches no parameter of the run")]
+    UnexpectedTensor {
+        /// Where it was found: a file, or `optimizer state`.
+        origin: String,
+        /// The unmatched tensor name.
+        name: String,
+    },
+    /// A tensor whose shape differs from the parameter's.
+    #[error("`{name}`: shape {found:?} does not match the parameter's {expected:?} ({context})")]
+    ShapeMismatch {
+        /// The parameter (or state tensor) name.
+        name: String,
+        /// The parameter's shape.
+        expected: Vec<usize>,
+        /// The shape seen.
+        found: Vec<usize>,
+        /// Where the tensor came from.
+        context: String,
+    },
+    /// Two parameters with the same name, or a name the optimiser state reserves.
+    #[error("parameter name `{name}` {why}; every parameter needs a distinct name")]
+    BadParamName {
+        /// The name.
+        name: String,
+        /// Why it cannot be used.
+        why: &'static str,
+    },
+    /// An out-of-range setting.
+    #[error("`{field}` = {value}: {expected}")]
+    InvalidSetting {
+        /// The setting.
+        field: &'static str,
+        /// The value seen, as text.
+        value: String,
+        /// What would work.
+        expected: &'static str,
+    },
+    /// The total gradient norm is NaN or infinite, so clipping cannot rescale it.
+    #[error("total gradient norm is {norm}; a finite norm is needed to clip (check the loss and learning rate)")]
+    NonFiniteNorm {
+        /// The norm seen.
+        norm: f64,
+    },
+    /// `save_checkpoint` called with a step that differs from the state's.
+    #[error("checkpoint step {step} differs from the train state's step {state_step}")]
+    StepMismatch {
+        /// The step passed to the call.
+        step: u64,
+        /// `TrainState::step`.
+        state_step: u64,
+    },
+}
+
+impl TrainError {
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// The crate's result type.
+pub type Result<T> = std::result::Result<T, TrainError>;

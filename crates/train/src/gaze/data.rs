@@ -1,0 +1,174 @@
+//! Gaze examples from a W3DA-layout root: frames, scene descriptions, boxes and ground-truth maps.
+//!
+//! What it is: App. A.2.1's inputs. Every `<root>/<dataset>/<split>` is read with the W3DA
+//! loader's rules (`focusdrive_data::w3da::read_w3da`); a frame is resized to the model's
+//! frame size (1024×576 in the paper) with Pillow's bilinear filter, the scenario
+//! description is the question cut before its question template, the explanation is the
+//! answer, boxes are scaled with the frame, and the ground-truth map is read as the metrics
+//! read it (gray, Pillow-bilinear to 256×256, ÷ max level).
+//! What it is not: the prompt or token layout ([`super::example`]).
+
+use crate::error::TrainError;
+use focusdrive_data::w3da::{read_w3da, scene_before, W3daFrame};
+use focusdrive_metrics::read_map;
+use focusdrive_metrics::resize::resize_levels;
+use image::RgbImage;
+use std::path::{Path, PathBuf};
+
+/// Where the gaze frames come from and how they are cut.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GazeSource {
+    /// W3DA root (holds `<dataset>/<split>/…`).
+    pub root: PathBuf,
+    /// Split folder name: `training`, `validation` or `test`.
+    pub split: String,
+    /// Sub-datasets to read; empty = every folder of the root that has the split.
+    pub datasets: Vec<String>,
+    /// The question is cut before this text to give the scene description.
+    pub template_start: String,
+}
+
+/// One listed frame: its dataset, its key (relative path of the map without extension) and
+/// the loader's record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GazeFrame {
+    /// Sub-dataset folder, e.g. `DReyeVE`.
+    pub dataset: String,
+    /// `<dataset>/<split>/<vid>/gazemap_frames/<frame>`: the pairing key of `eval gaze`.
+    pub key: String,
+    /// The loader's frame.
+    pub frame: W3daFrame,
+}
+
+/// A frame ready for the model.
+#[derive(Debug, Clone)]
+pub struct GazeExample {
+    /// The listed frame.
+    pub frame: GazeFrame,
+    /// The frame resized to the model's frame size.
+    pub image: RgbImage,
+    /// Scenario description (no question template).
+    pub scene: String,
+    /// Attention explanation (the W3DA answer).
+    pub explanation: String,
+    /// Focus boxes in resized-frame pixels `[u0, v0, u1, v1]`, primary first.
+    pub boxes: Vec<[f64; 4]>,
+    /// Ground truth `(H_g, W_g)` row-major in [0, 1].
+    pub gaze: Vec<f32>,
+    /// Ground-truth size `(W_g, H_g)`.
+    pub gaze_size: (usize, usize),
+}
+
+/// Lists the frames of `source`, datasets in name order, frames in loader order.
+pub fn list_frames(source: &GazeSource) -> Result<Vec<GazeFrame>, TrainError> {
+    let datasets = if source.datasets.is_empty() {
+        let mut names: Vec<String> = std::fs::read_dir(&source.root)
+            .map_err(|e| TrainError::io(&source.root, e))?
+            .filter_map(|e| e.ok())
+            .filter(|e| e.path().join(&source.split).is_dir())
+            .filter_map(|e| e.file_name().to_str().map(str::to_string))
+            .filter(|n| !n.starts_with('.'))
+            .collect();
+        names.sort();
+        names
+    } else {
+        source.datasets.clone()
+    };
+    let mut out = Vec::new();
+    for dataset in datasets {
+        let dir = source.root.join(&dataset).join(&source.split);
+        if !dir.is_dir() {
+            return Err(TrainError::Data(format!(
+                "{}: no `{}` split for dataset `{dataset}`",
+                dir.display(),
+                source.split
+            )));
+        }
+        let frames = read_w3da(&source.root, &dataset, &source.split)
+            .map_err(|e| TrainError::Data(e.to_string()))?;
+        for frame in frames {
+            let key = Path::new(&frame.record.gazemap_frames)
+                .with_extension("")
+                .to_string_lossy()
+                .replace('\\', "/");
+            out.push(GazeFrame {
+                dataset: dataset.clone(),
+                key,
+                frame,
+            });
+        }
+    }
+    if out.is_empty() {
+        return Err(TrainError::Data(format!(
+            "{}: no W3DA frames in split `{}` (expected <dataset>/{}/<video>/raw_frames/…)",
+            source.root.display(),
+            source.split,
+            source.split
+        )));
+    }
+    Ok(out)
+}
+
+/// Resizes an RGB image with Pillow's bilinear filter, channel by channel.
+pub fn resize_rgb(img: &RgbImage, (w, h): (u32, u32)) -> RgbImage {
+    if img.dimensions() == (w, h) {
+        return img.clone();
+    }
+    let (sw, sh) = (img.width() as usize, img.height() as usize);
+    let mut out = RgbImage::new(w, h);
+    for c in 0..3 {
+        let plane: Vec<u32> = img.pixels().map(|p| p.0[c] as u32).collect();
+        let resized = resize_levels(&plane, (sw, sh), (w as usize, h as usize), true);
+        for (p, v) in out.pixels_mut().zip(resized) {
+            p.0[c] = v.min(255) as u8;
+        }
+    }
+    out
+}
+
+/// Loads one frame: resized image, texts, scaled boxes and the ground-truth map.
+pub fn load_example(
+    frame: &GazeFrame,
+    source: &GazeSource,
+    frame_size: (u32, u32),
+    gaze_size: (usize, usize),
+) -> Result<GazeExample, TrainError> {
+    let f = &frame.frame;
+    let img = image::open(&f.image)
+        .map_err(|e| TrainError::Data(format!("{}: {e}", f.image.display())))?
+        .to_rgb8();
+    let (sx, sy) = (
+        frame_size.0 as f64 / img.width() as f64,
+        frame_size.1 as f64 / img.height() as f64,
+    );
+    let image = resize_rgb(&img, frame_size);
+    let (map, _) =
+        read_map(&f.gaze_map, Some(gaze_size)).map_err(|e| TrainError::Data(error_chain(&e)))?;
+    let boxes = f
+        .record
+        .boxes
+        .iter()
+        .map(|b| [b[0] * sx, b[1] * sy, b[2] * sx, b[3] * sy])
+        .collect();
+    Ok(GazeExample {
+        frame: frame.clone(),
+        image,
+        scene: scene_before(&f.record.questions, &source.template_start).to_string(),
+        explanation: f.record.answers.trim().to_string(),
+        boxes,
+        gaze: map.values().to_vec(),
+        gaze_size,
+    })
+}
+
+/// An error with its source chain, one line.
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cur = c.source();
+    }
+    s
+}

@@ -1,0 +1,59 @@
+//! The model-agnostic core of FocusDrive training: optimiser, schedule, gradients, checkpoints.
+//!
+//! The reference is PyTorch / transformers as the paper's training runs used them
+//! (`../shared/paper/focusdrive.tex`, training details: AdamW, VLM lr 1e-5 and adapter lr
+//! 1e-4, cosine schedule with warm-up): `torch.optim.AdamW`, `torch.nn.utils.clip_grad_norm_`
+//! and `transformers.get_cosine_schedule_with_warmup`, reproduced operation for operation in
+//! f32 (golden test `tools/golden/adamw.py`). The loops (reference warm-up, SFT, GRPO, gaze)
+//! are built on top of this.
+//!
+//! - [`Param`], [`ParamGroup`]: named candle `Var`s sharing an lr and weight decay.
+//! - [`Grads`]: gradients summed over micro-batches from `backward()` stores, each scaled
+//!   (gradient accumulation); [`clip_grad_norm`] clips them by their global L2 norm.
+//! - [`AdamW`]: torch's AdamW, skipping parameters without a gradient as torch does; its
+//!   state round-trips through named tensors.
+//! - [`CosineSchedule`]: the lr factor of linear warm-up then cosine decay.
+//! - [`save_checkpoint`], [`load_checkpoint`], [`latest_checkpoint`]: atomic
+//!   `checkpoint-<step>/` directories with parameters, optimiser moments and [`TrainState`],
+//!   so that a resumed run continues bit for bit.
+//!
+//! - [`gaze`]: the FocusDrive gaze model (Qwen3-VL + visual references + gaze adapter), its
+//!   training loop and its Table-1 evaluation (paper Sec. 3.4, App. A.2).
+//!
+//! ```
+//! use candle_core::{Device, Tensor, Var};
+//! use focusdrive_train::{clip_grad_norm, AdamW, AdamWConfig, CosineSchedule, Grads, Param, ParamGroup};
+//! # fn main() -> focusdrive_train::Result<()> {
+//! let w = Param::new("w", Var::new(&[1.0f32, -2.0], &Device::Cpu)?);
+//! let mut opt = AdamW::new(vec![ParamGroup::new("all", vec![w.clone()], 0.25)], AdamWConfig::default())?;
+//! let schedule = CosineSchedule { warmup_steps: 1, total_steps: 20 };
+//! for _ in 0..20 {
+//!     let loss = w.var.as_tensor().sqr()?.sum_all()?; // minimum at w = 0
+//!     let mut grads = Grads::new();
+//!     grads.add(&loss.backward()?, &[&w], 1.0)?;
+//!     clip_grad_norm(&mut grads, 1.0)?;
+//!     opt.step(&grads, schedule.factor(opt.step_count()))?;
+//! }
+//! let w_end = w.var.as_tensor().to_vec1::<f32>()?;
+//! assert!(w_end.iter().all(|x| x.abs() < 0.5));
+//! # Ok(()) }
+//! ```
+#![deny(missing_docs)]
+
+mod adamw;
+mod checkpoint;
+mod error;
+pub mod gaze;
+mod grads;
+mod param;
+mod schedule;
+
+pub use adamw::{AdamW, AdamWConfig, STEP_COUNT_KEY};
+pub use checkpoint::{
+    latest_checkpoint, load_checkpoint, read_state, save_checkpoint, LogEntry, TrainState,
+    FORMAT_VERSION, MODEL_FILE, OPTIMIZER_FILE, STATE_FILE,
+};
+pub use error::{Result, TrainError};
+pub use grads::{clip_grad_norm, Grads};
+pub use param::{all_params, Param, ParamGroup, DEFAULT_WEIGHT_DECAY};
+pub use schedule::CosineSchedule;

@@ -1,0 +1,104 @@
+//! A toy problem shared by the tests: a 2-layer MLP regression with deterministic data.
+
+use candle_core::{Device, Tensor, Var};
+use focusdrive_train::{
+    clip_grad_norm, AdamW, AdamWConfig, CosineSchedule, Grads, Param, ParamGroup, Result,
+};
+
+/// Deterministic values in (−1, 1) (a fixed sine pattern, no RNG).
+pub fn pattern(n: usize, phase: f32) -> Vec<f32> {
+    (0..n).map(|i| (i as f32 * 0.7 + phase).sin()).collect()
+}
+
+/// The MLP `y = tanh(x·W1 + b1)·W2 + b2`, 3 → 8 → 2, as two groups (hidden, head).
+pub struct Mlp {
+    pub groups: Vec<ParamGroup>,
+}
+
+impl Mlp {
+    pub fn new() -> Result<Self> {
+        let dev = Device::Cpu;
+        let var = |n: usize, shape: &[usize], phase: f32| -> Result<Var> {
+            let t = Tensor::from_vec(pattern(n, phase), shape, &dev)?.affine(0.5, 0.0)?;
+            Ok(Var::from_tensor(&t)?)
+        };
+        let hidden = vec![
+            Param::new("hidden.w", var(24, &[3, 8], 0.1)?),
+            Param::new("hidden.b", var(8, &[8], 0.2)?),
+        ];
+        let head = vec![
+            Param::new("head.w", var(16, &[8, 2], 0.3)?),
+            Param::new("head.b", var(2, &[2], 0.4)?),
+        ];
+        let mut g1 = ParamGroup::new("hidden", hidden, 1e-2);
+        g1.weight_decay = 0.05;
+        let g2 = ParamGroup::new("head", head, 3e-2);
+        Ok(Self {
+            groups: vec![g1, g2],
+        })
+    }
+
+    pub fn params(&self) -> Vec<&Param> {
+        self.groups.iter().flat_map(|g| g.params.iter()).collect()
+    }
+
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let p = self.params();
+        let h = x
+            .matmul(p[0].var.as_tensor())?
+            .broadcast_add(p[1].var.as_tensor())?
+            .tanh()?;
+        Ok(h.matmul(p[2].var.as_tensor())?
+            .broadcast_add(p[3].var.as_tensor())?)
+    }
+
+    /// Mean squared error over the batch.
+    pub fn loss(&self, x: &Tensor, y: &Tensor) -> Result<Tensor> {
+        Ok((self.forward(x)? - y)?.sqr()?.mean_all()?)
+    }
+}
+
+/// Batch `i` of the toy data: 4 inputs (4, 3) and targets (4, 2).
+pub fn batch(i: u64) -> Result<(Tensor, Tensor)> {
+    let dev = Device::Cpu;
+    let x = Tensor::from_vec(pattern(12, i as f32), (4, 3), &dev)?;
+    let y = Tensor::from_vec(pattern(8, 2.0 * i as f32 + 0.5), (4, 2), &dev)?;
+    Ok((x, y))
+}
+
+pub fn optimiser(mlp: &Mlp) -> Result<AdamW> {
+    AdamW::new(mlp.groups.clone(), AdamWConfig::default())
+}
+
+pub const SCHEDULE: CosineSchedule = CosineSchedule {
+    warmup_steps: 2,
+    total_steps: 10,
+};
+
+/// Steps `from..to` of the toy run: two micro-batches of half weight per step, clipping at 0.5.
+pub fn train(mlp: &Mlp, opt: &mut AdamW, from: u64, to: u64) -> Result<Vec<f64>> {
+    let mut losses = Vec::new();
+    for step in from..to {
+        let mut grads = Grads::new();
+        let mut total = 0.0;
+        for micro in 0..2 {
+            let (x, y) = batch(2 * step + micro)?;
+            let loss = mlp.loss(&x, &y)?;
+            total += 0.5 * f64::from(loss.to_scalar::<f32>()?);
+            grads.add(&loss.backward()?, &mlp.params(), 0.5)?;
+        }
+        clip_grad_norm(&mut grads, 0.5)?;
+        opt.step(&grads, SCHEDULE.factor(opt.step_count()))?;
+        losses.push(total);
+    }
+    Ok(losses)
+}
+
+/// The bit patterns of a tensor's values.
+pub fn bits(t: &Tensor) -> Vec<u32> {
+    let v = t.flatten_all().and_then(|t| t.to_vec1::<f32>());
+    v.expect("an f32 tensor")
+        .into_iter()
+        .map(f32::to_bits)
+        .collect()
+}
