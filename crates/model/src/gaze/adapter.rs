@@ -5,10 +5,11 @@
 //! doc](super)). What it is not: the sigmoid or the loss ([`super::loss`]), nor the score
 //! computation `z = P(I)·h` (the caller matches the hidden state against the prototypes).
 
+use super::im2col::im2col3;
 use super::interp::resize_bilinear;
 use crate::qwen3vl::{Qwen3VlError, Result};
-use candle_core::{DType, Module, Tensor, D};
-use candle_nn::{Conv2d, Conv2dConfig, VarBuilder};
+use candle_core::{DType, Tensor, D};
+use candle_nn::{Conv2dConfig, VarBuilder};
 use serde::{Deserialize, Serialize};
 
 /// The ε of the z-score denominator, `s_z + 10⁻⁶` (paper eq. gaze-score-normalization).
@@ -70,6 +71,57 @@ pub fn zscore(z: &Tensor) -> Result<Tensor> {
     Ok(centred.broadcast_div(&(std + ZSCORE_EPS)?)?)
 }
 
+/// A 3×3 convolution, stride 1, zero padding 1, with bias — `nn.Conv2d(c_in, c_out, 3,
+/// padding=1)` — computed as im2col ([`im2col3`]) times the weight matrix, so that its
+/// backward is two matrix products and a col2im instead of candle's direct convolution
+/// kernels.
+#[derive(Debug, Clone)]
+struct Conv3x3 {
+    /// `(C_out, C_in·9)`, the `(C_out, C_in, 3, 3)` weight in its row-major order.
+    weight: Tensor,
+    /// `(1, C_out, 1)`.
+    bias: Tensor,
+}
+
+impl Conv3x3 {
+    /// `weight` `(C_out, C_in, 3, 3)` and `bias` `(C_out)`, initialised as candle's `conv2d`.
+    fn new(c_in: usize, c_out: usize, vb: VarBuilder) -> Result<Self> {
+        let conv = candle_nn::conv2d(
+            c_in,
+            c_out,
+            3,
+            Conv2dConfig {
+                padding: 1,
+                ..Default::default()
+            },
+            vb,
+        )?;
+        let bias = conv
+            .bias()
+            .ok_or_else(|| Qwen3VlError::Input("gaze adapter conv built without bias".into()))?
+            .reshape((1, c_out, 1))?;
+        Ok(Self {
+            weight: conv.weight().reshape((c_out, c_in * 9))?,
+            bias,
+        })
+    }
+
+    /// `(B, C_in, H, W)` → `(B, C_out, H, W)`.
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let (b, _, h, w) = x.dims4()?;
+        let o = self.weight.dim(0)?;
+        // 1. The nine shifted views of the zero-padded input: (B, C_in·9, H·W), column
+        //    c·9 + 3·dy + dx as the weight's.
+        let cols = im2col3(x)?;
+        // 2. (C_out, C_in·9) · (B, C_in·9, H·W) + bias → (B, C_out, H, W)
+        let y = self
+            .weight
+            .broadcast_matmul(&cols)?
+            .broadcast_add(&self.bias)?;
+        Ok(y.reshape((b, o, h, w))?)
+    }
+}
+
 /// The gaze adapter: z-score, reshape to the patch grid, five 3×3 convolutions with ReLU and
 /// bilinear ×2 upsampling, bilinear resize to [`GazeAdapterConfig::out_size`].
 ///
@@ -77,9 +129,9 @@ pub fn zscore(z: &Tensor) -> Result<Tensor> {
 /// `input.{weight,bias}`, `middle.{0,1,2}.{weight,bias}`, `output.{weight,bias}`.
 #[derive(Debug, Clone)]
 pub struct GazeAdapter {
-    input: Conv2d,
-    middle: Vec<Conv2d>,
-    output: Conv2d,
+    input: Conv3x3,
+    middle: Vec<Conv3x3>,
+    output: Conv3x3,
     out_size: (usize, usize),
 }
 
@@ -97,15 +149,11 @@ impl GazeAdapter {
         }
         let vb = vb.set_dtype(DType::F32);
         let c = cfg.channels;
-        let conv = Conv2dConfig {
-            padding: 1,
-            ..Default::default()
-        };
-        let input = candle_nn::conv2d(1, c, 3, conv, vb.pp("input"))?;
+        let input = Conv3x3::new(1, c, vb.pp("input"))?;
         let middle = (0..MIDDLE_BLOCKS)
-            .map(|i| candle_nn::conv2d(c, c, 3, conv, vb.pp("middle").pp(i)))
-            .collect::<candle_core::Result<Vec<_>>>()?;
-        let output = candle_nn::conv2d(c, 1, 3, conv, vb.pp("output"))?;
+            .map(|i| Conv3x3::new(c, c, vb.pp("middle").pp(i)))
+            .collect::<Result<Vec<_>>>()?;
+        let output = Conv3x3::new(c, 1, vb.pp("output"))?;
         Ok(Self {
             input,
             middle,

@@ -53,6 +53,7 @@
 //! ```
 
 pub mod adapter;
+mod im2col;
 pub mod interp;
 pub mod loss;
 

@@ -89,7 +89,7 @@ fn row_sum(x: &[f32]) -> f32 {
     lanes.iter().chain(rest).sum()
 }
 
-fn contiguous_f32<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<&'a [f32]> {
+pub(crate) fn contiguous_f32<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<&'a [f32]> {
     let data = match s {
         CpuStorage::F32(d) => d,
         _ => candle_core::bail!("{op}: only f32 is handled by the fast path"),

@@ -16,7 +16,7 @@ pub mod chat;
 pub mod checkpoint;
 pub mod config;
 pub mod error;
-mod fast;
+pub(crate) mod fast;
 pub mod generate;
 pub mod model;
 pub mod ops;
