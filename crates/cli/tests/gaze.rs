@@ -239,3 +239,50 @@ fn demo_beats_the_centre_bias_baseline_on_cc() {
         .collect();
     assert!(overlays.len() >= 4);
 }
+
+/// A Hugging Face Qwen3-VL directory (the transformers-made golden fixture) trains as it is:
+/// projector and adapter start fresh, and the exported model carries them.
+#[test]
+fn a_plain_qwen3vl_checkpoint_trains_with_fresh_heads() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let world = tmp.path().join("world");
+    ok(&focusdrive(&[
+        "world",
+        "generate",
+        "--scenes",
+        "5",
+        "--seed",
+        "1",
+        "--out",
+        s(&world),
+    ]));
+    let qwen =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../model/tests/fixtures/qwen3vl-tiny/model");
+    let run = tmp.path().join("run");
+    let out = ok(&focusdrive(&[
+        "gaze",
+        "train",
+        "--data",
+        s(&world.join("w3da")),
+        "--model",
+        s(&qwen),
+        "--out",
+        s(&run),
+        "--max-steps",
+        "2",
+        "--frame",
+        "256x144",
+        "--eval-split",
+        "none",
+    ]));
+    assert!(out.contains("trained 2 steps"), "{out}");
+    let header = std::fs::read(run.join("model/model.safetensors")).expect("weights");
+    let text = String::from_utf8_lossy(&header[..header.len().min(1 << 16)]);
+    for name in [
+        "vis_norm.weight",
+        "vis_proj.0.weight",
+        "gaze_adapter.output.weight",
+    ] {
+        assert!(text.contains(name), "{name} missing from the export");
+    }
+}

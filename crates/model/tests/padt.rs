@@ -100,28 +100,35 @@ fn vision(model: &FocusModel, images: &[Tensor]) -> VisionOutput {
 }
 
 /// Teacher-forced forward of `ids` (one per sample, one image each).
-fn forward(
+/// A teacher-forced forward of one image per sample; errors are returned.
+fn try_forward(
     model: &FocusModel,
     vis: &VisionOutput,
     ids: &[Vec<u32>],
-) -> focusdrive_model::padt::FocusOutput {
+) -> focusdrive_model::qwen3vl::Result<focusdrive_model::padt::FocusOutput> {
     let positions: Vec<_> = ids
         .iter()
         .map(|s| model.vlm().rope_index(s, &[GRID]).unwrap())
         .collect();
     let images: Vec<_> = (0..ids.len()).map(|b| b * CELLS..(b + 1) * CELLS).collect();
-    model
-        .forward(
-            &FocusInput {
-                input_ids: ids,
-                vision: Some(vis),
-                images: &images,
-                positions: Some(&positions),
-                ..Default::default()
-            },
-            None,
-        )
-        .unwrap()
+    model.forward(
+        &FocusInput {
+            input_ids: ids,
+            vision: Some(vis),
+            images: &images,
+            positions: Some(&positions),
+            ..Default::default()
+        },
+        None,
+    )
+}
+
+fn forward(
+    model: &FocusModel,
+    vis: &VisionOutput,
+    ids: &[Vec<u32>],
+) -> focusdrive_model::padt::FocusOutput {
+    try_forward(model, vis, ids).unwrap()
 }
 
 /// Hidden state `(D)` of the last prompt position (independent of the projector: no
@@ -613,20 +620,7 @@ fn bad_targets_and_references_are_errors_naming_the_values() {
     let vis = vision(&model, &[pixels(0.37)]);
     let mut ids = prompt();
     ids.push(V + 6);
-    let pos = [model.vlm().rope_index(&ids, &[GRID]).unwrap()];
-    let err = model
-        .forward(
-            &FocusInput {
-                input_ids: &[ids],
-                vision: Some(&vis),
-                images: std::slice::from_ref(&(0..CELLS)),
-                positions: Some(&pos),
-                ..Default::default()
-            },
-            None,
-        )
-        .unwrap_err()
-        .to_string();
+    let err = try_forward(&model, &vis, &[ids]).unwrap_err().to_string();
     assert!(
         err.contains("<|VRT_6|>") && err.contains("6 cells"),
         "{err}"
@@ -687,20 +681,7 @@ fn learned_ids_embed_from_the_table_and_keep_prototype_logits() {
     // A cell beyond the table is an error naming the table size.
     let mut bad = prompt();
     bad.push(V + 5);
-    let pos = [model.vlm().rope_index(&bad, &[GRID]).unwrap()];
-    let err = model
-        .forward(
-            &FocusInput {
-                input_ids: &[bad],
-                vision: Some(&vis),
-                images: std::slice::from_ref(&(0..CELLS)),
-                positions: Some(&pos),
-                ..Default::default()
-            },
-            None,
-        )
-        .unwrap_err()
-        .to_string();
+    let err = try_forward(&model, &vis, &[bad]).unwrap_err().to_string();
     assert!(err.contains("table of 4 rows"), "{err}");
 }
 
@@ -725,20 +706,7 @@ fn text_variants_have_the_plain_head_and_reject_references() {
         assert_eq!(ext.dims(), &[1, prompt().len(), V as usize]);
         let mut ids = prompt();
         ids.push(V);
-        let pos = [model.vlm().rope_index(&ids, &[GRID]).unwrap()];
-        let err = model
-            .forward(
-                &FocusInput {
-                    input_ids: &[ids],
-                    vision: Some(&vis),
-                    images: std::slice::from_ref(&(0..CELLS)),
-                    positions: Some(&pos),
-                    ..Default::default()
-                },
-                None,
-            )
-            .unwrap_err()
-            .to_string();
+        let err = try_forward(&model, &vis, &[ids]).unwrap_err().to_string();
         assert!(
             err.contains(&format!("{variant:?}")) && err.contains("448"),
             "{err}"
