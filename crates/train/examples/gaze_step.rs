@@ -17,12 +17,11 @@
 //! ```
 
 use candle_core::{DType, Device, Tensor};
-use focusdrive_data::w3da::{scene_before, QUESTION_TEMPLATE};
-use focusdrive_format::completion::gaze_completion;
-use focusdrive_format::prompt::gaze_prompt;
+use focusdrive_data::w3da::QUESTION_TEMPLATE;
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
-use focusdrive_train::gaze::example::user_text;
-use focusdrive_train::gaze::{list_frames, load_example, GazeModel, GazeModelConfig, GazeSource};
+use focusdrive_train::gaze::{
+    list_frames, load_example, tokenizer_corpus, GazeModel, GazeModelConfig, GazeSource,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
@@ -101,17 +100,6 @@ fn parse_args() -> Result<Args, Error> {
     })
 }
 
-/// The frames' prompts and completions: the tiny tokenizer's training texts.
-fn corpus(source: &GazeSource) -> Result<Vec<String>, Error> {
-    let mut texts = vec!["user\nassistant\n".to_string()];
-    for f in list_frames(source)? {
-        let scene = scene_before(&f.frame.record.questions, &source.template_start);
-        texts.push(user_text(&gaze_prompt(scene)).to_string());
-        texts.push(gaze_completion(0, f.frame.record.answers.trim()));
-    }
-    Ok(texts)
-}
-
 fn main() -> Result<(), Error> {
     let a = parse_args()?;
     let source = GazeSource {
@@ -130,7 +118,12 @@ fn main() -> Result<(), Error> {
     if base.exists() {
         std::fs::remove_dir_all(&base)?;
     }
-    write_tiny_checkpoint(&base, &corpus(&source)?, &TinySpec::default(), a.seed)?;
+    write_tiny_checkpoint(
+        &base,
+        &tokenizer_corpus(&source)?,
+        &TinySpec::default(),
+        a.seed,
+    )?;
     let cfg = GazeModelConfig {
         frame: a.frame,
         ..GazeModelConfig::default()

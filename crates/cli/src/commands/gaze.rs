@@ -15,17 +15,14 @@ use crate::output::{progress, write_atomic};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use focusdrive_data::w3da::QUESTION_TEMPLATE;
-use focusdrive_format::completion::gaze_completion;
-use focusdrive_format::prompt::gaze_prompt;
 use focusdrive_metrics::MeanReport;
 use focusdrive_model::gaze::GazeAdapterConfig;
 use focusdrive_model::padt::{PadtConfig, ReferenceMode};
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
 use focusdrive_train::gaze::data::resize_rgb;
-use focusdrive_train::gaze::example::user_text;
 use focusdrive_train::gaze::{
-    centre_bias, evaluate, evaluate_with, list_frames, train_gaze, EvalReport, GazeModel,
-    GazeModelConfig, GazeSource, GazeTrainConfig,
+    centre_bias, evaluate, evaluate_with, list_frames, tokenizer_corpus, train_gaze, EvalReport,
+    GazeModel, GazeModelConfig, GazeSource, GazeTrainConfig,
 };
 use serde_json::json;
 use std::io::Cursor;
@@ -223,19 +220,6 @@ pub(crate) fn parse_frame(text: &str) -> Result<[u32; 2]> {
         Some((w, h)) if w >= 32 && h >= 32 => Ok([w, h]),
         _ => bail!("--frame: expected WxH with both sides ≥ 32 px (e.g. 1024x576), got `{text}`"),
     }
-}
-
-/// Texts the tiny tokenizer is trained on: every frame's prompt and completion pieces.
-fn tokenizer_corpus(source: &GazeSource) -> Result<Vec<String>> {
-    let frames = list_frames(source)?;
-    let mut corpus = vec!["user\nassistant\n".to_string()];
-    for f in &frames {
-        let scene =
-            focusdrive_data::w3da::scene_before(&f.frame.record.questions, &source.template_start);
-        corpus.push(user_text(&gaze_prompt(scene)).to_string());
-        corpus.push(gaze_completion(0, f.frame.record.answers.trim()));
-    }
-    Ok(corpus)
 }
 
 /// Trains; returns the summary (the demo reads it).

@@ -13,10 +13,11 @@
 //! uses the cell of the ground-truth map's maximum.
 //! What it is not: the loss ([`super::model`]).
 
-use super::data::GazeExample;
+use super::data::{list_frames, GazeExample, GazeSource};
 use super::model::GazeModel;
 use crate::error::TrainError;
 use candle_core::Tensor;
+use focusdrive_data::w3da::scene_before;
 use focusdrive_format::completion::{gaze_completion, GAZE_SCAFFOLD};
 use focusdrive_format::prompt::{gaze_prompt, IMAGE_PLACEHOLDER};
 use focusdrive_model::padt::{LmTargets, ReferenceTokenizer};
@@ -109,6 +110,19 @@ pub fn reference_cells(ex: &GazeExample, cells: (usize, usize)) -> Vec<u32> {
         frame,
         cells,
     )]
+}
+
+/// The texts a fresh tokenizer for the gaze task is trained on: the chat roles, then every
+/// frame's user text and completion (the reference left as `<|VRT_0|>`, which the reference
+/// tokenizer splits off anyway).
+pub fn tokenizer_corpus(source: &GazeSource) -> Result<Vec<String>, TrainError> {
+    let mut texts = vec!["user\nassistant\n".to_string()];
+    for f in list_frames(source)? {
+        let scene = scene_before(&f.frame.record.questions, &source.template_start);
+        texts.push(user_text(&gaze_prompt(scene)).to_string());
+        texts.push(gaze_completion(0, f.frame.record.answers.trim()));
+    }
+    Ok(texts)
 }
 
 /// The scaffold ids appended after the chat prompt at test time (App. A.2.2).
