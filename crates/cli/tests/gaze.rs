@@ -286,3 +286,21 @@ fn a_plain_qwen3vl_checkpoint_trains_with_fresh_heads() {
         assert!(text.contains(name), "{name} missing from the export");
     }
 }
+
+#[test]
+fn an_unknown_device_is_named() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let err = failed(&focusdrive(&[
+        "gaze",
+        "train",
+        "--data",
+        s(tmp.path()),
+        "--model",
+        "tiny",
+        "--out",
+        s(&tmp.path().join("r")),
+        "--device",
+        "tpu",
+    ]));
+    assert!(err.contains("--device") && err.contains("tpu"), "{err}");
+}

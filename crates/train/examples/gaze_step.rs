@@ -128,7 +128,7 @@ fn main() -> Result<(), Error> {
         frame: a.frame,
         ..GazeModelConfig::default()
     };
-    let model = GazeModel::load(&base, Some(cfg), a.seed)?;
+    let model = GazeModel::load(&base, Some(cfg), a.seed, &Device::Cpu)?;
     let params = model.params();
     let ln = params
         .iter()

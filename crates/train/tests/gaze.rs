@@ -2,7 +2,7 @@
 //! written by the test: gradients reach every parameter, the loss falls, checkpoints round-trip
 //! and a resumed run ends bit for bit where an uninterrupted one ends.
 
-use candle_core::Tensor;
+use candle_core::{Device, Tensor};
 use focusdrive_data::w3da::{frame_paths, W3daRecord, QUESTION_TEMPLATE};
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
 use focusdrive_train::gaze::{
@@ -116,7 +116,7 @@ fn train_config(steps: u64) -> GazeTrainConfig {
 #[test]
 fn every_parameter_receives_a_gradient_from_the_joint_loss() {
     let s = setup(1);
-    let model = GazeModel::load(&s.model_dir, Some(model_config()), 0).unwrap();
+    let model = GazeModel::load(&s.model_dir, Some(model_config()), 0, &Device::Cpu).unwrap();
     // PaDT's zero-initialised LayerNorm makes P ≡ 0, which leaves W_down/W_up without a
     // gradient at exact initialisation; move it off zero first.
     for p in model.params() {
@@ -163,7 +163,7 @@ fn every_parameter_receives_a_gradient_from_the_joint_loss() {
 #[test]
 fn reference_lies_in_the_box_and_t_star_precedes_it() {
     let s = setup(1);
-    let model = GazeModel::load(&s.model_dir, Some(model_config()), 0).unwrap();
+    let model = GazeModel::load(&s.model_dir, Some(model_config()), 0, &Device::Cpu).unwrap();
     let src = source(&s.root, "training");
     let frames = list_frames(&src).unwrap();
     let ex = load_example(&frames[0], &src, (FRAME[0], FRAME[1]), (256, 256)).unwrap();
@@ -193,7 +193,7 @@ fn reference_lies_in_the_box_and_t_star_precedes_it() {
 #[test]
 fn loss_falls_over_a_few_dozen_steps() {
     let s = setup(4);
-    let model = GazeModel::load(&s.model_dir, Some(model_config()), 0).unwrap();
+    let model = GazeModel::load(&s.model_dir, Some(model_config()), 0, &Device::Cpu).unwrap();
     let out = s.base.parent().unwrap().join("run");
     let cfg = GazeTrainConfig {
         save_every: 100,
@@ -226,7 +226,7 @@ fn resumed_run_ends_bit_for_bit_where_an_uninterrupted_one_ends() {
     let src = source(&s.root, "training");
     let eval = source(&s.root, "test");
     let run = |out: &Path| {
-        let model = GazeModel::load(&s.model_dir, Some(model_config()), 0).unwrap();
+        let model = GazeModel::load(&s.model_dir, Some(model_config()), 0, &Device::Cpu).unwrap();
         train_gaze(
             &model,
             &s.model_dir,
@@ -263,8 +263,8 @@ fn resumed_run_ends_bit_for_bit_where_an_uninterrupted_one_ends() {
             .collect::<Vec<_>>()
     );
     // The exported model (and a checkpoint) load back and predict identically.
-    let exported = GazeModel::load(&a.join("model"), None, 99).unwrap();
-    let from_ckpt = GazeModel::load(&a.join("checkpoint-6"), None, 7).unwrap();
+    let exported = GazeModel::load(&a.join("model"), None, 99, &Device::Cpu).unwrap();
+    let from_ckpt = GazeModel::load(&a.join("checkpoint-6"), None, 7, &Device::Cpu).unwrap();
     let frames = list_frames(&eval).unwrap();
     let ex = load_example(&frames[0], &eval, (FRAME[0], FRAME[1]), (256, 256)).unwrap();
     let p1 = exported.predict(&ex.image, &ex.scene).unwrap();
@@ -279,7 +279,7 @@ fn changed_settings_do_not_resume_silently() {
     let s = setup(3);
     let out = s.base.parent().unwrap().join("run");
     let src = source(&s.root, "training");
-    let model = GazeModel::load(&s.model_dir, Some(model_config()), 0).unwrap();
+    let model = GazeModel::load(&s.model_dir, Some(model_config()), 0, &Device::Cpu).unwrap();
     train_gaze(
         &model,
         &s.model_dir,

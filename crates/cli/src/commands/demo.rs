@@ -18,6 +18,7 @@ use crate::output::write_atomic;
 use anyhow::{Context, Result};
 use clap::Args;
 use focusdrive_metrics::MeanReport;
+use focusdrive_model::qwen3vl::Device;
 use focusdrive_train::gaze::{centre_bias, list_frames, load_example, GazeModel};
 use serde_json::json;
 use std::fmt::Write as _;
@@ -119,11 +120,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
         rank: 64,
         reference: ReferenceArg::Prototype,
         table_size: 2040,
+        device: "cpu".into(),
     })?;
     let train_s = t_train.elapsed().as_secs_f64();
 
     println!("3/4 evaluating on the test split against the centre-bias baseline");
-    let model = GazeModel::load(&summary.model_dir, None, 0)?;
+    let model = GazeModel::load(&summary.model_dir, None, 0, &Device::Cpu)?;
     let source = data.source("test");
     let (report, base) = score(&model, &source, None, 0, true)?;
     let base = base.expect("baseline requested");

@@ -18,6 +18,7 @@ use focusdrive_data::w3da::QUESTION_TEMPLATE;
 use focusdrive_metrics::MeanReport;
 use focusdrive_model::gaze::GazeAdapterConfig;
 use focusdrive_model::padt::{PadtConfig, ReferenceMode};
+use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
 use focusdrive_train::gaze::data::resize_rgb;
 use focusdrive_train::gaze::{
@@ -32,7 +33,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Subcommand)]
 pub enum GazeCommand {
     /// Train the gaze model on a W3DA-layout root.
-    Train(TrainArgs),
+    Train(Box<TrainArgs>),
     /// Predict one heatmap.
     Predict(PredictArgs),
     /// Evaluate on a W3DA-layout split (Table 1 rows).
@@ -153,6 +154,9 @@ pub struct TrainArgs {
     /// Rows of the learned reference-id table (`--reference learned-id`).
     #[arg(long, default_value_t = 2040)]
     pub(crate) table_size: usize,
+    /// `cpu` or `cuda:N`.
+    #[arg(long, default_value = "cpu")]
+    pub(crate) device: String,
 }
 
 /// Arguments of `gaze predict`.
@@ -176,6 +180,9 @@ pub struct PredictArgs {
     /// Also generate the focus span and explanation (greedy, at most N tokens) and print it.
     #[arg(long, value_name = "N")]
     explain: Option<usize>,
+    /// `cpu` or `cuda:N`.
+    #[arg(long, default_value = "cpu")]
+    device: String,
 }
 
 /// Arguments of `gaze eval`.
@@ -201,12 +208,15 @@ pub struct EvalArgs {
     /// Write the rows as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// `cpu` or `cuda:N`.
+    #[arg(long, default_value = "cpu")]
+    device: String,
 }
 
 /// Runs a gaze subcommand.
 pub fn run(cmd: GazeCommand) -> Result<()> {
     match cmd {
-        GazeCommand::Train(a) => train(a).map(|_| ()),
+        GazeCommand::Train(a) => train(*a).map(|_| ()),
         GazeCommand::Predict(a) => predict(a),
         GazeCommand::Eval(a) => eval(a),
     }
@@ -225,6 +235,7 @@ pub(crate) fn parse_frame(text: &str) -> Result<[u32; 2]> {
 /// Trains; returns the summary (the demo reads it).
 pub(crate) fn train(a: TrainArgs) -> Result<focusdrive_train::gaze::TrainSummary> {
     let frame = parse_frame(&a.frame)?;
+    let device = parse_device(&a.device)?;
     let train_src = a.data.source(&a.split);
     let eval_src = (a.eval_split != "none").then(|| a.data.source(&a.eval_split));
     let model_dir = if a.model == "tiny" {
@@ -257,7 +268,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<focusdrive_train::gaze::TrainSummary
         frame,
         ..GazeModelConfig::default()
     };
-    let model = GazeModel::load(&model_dir, Some(config), a.seed)
+    let model = GazeModel::load(&model_dir, Some(config), a.seed, &device)
         .with_context(|| format!("loading {}", model_dir.display()))?;
     let cfg = GazeTrainConfig {
         epochs: a.epochs,
@@ -367,7 +378,20 @@ pub(crate) fn overlay_png(
     Ok(buf.into_inner())
 }
 
-fn load_trained(dir: &Path) -> Result<GazeModel> {
+/// `cpu` or `cuda:N` (the latter needs a build with the `cuda` feature).
+pub(crate) fn parse_device(text: &str) -> Result<Device> {
+    if text == "cpu" {
+        return Ok(Device::Cpu);
+    }
+    match text.strip_prefix("cuda:").map(str::parse::<usize>) {
+        Some(Ok(n)) => Device::new_cuda(n).with_context(|| {
+            format!("--device {text}: CUDA device {n} is not available (this build needs the `cuda` feature of focusdrive-model and an NVIDIA driver)")
+        }),
+        _ => bail!("--device: expected `cpu` or `cuda:N`, got `{text}`"),
+    }
+}
+
+fn load_trained(dir: &Path, device: &str) -> Result<GazeModel> {
     if !dir.join(focusdrive_train::gaze::CONFIG_FILE).is_file() {
         bail!(
             "{}: no {} — not a trained gaze model (train one with `focusdrive gaze train`)",
@@ -375,11 +399,12 @@ fn load_trained(dir: &Path) -> Result<GazeModel> {
             focusdrive_train::gaze::CONFIG_FILE
         );
     }
-    GazeModel::load(dir, None, 0).with_context(|| format!("loading {}", dir.display()))
+    GazeModel::load(dir, None, 0, &parse_device(device)?)
+        .with_context(|| format!("loading {}", dir.display()))
 }
 
 fn predict(a: PredictArgs) -> Result<()> {
-    let model = load_trained(&a.model)?;
+    let model = load_trained(&a.model, &a.device)?;
     let img = image::open(&a.image)
         .with_context(|| format!("reading {}", a.image.display()))?
         .to_rgb8();
@@ -440,7 +465,7 @@ pub(crate) fn score(
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    let model = load_trained(&a.model)?;
+    let model = load_trained(&a.model, &a.device)?;
     let source = a.data.source(&a.split);
     let (report, base) = score(&model, &source, a.limit, a.seed, a.baseline)?;
     println!("FocusDrive gaze model ({})", a.model.display());

@@ -125,13 +125,15 @@ fn conv_init(name: &str, shape: &[usize]) -> Option<Init> {
 }
 
 impl GazeModel {
-    /// Loads a model directory (see the module doc); `config` overrides `focusdrive.json`
-    /// (required when the directory has none, e.g. a base Qwen3-VL). Parameters the files do
-    /// not hold are drawn from `seed`; a VLM tensor that is missing is an error.
+    /// Loads a model directory (see the module doc) onto `device` (f32); `config` overrides
+    /// `focusdrive.json` (required when the directory has none, e.g. a base Qwen3-VL).
+    /// Parameters the files do not hold are drawn from `seed`; a VLM tensor that is missing is
+    /// an error.
     pub fn load(
         dir: &Path,
         config: Option<GazeModelConfig>,
         seed: u64,
+        device: &Device,
     ) -> Result<Self, TrainError> {
         let stored = read_config(dir)?;
         let has_heads = stored.is_some();
@@ -143,7 +145,7 @@ impl GazeModel {
         let processor = ImageProcessor::new(load_preprocessor(dir)?);
         let tokenizer = ChatTokenizer::from_dir(dir, &cfg)?;
         let varmap = VarMap::new();
-        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, device);
         let vlm = Qwen3Vl::new(&cfg, vb.clone())?;
         let focus = FocusModel::new(vlm, &config.padt, vb.clone())?;
         let adapter = GazeAdapter::new(&config.gaze_adapter, vb.pp("gaze_adapter"))?;
@@ -395,7 +397,7 @@ fn load_weights(dir: &Path, varmap: &VarMap, complete: bool) -> Result<(), Train
                 context: dir.display().to_string(),
             });
         }
-        var.set(&t.to_dtype(DType::F32)?)?;
+        var.set(&t.to_dtype(DType::F32)?.to_device(var.device())?)?;
     }
     Ok(())
 }
