@@ -385,7 +385,7 @@ pub(crate) fn parse_device(text: &str) -> Result<Device> {
     }
     match text.strip_prefix("cuda:").map(str::parse::<usize>) {
         Some(Ok(n)) => Device::new_cuda(n).with_context(|| {
-            format!("--device {text}: CUDA device {n} is not available (this build needs the `cuda` feature of focusdrive-model and an NVIDIA driver)")
+            format!("--device {text}: CUDA device {n} is not available (build with `cargo build --release -p focusdrive-cli --features cuda`, and check the NVIDIA driver)")
         }),
         _ => bail!("--device: expected `cpu` or `cuda:N`, got `{text}`"),
     }
