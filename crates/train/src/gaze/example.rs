@@ -125,6 +125,44 @@ pub fn tokenizer_corpus(source: &GazeSource) -> Result<Vec<String>, TrainError> 
     Ok(texts)
 }
 
+/// The model inputs of the gaze prompt (App. A.2.2) for a resized frame and its scene.
+#[derive(Debug, Clone)]
+pub struct PromptInputs {
+    /// Chat-template ids of the user turn with the image and the generation prompt.
+    pub ids: Vec<u32>,
+    /// The processor's pixel rows.
+    pub pixel_values: Tensor,
+    /// The image grid (patches).
+    pub grid: GridThw,
+    /// Merged cells `(H_p, W_p)`.
+    pub cells: (usize, usize),
+}
+
+/// Processes `frame` and renders the gaze prompt for `scene`.
+pub fn prompt_inputs(
+    model: &GazeModel,
+    frame: &image::RgbImage,
+    scene: &str,
+) -> Result<PromptInputs, TrainError> {
+    let processed = model.processor.process(frame)?;
+    let grid = processed.grid;
+    let vlm = model.focus.vlm();
+    let merge = vlm.config().vision_config.spatial_merge_size;
+    let cells = (grid.h / merge, grid.w / merge);
+    let pixel_values = model
+        .processor
+        .pixel_values(&processed.levels, vlm.device())?;
+    let ids = model
+        .tokenizer
+        .chat_ids(user_text(&gaze_prompt(scene)), cells.0 * cells.1)?;
+    Ok(PromptInputs {
+        ids,
+        pixel_values,
+        grid,
+        cells,
+    })
+}
+
 /// The scaffold ids appended after the chat prompt at test time (App. A.2.2).
 pub fn scaffold_ids(model: &GazeModel, n_cells: usize) -> Result<Vec<u32>, TrainError> {
     let tok = ReferenceTokenizer::new(&model.tokenizer, model.focus.vrt_base(), n_cells)?;
@@ -139,16 +177,14 @@ pub fn encode_example(
     rng: &mut ChaCha8Rng,
     robust_ce: bool,
 ) -> Result<EncodedExample, TrainError> {
-    let processed = model.processor.process(&ex.image)?;
-    let grid = processed.grid;
-    let merge = model.focus.vlm().config().vision_config.spatial_merge_size;
-    let cells = (grid.h / merge, grid.w / merge);
+    let PromptInputs {
+        ids: prompt,
+        pixel_values,
+        grid,
+        cells,
+    } = prompt_inputs(model, &ex.image, &ex.scene)?;
     let n_cells = cells.0 * cells.1;
     let device = model.focus.vlm().device();
-    let pixel_values = model.processor.pixel_values(&processed.levels, device)?;
-    let prompt = model
-        .tokenizer
-        .chat_ids(user_text(&gaze_prompt(&ex.scene)), n_cells)?;
     let candidates = reference_cells(ex, cells);
     let reference = candidates[rng.gen_range(0..candidates.len())];
     let tok = ReferenceTokenizer::new(&model.tokenizer, model.focus.vrt_base(), n_cells)?;

@@ -15,7 +15,7 @@
 //! What it is not: the optimisation loop ([`super::train`]).
 
 use super::data::GazeExample;
-use super::example::{encode_example, scaffold_ids, user_text, EncodedExample};
+use super::example::{encode_example, prompt_inputs, scaffold_ids, EncodedExample, PromptInputs};
 use crate::error::TrainError;
 use crate::param::{Param, ParamGroup};
 use candle_core::{DType, Device, Tensor};
@@ -255,19 +255,14 @@ impl GazeModel {
     /// One forward pass on a resized frame and its scene description → `Ĝ` `(H, W)` in (0, 1)
     /// (App. A.2.2: chat prompt + the fixed scaffold, read at its last token).
     pub fn predict(&self, frame: &image::RgbImage, scene: &str) -> Result<Vec<f32>, TrainError> {
-        let processed = self.processor.process(frame)?;
-        let grid = processed.grid;
-        let merge = self.focus.vlm().config().vision_config.spatial_merge_size;
-        let pv = self
-            .processor
-            .pixel_values(&processed.levels, self.focus.vlm().device())?;
-        let mut ids = self.tokenizer.chat_ids(
-            user_text(&focusdrive_format::prompt::gaze_prompt(scene)),
-            grid.merged_tokens(merge),
-        )?;
-        ids.extend(scaffold_ids(self, grid.merged_tokens(merge))?);
-        let out = self.forward_one(&ids, &pv, grid)?;
-        let cells = (grid.h / merge, grid.w / merge);
+        let PromptInputs {
+            mut ids,
+            pixel_values,
+            grid,
+            cells,
+        } = prompt_inputs(self, frame, scene)?;
+        ids.extend(scaffold_ids(self, cells.0 * cells.1)?);
+        let out = self.forward_one(&ids, &pixel_values, grid)?;
         let logits = self.gaze_logits(&out.hidden, &out.prototypes[0], ids.len() - 1, cells)?;
         Ok(sigmoid(&logits.get(0)?)?.flatten_all()?.to_vec1::<f32>()?)
     }
@@ -280,20 +275,16 @@ impl GazeModel {
         scene: &str,
         max_new_tokens: usize,
     ) -> Result<String, TrainError> {
-        let processed = self.processor.process(frame)?;
-        let grid = processed.grid;
-        let vlm = self.focus.vlm();
-        let n_cells = grid.merged_tokens(vlm.config().vision_config.spatial_merge_size);
-        let pv = self
-            .processor
-            .pixel_values(&processed.levels, vlm.device())?;
-        let ids = self.tokenizer.chat_ids(
-            user_text(&focusdrive_format::prompt::gaze_prompt(scene)),
-            n_cells,
-        )?;
+        let PromptInputs {
+            ids,
+            pixel_values,
+            grid,
+            cells,
+        } = prompt_inputs(self, frame, scene)?;
         let params = SamplingParams::greedy(max_new_tokens, self.tokenizer.default_stop_ids());
-        let out = generate_mixed(&self.focus, &ids, &pv, grid, &params, |_| Ok(()))?;
-        let tok = ReferenceTokenizer::new(&self.tokenizer, self.focus.vrt_base(), n_cells)?;
+        let out = generate_mixed(&self.focus, &ids, &pixel_values, grid, &params, |_| Ok(()))?;
+        let tok =
+            ReferenceTokenizer::new(&self.tokenizer, self.focus.vrt_base(), cells.0 * cells.1)?;
         let ids: Vec<u32> = out.tokens.iter().map(|t| t.id).collect();
         Ok(tok.decode(&ids)?)
     }
