@@ -188,6 +188,27 @@ fn reference_lies_in_the_box_and_t_star_precedes_it() {
     // The completion ends with <|im_end|> and every completion token is supervised.
     assert_eq!(*enc.ids.last().unwrap(), model.tokenizer.im_end_id.unwrap());
     assert_eq!(enc.targets.targets.len(), enc.ids.len() - enc.prompt_len);
+    // Robust CE: the reference target carries the box's cells; the other targets none.
+    let robust = model
+        .encode(&ex, &mut ChaCha8Rng::seed_from_u64(4), true)
+        .unwrap();
+    let with_patches: Vec<_> = robust
+        .targets
+        .targets
+        .iter()
+        .filter(|t| !t.object_patches.is_empty())
+        .collect();
+    assert_eq!(with_patches.len(), 1);
+    assert_eq!(with_patches[0].id, v + robust.reference);
+    assert!(with_patches[0].object_patches.len() > 1);
+    assert!(with_patches[0].object_patches.contains(&robust.reference));
+    let (plain, masked) = (model.loss(&enc).unwrap(), model.loss(&robust).unwrap());
+    assert!(
+        masked.lm < plain.lm,
+        "masking other valid cells lowers the LM loss: {} vs {}",
+        masked.lm,
+        plain.lm
+    );
 }
 
 #[test]
@@ -197,18 +218,28 @@ fn loss_falls_over_a_few_dozen_steps() {
     let out = s.base.parent().unwrap().join("run");
     let cfg = GazeTrainConfig {
         save_every: 100,
+        eval_every: 12,
+        eval_limit: 1,
         ..train_config(36)
     };
+    let mut evaluated = Vec::new();
     let summary = train_gaze(
         &model,
         &s.model_dir,
         &source(&s.root, "training"),
-        None,
+        Some(&source(&s.root, "test")),
         &cfg,
         &out,
-        |_| {},
+        |r| {
+            if let Some(e) = r.eval {
+                evaluated.push((r.entry.step, e.frames.len()));
+            }
+        },
     )
     .unwrap();
+    // Periodic evaluation on `eval_limit` frames, the final one on all of them.
+    assert_eq!(evaluated, vec![(12, 1), (24, 1), (36, 2)]);
+    assert!(summary.history[11].extra.contains_key("eval_cc"));
     let losses: Vec<f64> = summary.history.iter().map(|e| e.loss).collect();
     assert_eq!(losses.len(), 36);
     let first: f64 = losses[..6].iter().sum::<f64>() / 6.0;
