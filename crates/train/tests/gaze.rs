@@ -333,3 +333,25 @@ fn changed_settings_do_not_resume_silently() {
     .expect_err("other settings are refused");
     assert!(err.to_string().contains("other settings"), "{err}");
 }
+
+/// A micro-batch of 2 (its samples run in parallel) ends bit for bit where 2 accumulated
+/// micro-batches of 1 end: same samples, same order of the gradient sum.
+#[test]
+fn parallel_micro_batch_equals_accumulated_single_samples() {
+    let s = setup(4);
+    let dir = s.base.parent().unwrap().to_path_buf();
+    let src = source(&s.root, "training");
+    let run = |out: &Path, batch_size: usize, grad_accum: usize| {
+        let model = GazeModel::load(&s.model_dir, Some(model_config()), 0, &Device::Cpu).unwrap();
+        let cfg = GazeTrainConfig {
+            batch_size,
+            grad_accum,
+            ..train_config(4)
+        };
+        train_gaze(&model, &s.model_dir, &src, None, &cfg, out, |_| {}).unwrap();
+        std::fs::read(out.join("model/model.safetensors")).unwrap()
+    };
+    let parallel = run(&dir.join("b2"), 2, 1);
+    let accumulated = run(&dir.join("a2"), 1, 2);
+    assert!(parallel == accumulated, "weights differ");
+}

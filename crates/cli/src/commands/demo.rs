@@ -37,6 +37,9 @@ pub struct DemoArgs {
     /// Training epochs over the training frames.
     #[arg(long, default_value_t = 3)]
     epochs: u64,
+    /// Samples per optimiser step (they run in parallel on the CPU's cores).
+    #[arg(long, default_value_t = 1)]
+    batch_size: usize,
     /// Learning rate of the VLM (demo setting).
     #[arg(long, default_value_t = 1e-3)]
     lr_vlm: f64,
@@ -102,7 +105,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         out: gaze_out.clone(),
         epochs: a.epochs,
         max_steps: None,
-        batch_size: 1,
+        batch_size: a.batch_size,
         grad_accum: 1,
         lr_vlm: a.lr_vlm,
         lr_adapter: a.lr_adapter,
@@ -161,7 +164,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let mut md = String::new();
     let _ = writeln!(md, "# FocusDrive demo report\n");
     let _ = writeln!(md, "Synthetic world: {} scenes (seed {}), 512×288 frames; tiny Qwen3-VL + visual references + gaze adapter trained from noise on CPU.\n", a.scenes, a.seed);
-    let _ = writeln!(md, "- training: {} steps ({} epochs, lr VLM {:e}, adapter {:e}), loss {first:.4} → {last:.4}, {train_s:.0} s", summary.steps, a.epochs, a.lr_vlm, a.lr_adapter);
+    let _ = writeln!(md, "- training: {} steps ({} epochs, batch {}, lr VLM {:e}, adapter {:e}), loss {first:.4} → {last:.4}, {train_s:.0} s", summary.steps, a.epochs, a.batch_size, a.lr_vlm, a.lr_adapter);
     let _ = writeln!(
         md,
         "- world generation {world_s:.1} s, total {total_s:.0} s"

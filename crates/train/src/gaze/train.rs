@@ -4,7 +4,8 @@
 //!
 //! What it is: one sample per forward pass (the model takes unpadded sequences); a micro-batch
 //! of `batch_size` samples and `grad_accum` micro-batches make one optimiser step, every
-//! sample's loss scaled by `1 / (batch_size · grad_accum)` (the mean). The epoch's order is a
+//! sample's loss scaled by `1 / (batch_size · grad_accum)` (the mean). On the CPU the samples
+//! of a micro-batch run in parallel (rayon), so memory holds `batch_size` graphs at once. The epoch's order is a
 //! shuffle seeded by `(seed, epoch)` and sample i's reference cell is drawn from
 //! `(seed, epoch, i)`, so a resumed run continues bit for bit: the checkpoint stores the step,
 //! the epoch and the position in it, the optimiser moments and every parameter.
@@ -21,9 +22,11 @@ use crate::error::TrainError;
 use crate::grads::{clip_grad_norm, Grads};
 use crate::param::{all_params, Param};
 use crate::schedule::CosineSchedule;
+use candle_core::backprop::GradStore;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -184,6 +187,7 @@ pub fn train_gaze(
         model.config.gaze_adapter.out_size[0],
     );
     let mut last_eval = None;
+    let parallel = cfg.batch_size > 1 && model.focus.vlm().device().is_cpu();
     while state.step < total_steps {
         if state.cursor as usize + per_step > frames.len() {
             state.epoch += 1;
@@ -192,24 +196,34 @@ pub fn train_gaze(
         let order = epoch_order(frames.len(), cfg.seed, state.epoch);
         let mut grads = Grads::new();
         let mut sums: BTreeMap<String, f64> = BTreeMap::new();
-        for _ in 0..per_step {
-            let index = order[state.cursor as usize];
-            let ex = load_example(&frames[index], train, frame, gaze_size)?;
-            let mut rng = sample_rng(cfg.seed, state.epoch, index);
-            let enc = model.encode(&ex, &mut rng, cfg.robust_ce)?;
-            let terms = model.loss(&enc)?;
-            let store = terms.total.backward()?;
-            grads.add(&store, &param_refs, 1.0 / per_step as f64)?;
-            let total = terms.total.to_scalar::<f32>()? as f64;
-            for (k, v) in [
-                ("loss", total),
-                ("lm", terms.lm),
-                ("bce", terms.bce),
-                ("kl", terms.kl),
-            ] {
-                *sums.entry(k.into()).or_default() += v / per_step as f64;
+        for _ in 0..cfg.grad_accum {
+            let start = state.cursor as usize;
+            let indices = &order[start..start + cfg.batch_size];
+            let run = |&index: &usize| -> Result<(GradStore, [f64; 4]), TrainError> {
+                let ex = load_example(&frames[index], train, frame, gaze_size)?;
+                let mut rng = sample_rng(cfg.seed, state.epoch, index);
+                let enc = model.encode(&ex, &mut rng, cfg.robust_ce)?;
+                let terms = model.loss(&enc)?;
+                let store = terms.total.backward()?;
+                let total = terms.total.to_scalar::<f32>()? as f64;
+                Ok((store, [total, terms.lm, terms.bce, terms.kl]))
+            };
+            // The samples of a micro-batch are independent: on the CPU they run side by
+            // side; their gradients are summed in sample order, so the result does not
+            // depend on the number of threads.
+            let results: Vec<_> = if parallel {
+                indices.par_iter().map(run).collect()
+            } else {
+                indices.iter().map(run).collect()
+            };
+            for result in results {
+                let (store, values) = result?;
+                grads.add(&store, &param_refs, 1.0 / per_step as f64)?;
+                for (k, v) in ["loss", "lm", "bce", "kl"].into_iter().zip(values) {
+                    *sums.entry(k.into()).or_default() += v / per_step as f64;
+                }
             }
-            state.cursor += 1;
+            state.cursor += cfg.batch_size as u64;
         }
         let grad_norm = clip_grad_norm(&mut grads, cfg.max_grad_norm)?;
         let factor = schedule.factor(state.step);
