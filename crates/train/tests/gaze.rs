@@ -332,6 +332,28 @@ fn changed_settings_do_not_resume_silently() {
     )
     .expect_err("other settings are refused");
     assert!(err.to_string().contains("other settings"), "{err}");
+    // So is another model configuration (here the frame size).
+    let other = GazeModel::load(
+        &s.model_dir,
+        Some(GazeModelConfig {
+            frame: [256, 128],
+            ..model_config()
+        }),
+        0,
+        &Device::Cpu,
+    )
+    .unwrap();
+    let err = train_gaze(
+        &other,
+        &s.model_dir,
+        &src,
+        None,
+        &train_config(3),
+        &out,
+        |_| {},
+    )
+    .expect_err("another model configuration is refused");
+    assert!(err.to_string().contains("other settings"), "{err}");
 }
 
 /// A micro-batch of 2 (its samples run in parallel) ends bit for bit where 2 accumulated

@@ -132,7 +132,8 @@ fn sample_rng(seed: u64, epoch: u64, index: usize) -> ChaCha8Rng {
 
 /// Trains the gaze model of `model_dir` on `train`, evaluating on `eval`, writing
 /// checkpoints and the final model under `out`. A run whose `out` holds a checkpoint
-/// resumes from its newest one (its settings must then equal `cfg`).
+/// resumes from its newest one (its settings, `cfg` and the model's
+/// [`GazeModelConfig`](super::GazeModelConfig), must then be the same).
 pub fn train_gaze(
     model: &GazeModel,
     model_dir: &Path,
@@ -163,7 +164,8 @@ pub fn train_gaze(
     };
     let groups = model.param_groups(cfg.lr_vlm, cfg.lr_adapter, cfg.weight_decay);
     let mut opt = AdamW::new(groups, AdamWConfig::default())?;
-    let config_json = serde_json::to_value(cfg).expect("plain settings");
+    // The run's identity: the training settings and the model's FocusDrive settings.
+    let config_json = serde_json::json!({ "train": cfg, "model": model.config });
     let mut state = TrainState::new(cfg.seed, schedule, config_json.clone());
     let mut resumed_from = 0;
     if let Some(dir) = latest_checkpoint(out)? {
