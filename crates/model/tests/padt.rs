@@ -677,7 +677,18 @@ fn learned_ids_embed_from_the_table_and_keep_prototype_logits() {
     let p = model.prototypes(&vis).unwrap();
     let by_hand = h.matmul(&p.t().unwrap()).unwrap();
     let refs = ext.get(0).unwrap().narrow(1, V as usize, CELLS).unwrap();
-    assert!(max_abs_diff(&refs, &by_hand) < 1e-5);
+    // Relative: the projector is drawn afresh (unseeded) on every run, so the scores'
+    // magnitude varies; the head and the hand product differ only in f32 rounding.
+    let scale = by_hand
+        .abs()
+        .unwrap()
+        .max_all()
+        .unwrap()
+        .to_scalar::<f32>()
+        .unwrap()
+        .max(1.0);
+    let diff = max_abs_diff(&refs, &by_hand);
+    assert!(diff <= 1e-5 * scale, "{diff} at scale {scale}");
     // A cell beyond the table is an error naming the table size.
     let mut bad = prompt();
     bad.push(V + 5);
