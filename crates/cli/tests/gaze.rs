@@ -144,6 +144,28 @@ fn train_resume_predict_and_eval_on_the_world() {
         assert!((-1.0..=1.0).contains(&cc), "{who}: {cc}");
     }
     assert_eq!(v["frames"].as_u64(), Some(2));
+    let per_map = tmp.path().join("frames.jsonl");
+    ok(&focusdrive(&[
+        "gaze",
+        "eval",
+        "--model",
+        s(&run.join("model")),
+        "--data",
+        s(&w3da),
+        "--per-map",
+        s(&per_map),
+    ]));
+    let rows: Vec<serde_json::Value> = std::fs::read_to_string(&per_map)
+        .expect("per-map file")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    assert_eq!(rows.len(), 2);
+    assert!(rows[0]["key"].as_str().unwrap().starts_with("SYNTH/test/"));
+    // The mean of the frames' CC is the table's (one group, no skipped frame here).
+    let mean_cc = rows.iter().map(|r| r["cc"].as_f64().unwrap()).sum::<f64>() / 2.0;
+    let table_cc = v["model"]["All"]["cc"].as_f64().unwrap();
+    assert!((mean_cc - table_cc).abs() < 1e-4, "{mean_cc} vs {table_cc}");
     // The exported model and the last checkpoint predict the same map.
     let heat2 = tmp.path().join("heat2.png");
     ok(&focusdrive(&[

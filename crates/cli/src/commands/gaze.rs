@@ -208,6 +208,10 @@ pub struct EvalArgs {
     /// Write the rows as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Write one JSON line per frame (key, group, the six values; null = skipped), as
+    /// `eval gaze --per-map`.
+    #[arg(long)]
+    per_map: Option<PathBuf>,
     /// `cpu` or `cuda:N`.
     #[arg(long, default_value = "cpu")]
     device: String,
@@ -483,6 +487,17 @@ fn eval(a: EvalArgs) -> Result<()> {
         });
         let text = serde_json::to_string_pretty(&doc).expect("plain JSON") + "\n";
         write_atomic(path, text.as_bytes())?;
+    }
+    if let Some(path) = &a.per_map {
+        let mut lines = String::new();
+        for f in &report.frames {
+            let s = &f.scores;
+            let row = json!({"key": f.key, "group": f.group, "kld": s.kld, "cc": s.cc, "sim": s.sim,
+                             "auc_j": s.auc_j, "auc_b": s.auc_b, "nss": s.nss});
+            lines.push_str(&row.to_string());
+            lines.push('\n');
+        }
+        write_atomic(path, lines.as_bytes())?;
     }
     Ok(())
 }
