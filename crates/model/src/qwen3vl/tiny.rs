@@ -148,22 +148,24 @@ fn train_tokenizer(corpus: &[String], bpe_vocab: usize) -> Result<tokenizers::To
     Ok(tok.into())
 }
 
-/// Re-draws every variable of `varmap` from a seeded stream, in name order, as
-/// transformers' `_init_weights` does for Qwen3-VL: constant variables (norm weights, the
-/// zero-initialised PaDT norm) are kept, `*.bias` becomes zero and every other variable
-/// normal(0, `std`) — unless `rule` returns an [`Init`] for its name and shape, which then
-/// wins (e.g. PyTorch's Kaiming-uniform default for convolutions). candle's CPU generator
-/// cannot be seeded, hence this pass.
+/// Re-draws the variables of `varmap` that `select` names from a seeded stream, in name
+/// order, as transformers' `_init_weights` does for Qwen3-VL: constant variables (norm
+/// weights, the zero-initialised PaDT norm) are kept, `*.bias` becomes zero and every other
+/// variable normal(0, `std`) — unless `rule` returns an [`Init`] for its name and shape, which
+/// then wins (e.g. PyTorch's Kaiming-uniform default for convolutions). candle's CPU generator
+/// cannot be seeded, hence this pass; variables about to be loaded from a checkpoint are left
+/// out with `select`, so they are not drawn for nothing.
 pub fn reinit_seeded(
     varmap: &VarMap,
     seed: u64,
     std: f64,
+    select: impl Fn(&str) -> bool,
     rule: impl Fn(&str, &[usize]) -> Option<Init>,
 ) -> Result<()> {
     let data = varmap.data().lock().map_err(|_| {
         Qwen3VlError::Input("the variable map is poisoned by an earlier panic".into())
     })?;
-    let mut names: Vec<&String> = data.keys().collect();
+    let mut names: Vec<&String> = data.keys().filter(|n| select(n)).collect();
     names.sort();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for name in names {
@@ -341,7 +343,7 @@ pub fn write_tiny_checkpoint(
     let varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
     Qwen3Vl::new(&cfg, vb)?;
-    reinit_seeded(&varmap, seed, 0.02, |_, _| None)?;
+    reinit_seeded(&varmap, seed, 0.02, |_| true, |_, _| None)?;
     let weights = tmp.join("model.safetensors");
     varmap.save(&weights)?;
     std::fs::rename(&tmp, dir).map_err(io(dir))?;

@@ -30,6 +30,7 @@ use focusdrive_model::qwen3vl::{
 };
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
 use std::path::Path;
 
 /// The FocusDrive part of a model directory (`focusdrive.json`).
@@ -149,8 +150,8 @@ impl GazeModel {
         let vlm = Qwen3Vl::new(&cfg, vb.clone())?;
         let focus = FocusModel::new(vlm, &config.padt, vb.clone())?;
         let adapter = GazeAdapter::new(&config.gaze_adapter, vb.pp("gaze_adapter"))?;
-        reinit_seeded(&varmap, seed, INIT_STD, conv_init)?;
-        load_weights(dir, &varmap, has_heads)?;
+        let fresh = load_weights(dir, &varmap, has_heads)?;
+        reinit_seeded(&varmap, seed, INIT_STD, |n| fresh.contains(n), conv_init)?;
         Ok(Self {
             focus,
             adapter,
@@ -349,9 +350,14 @@ pub fn read_config(dir: &Path) -> Result<Option<GazeModelConfig>, TrainError> {
         })
 }
 
-/// Sets every variable the directory's safetensors hold (any float dtype → f32). With
-/// `complete`, every variable must be present; otherwise only the VLM's.
-fn load_weights(dir: &Path, varmap: &VarMap, complete: bool) -> Result<(), TrainError> {
+/// Sets every variable the directory's safetensors hold (any float dtype → f32) and returns
+/// the names of those it does not hold. With `complete`, every variable must be present;
+/// otherwise only the VLM's.
+fn load_weights(
+    dir: &Path,
+    varmap: &VarMap,
+    complete: bool,
+) -> Result<HashSet<String>, TrainError> {
     let files = safetensors_files(dir)?;
     // SAFETY: read-only mmap of checkpoint files that are not modified while loading.
     let st = unsafe { candle_core::safetensors::MmapedSafetensors::multi(&files) }.map_err(
@@ -363,6 +369,7 @@ fn load_weights(dir: &Path, varmap: &VarMap, complete: bool) -> Result<(), Train
     let data = varmap.data().lock().expect("varmap lock");
     let mut names: Vec<&String> = data.keys().collect();
     names.sort();
+    let mut fresh = HashSet::new();
     for name in names {
         let var = &data[name];
         let head = name.starts_with("gaze_adapter.")
@@ -371,7 +378,10 @@ fn load_weights(dir: &Path, varmap: &VarMap, complete: bool) -> Result<(), Train
             || name.starts_with("vrt_id_embed.");
         let t = match st.load(name, &Device::Cpu) {
             Ok(t) => t,
-            Err(_) if head && !complete => continue,
+            Err(_) if head && !complete => {
+                fresh.insert(name.clone());
+                continue;
+            }
             Err(_) => {
                 return Err(TrainError::MissingTensor {
                     origin: dir.display().to_string(),
@@ -390,5 +400,5 @@ fn load_weights(dir: &Path, varmap: &VarMap, complete: bool) -> Result<(), Train
         }
         var.set(&t.to_dtype(DType::F32)?.to_device(var.device())?)?;
     }
-    Ok(())
+    Ok(fresh)
 }
