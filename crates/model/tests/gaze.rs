@@ -1,8 +1,11 @@
 //! Tests of the gaze adapter and loss: golden cases from PyTorch (`tools/golden/gaze_adapter.py`,
 //! committed under `tests/fixtures/gaze-adapter`), gradients, z-score, interpolation, errors.
 
+mod compare;
+
 use candle_core::{DType, Device, IndexOp, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
+use compare::{abs_sum, rel_err};
 use focusdrive_model::gaze::{
     bilinear_matrix, gaze_loss, heatmap_u8, resize_bilinear, sigmoid, zscore, GazeAdapter,
     GazeAdapterConfig, KL_WEIGHT,
@@ -38,28 +41,6 @@ fn usizes(v: &serde_json::Value) -> Vec<usize> {
         .iter()
         .map(|x| x.as_u64().expect("integer") as usize)
         .collect()
-}
-
-/// max |a − b| / max |b|, the error relative to the reference's scale.
-fn rel_err(a: &Tensor, b: &Tensor) -> f32 {
-    assert_eq!(a.dims(), b.dims(), "shapes differ");
-    let scale = b
-        .abs()
-        .unwrap()
-        .max_all()
-        .unwrap()
-        .to_scalar::<f32>()
-        .unwrap();
-    let diff = (a - b)
-        .unwrap()
-        .abs()
-        .unwrap()
-        .max_all()
-        .unwrap()
-        .to_scalar::<f32>()
-        .unwrap();
-    assert!(scale > 0.0, "reference is all zeros");
-    diff / scale
 }
 
 fn trainable(cfg: &GazeAdapterConfig) -> (VarMap, GazeAdapter) {
@@ -246,13 +227,7 @@ fn every_adapter_parameter_receives_a_nonzero_gradient() {
         let grad = grads
             .get(var.as_tensor())
             .unwrap_or_else(|| panic!("{name}: no gradient"));
-        let norm = grad
-            .abs()
-            .unwrap()
-            .sum_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let norm = abs_sum(grad);
         assert!(norm.is_finite() && norm > 0.0, "{name}: |grad| sum {norm}");
     }
 }

@@ -5,9 +5,11 @@
 // Only the tiny case is used here; the golden helpers serve `tests/qwen3vl.rs`.
 #[allow(dead_code)]
 mod common;
+mod compare;
 
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
+use compare::{abs_sum, max_abs, max_abs_diff};
 use focusdrive_model::padt::{
     generate_mixed, lm_loss, to_global, FocusInput, FocusModel, FocusVariant, LmTargets,
     PadtConfig, ReferenceMode, ReferenceTokenizer,
@@ -77,20 +79,6 @@ fn perturb_norm(varmap: &mut VarMap) {
         "vis_norm.bias",
         &Tensor::new(b.as_slice(), DEV).unwrap(),
     );
-}
-
-fn max_abs_diff(a: &Tensor, b: &Tensor) -> f32 {
-    assert_eq!(a.dims(), b.dims(), "shapes differ");
-    (a - b)
-        .unwrap()
-        .abs()
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .max(0)
-        .unwrap()
-        .to_scalar::<f32>()
-        .unwrap()
 }
 
 fn vision(model: &FocusModel, images: &[Tensor]) -> VisionOutput {
@@ -224,13 +212,7 @@ fn projector_has_padt_names_and_is_exactly_zero_at_init() {
     let vis = vision(&model, &[pixels(0.37)]);
     let p = model.prototypes(&vis).unwrap();
     assert_eq!(p.dims(), &[CELLS, 64]);
-    let peak = p
-        .abs()
-        .unwrap()
-        .max_all()
-        .unwrap()
-        .to_scalar::<f32>()
-        .unwrap();
+    let peak = max_abs(&p);
     assert_eq!(
         peak, 0.0,
         "P must be exactly zero at init (zero-init LayerNorm)"
@@ -312,17 +294,7 @@ fn gradient_norms(varmap: &VarMap, loss: &Tensor) -> Vec<(String, f32)> {
     vars.sort_by(|a, b| a.0.cmp(b.0));
     vars.into_iter()
         .map(|(name, v)| {
-            let norm = grads
-                .get(v.as_tensor())
-                .map(|g| {
-                    g.abs()
-                        .unwrap()
-                        .sum_all()
-                        .unwrap()
-                        .to_scalar::<f32>()
-                        .unwrap()
-                })
-                .unwrap_or(0.0);
+            let norm = grads.get(v.as_tensor()).map(abs_sum).unwrap_or(0.0);
             (name.clone(), norm)
         })
         .collect()
@@ -466,13 +438,7 @@ fn other_images_references_are_minus_inf_and_never_picked() {
             .reference_scores(&out.hidden.get(b).unwrap(), &out.prototypes[b])
             .unwrap();
         // Relative: the aimed prototypes score in the hundreds.
-        let scale = scores
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let scale = max_abs(&scores);
         let d = max_abs_diff(&own, &scores);
         assert!(
             d <= 1e-6 * scale,
@@ -679,14 +645,7 @@ fn learned_ids_embed_from_the_table_and_keep_prototype_logits() {
     let refs = ext.get(0).unwrap().narrow(1, V as usize, CELLS).unwrap();
     // Relative: the projector is drawn afresh (unseeded) on every run, so the scores'
     // magnitude varies; the head and the hand product differ only in f32 rounding.
-    let scale = by_hand
-        .abs()
-        .unwrap()
-        .max_all()
-        .unwrap()
-        .to_scalar::<f32>()
-        .unwrap()
-        .max(1.0);
+    let scale = max_abs(&by_hand).max(1.0);
     let diff = max_abs_diff(&refs, &by_hand);
     assert!(diff <= 1e-5 * scale, "{diff} at scale {scale}");
     // A cell beyond the table is an error naming the table size.

@@ -2,10 +2,12 @@
 //! plus loading variants, embedding overrides, errors and the gradient check.
 
 mod common;
+mod compare;
 
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
 use common::{all_cases, tiny, Case};
+use compare::{abs_sum, max_abs_diff};
 use focusdrive_model::qwen3vl::{
     checkpoint, generate, Checkpoint, EmbedOverride, ForwardInput, GridThw, LoadOptions, Qwen3Vl,
     SamplingParams,
@@ -13,20 +15,6 @@ use focusdrive_model::qwen3vl::{
 
 fn load(case: &Case) -> Checkpoint {
     Checkpoint::load(&case.model_dir(), &LoadOptions::default()).expect("checkpoint loads")
-}
-
-fn max_abs_diff(a: &Tensor, b: &Tensor) -> f32 {
-    assert_eq!(a.dims(), b.dims(), "shapes differ");
-    (a.to_dtype(DType::F32).unwrap() - b.to_dtype(DType::F32).unwrap())
-        .unwrap()
-        .abs()
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .max(0)
-        .unwrap()
-        .to_scalar::<f32>()
-        .unwrap()
 }
 
 fn grid_of(case: &Case, name: &str) -> GridThw {
@@ -410,17 +398,7 @@ fn every_parameter_receives_a_nonzero_gradient_from_a_logit_loss() {
     assert!(names.len() > 50, "only {} parameters", names.len());
     let mut missing = Vec::new();
     for (name, var) in names {
-        let norm = grads
-            .get(var.as_tensor())
-            .map(|g| {
-                g.abs()
-                    .unwrap()
-                    .sum_all()
-                    .unwrap()
-                    .to_scalar::<f32>()
-                    .unwrap()
-            })
-            .unwrap_or(0.0);
+        let norm = grads.get(var.as_tensor()).map(abs_sum).unwrap_or(0.0);
         if norm.is_nan() || norm <= 0.0 {
             missing.push(name.clone());
         }
