@@ -9,7 +9,7 @@
 //! What it is not: batched decoding, or PaDT's `parseVRTintoCompletion` / box decoder.
 
 use super::model::{FocusInput, FocusModel};
-use crate::qwen3vl::generate::{log_softmax_at, Sampler};
+use crate::qwen3vl::generate::Sampler;
 use crate::qwen3vl::{
     DType, GeneratedToken, GridThw, Qwen3VlError, Result, SamplingParams, Tensor,
 };
@@ -77,21 +77,18 @@ pub fn generate_mixed(
             .to_dtype(DType::F32)?
             .squeeze(0)?
             .to_vec1()?;
-        let id = sampler.pick(&logits)?;
-        let tok = GeneratedToken {
-            id: id as u32,
-            logprob: log_softmax_at(&logits, id),
-        };
+        let (tok, last) = sampler.emit(&logits, step)?;
+        let id = tok.id;
         on_token(&tok)?;
         tokens.push(tok);
         rows.push(h.clone());
-        if params.stop_tokens.contains(&(id as u32)) || step + 1 == params.max_new_tokens {
+        if last {
             break;
         }
         // 3. Feed the token (a reference embeds as its prototype / table row).
         let out = model.forward(
             &FocusInput {
-                input_ids: &[vec![id as u32]],
+                input_ids: &[vec![id]],
                 prototypes: Some(&protos),
                 rope_deltas: Some(&[delta]),
                 ..Default::default()

@@ -96,7 +96,20 @@ impl Sampler {
         Self { params, rng }
     }
 
-    pub(crate) fn pick(&mut self, logits: &[f32]) -> Result<usize> {
+    /// Step `step`'s token from `logits`, with its log-probability under the raw logits, and
+    /// whether it is the last one (a stop token, or `max_new_tokens` reached).
+    pub(crate) fn emit(&mut self, logits: &[f32], step: usize) -> Result<(GeneratedToken, bool)> {
+        let id = self.pick(logits)?;
+        let tok = GeneratedToken {
+            id: id as u32,
+            logprob: log_softmax_at(logits, id),
+        };
+        let last =
+            self.params.stop_tokens.contains(&tok.id) || step + 1 == self.params.max_new_tokens;
+        Ok((tok, last))
+    }
+
+    fn pick(&mut self, logits: &[f32]) -> Result<usize> {
         if logits.is_empty() {
             return Err(Qwen3VlError::Input("empty logits".into()));
         }
@@ -152,7 +165,7 @@ impl Sampler {
     }
 }
 
-pub(crate) fn log_softmax_at(logits: &[f32], i: usize) -> f32 {
+fn log_softmax_at(logits: &[f32], i: usize) -> f32 {
     logits[i] - super::fast::log_sum_exp(logits)
 }
 
@@ -205,20 +218,17 @@ pub fn generate(
     let mut tokens = Vec::new();
     let mut step_logits = Vec::new();
     for step in 0..params.max_new_tokens {
-        let id = sampler.pick(&logits)?;
-        let tok = GeneratedToken {
-            id: id as u32,
-            logprob: log_softmax_at(&logits, id),
-        };
+        let (tok, last) = sampler.emit(&logits, step)?;
+        let id = tok.id;
         on_token(&tok)?;
         tokens.push(tok);
         if keep_step_logits {
             step_logits.push(std::mem::take(&mut logits));
         }
-        if params.stop_tokens.contains(&(id as u32)) || step + 1 == params.max_new_tokens {
+        if last {
             break;
         }
-        let next = vec![vec![id as u32]];
+        let next = vec![vec![id]];
         let out = model.forward(
             &ForwardInput {
                 input_ids: &next,
