@@ -36,20 +36,41 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
 
-#[test]
-fn train_resume_predict_and_eval_on_the_world() {
-    let tmp = tempfile::tempdir().expect("tmp");
-    let world = tmp.path().join("world");
+/// `gaze train --model tiny` on `data` into `out`, expected to fail; its stderr.
+fn tiny_train_error(data: &Path, out: &Path, extra: &[&str]) -> String {
+    let mut args = vec![
+        "gaze",
+        "train",
+        "--data",
+        s(data),
+        "--model",
+        "tiny",
+        "--out",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    failed(&focusdrive(&args))
+}
+
+/// `world generate` of `scenes` scenes from `seed` into `out`.
+fn generate_world(out: &Path, scenes: &str, seed: &str) {
     ok(&focusdrive(&[
         "world",
         "generate",
         "--scenes",
-        "10",
+        scenes,
         "--seed",
-        "4",
+        seed,
         "--out",
-        s(&world),
+        s(out),
     ]));
+}
+
+#[test]
+fn train_resume_predict_and_eval_on_the_world() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let world = tmp.path().join("world");
+    generate_world(&world, "10", "4");
     let w3da = world.join("w3da");
     let run = tmp.path().join("run");
     let train = |extra: &[&str]| {
@@ -190,29 +211,9 @@ fn train_resume_predict_and_eval_on_the_world() {
 fn bad_input_is_named() {
     let tmp = tempfile::tempdir().expect("tmp");
     let missing = tmp.path().join("nowhere");
-    let err = failed(&focusdrive(&[
-        "gaze",
-        "train",
-        "--data",
-        s(&missing),
-        "--model",
-        "tiny",
-        "--out",
-        s(&tmp.path().join("r")),
-    ]));
+    let err = tiny_train_error(&missing, &tmp.path().join("r"), &[]);
     assert!(err.contains("nowhere"), "{err}");
-    let err = failed(&focusdrive(&[
-        "gaze",
-        "train",
-        "--data",
-        s(tmp.path()),
-        "--model",
-        "tiny",
-        "--out",
-        s(&tmp.path().join("r")),
-        "--frame",
-        "10x10",
-    ]));
+    let err = tiny_train_error(tmp.path(), &tmp.path().join("r"), &["--frame", "10x10"]);
     assert!(err.contains("--frame"), "{err}");
     // A plain Qwen3-VL directory is not a trained gaze model.
     let qwen =
@@ -268,16 +269,7 @@ fn demo_beats_the_centre_bias_baseline_on_cc() {
 fn a_plain_qwen3vl_checkpoint_trains_with_fresh_heads() {
     let tmp = tempfile::tempdir().expect("tmp");
     let world = tmp.path().join("world");
-    ok(&focusdrive(&[
-        "world",
-        "generate",
-        "--scenes",
-        "5",
-        "--seed",
-        "1",
-        "--out",
-        s(&world),
-    ]));
+    generate_world(&world, "5", "1");
     let qwen =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../model/tests/fixtures/qwen3vl-tiny/model");
     let run = tmp.path().join("run");
@@ -312,17 +304,6 @@ fn a_plain_qwen3vl_checkpoint_trains_with_fresh_heads() {
 #[test]
 fn an_unknown_device_is_named() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let err = failed(&focusdrive(&[
-        "gaze",
-        "train",
-        "--data",
-        s(tmp.path()),
-        "--model",
-        "tiny",
-        "--out",
-        s(&tmp.path().join("r")),
-        "--device",
-        "tpu",
-    ]));
+    let err = tiny_train_error(tmp.path(), &tmp.path().join("r"), &["--device", "tpu"]);
     assert!(err.contains("--device") && err.contains("tpu"), "{err}");
 }
