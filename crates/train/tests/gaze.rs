@@ -6,7 +6,8 @@ use candle_core::{Device, Tensor};
 use focusdrive_data::w3da::{frame_paths, W3daRecord, QUESTION_TEMPLATE};
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
 use focusdrive_train::gaze::{
-    list_frames, load_example, train_gaze, GazeModel, GazeModelConfig, GazeSource, GazeTrainConfig,
+    list_frames, load_example, train_gaze, GazeExample, GazeModel, GazeModelConfig, GazeSource,
+    GazeTrainConfig,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -89,6 +90,12 @@ fn source(root: &Path, split: &str) -> GazeSource {
     }
 }
 
+/// The first frame of `src`, loaded at the test's frame size.
+fn first_example(src: &GazeSource) -> GazeExample {
+    let frames = list_frames(src).unwrap();
+    load_example(&frames[0], src, (FRAME[0], FRAME[1]), (256, 256)).unwrap()
+}
+
 fn model_config() -> GazeModelConfig {
     GazeModelConfig {
         frame: FRAME,
@@ -127,8 +134,7 @@ fn every_parameter_receives_a_gradient_from_the_joint_loss() {
         }
     }
     let src = source(&s.root, "training");
-    let frames = list_frames(&src).unwrap();
-    let ex = load_example(&frames[0], &src, (FRAME[0], FRAME[1]), (256, 256)).unwrap();
+    let ex = first_example(&src);
     let enc = model
         .encode(&ex, &mut ChaCha8Rng::seed_from_u64(0), false)
         .unwrap();
@@ -165,8 +171,7 @@ fn reference_lies_in_the_box_and_t_star_precedes_it() {
     let s = setup(1);
     let model = GazeModel::load(&s.model_dir, Some(model_config()), 0, &Device::Cpu).unwrap();
     let src = source(&s.root, "training");
-    let frames = list_frames(&src).unwrap();
-    let ex = load_example(&frames[0], &src, (FRAME[0], FRAME[1]), (256, 256)).unwrap();
+    let ex = first_example(&src);
     let enc = model
         .encode(&ex, &mut ChaCha8Rng::seed_from_u64(4), false)
         .unwrap();
@@ -296,8 +301,7 @@ fn resumed_run_ends_bit_for_bit_where_an_uninterrupted_one_ends() {
     // The exported model (and a checkpoint) load back and predict identically.
     let exported = GazeModel::load(&a.join("model"), None, 99, &Device::Cpu).unwrap();
     let from_ckpt = GazeModel::load(&a.join("checkpoint-6"), None, 7, &Device::Cpu).unwrap();
-    let frames = list_frames(&eval).unwrap();
-    let ex = load_example(&frames[0], &eval, (FRAME[0], FRAME[1]), (256, 256)).unwrap();
+    let ex = first_example(&eval);
     let p1 = exported.predict(&ex.image, &ex.scene).unwrap();
     let p2 = from_ckpt.predict(&ex.image, &ex.scene).unwrap();
     assert_eq!(p1.len(), 256 * 256);
