@@ -22,8 +22,8 @@ use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
 use focusdrive_train::gaze::data::resize_rgb;
 use focusdrive_train::gaze::{
-    centre_bias, evaluate, evaluate_with, list_frames, tokenizer_corpus, train_gaze, EvalReport,
-    GazeModel, GazeModelConfig, GazeSource, GazeTrainConfig,
+    evaluate, list_frames, tokenizer_corpus, train_gaze, EvalReport, GazeModel, GazeModelConfig,
+    GazeSource, GazeTrainConfig,
 };
 use serde_json::json;
 use std::io::Cursor;
@@ -447,24 +447,10 @@ pub(crate) fn score(
         frames.truncate(n);
     }
     let bar = progress(frames.len() as u64, "gaze eval");
-    let report = evaluate(model, &frames, source, seed, |i| bar.set_position(i as u64))?;
+    let (report, base) = evaluate(model, &frames, source, seed, baseline, |i| {
+        bar.set_position(i as u64)
+    })?;
     bar.finish_and_clear();
-    let base = if baseline {
-        let [h, w] = model.config.gaze_adapter.out_size;
-        let map = centre_bias((w, h));
-        let frame = (model.config.frame[0], model.config.frame[1]);
-        Some(evaluate_with(
-            &frames,
-            source,
-            frame,
-            (w, h),
-            seed,
-            |_| Ok(map.clone()),
-            |_| {},
-        )?)
-    } else {
-        None
-    };
     Ok((report, base))
 }
 

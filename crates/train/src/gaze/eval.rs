@@ -10,7 +10,7 @@
 //! centre, σ = 1/4 of each side (ours; the paper reports no such baseline).
 //! What it is not: a file-pairing tool (`focusdrive eval gaze`).
 
-use super::data::{load_example, GazeFrame, GazeSource};
+use super::data::{load_example, GazeExample, GazeFrame, GazeSource};
 use super::model::GazeModel;
 use crate::error::TrainError;
 use focusdrive_metrics::{
@@ -61,62 +61,74 @@ pub fn centre_bias((w, h): (usize, usize)) -> Vec<f32> {
     out
 }
 
-/// Scores `frames` with maps from `predict` (given the loaded example) against their ground
-/// truth; `on_frame` is called after each frame.
+/// A source of predicted maps `(H_g, W_g)` for loaded examples.
+pub type Predictor<'a> = dyn FnMut(&GazeExample) -> Result<Vec<f32>, TrainError> + 'a;
+
+/// Scores `frames` with the maps of every predictor against their ground truth, loading each
+/// frame once; one report per predictor, in order (frame i's AUC-Borji uses `seed + i` for
+/// each of them). `on_frame` is called after each frame.
 pub fn evaluate_with(
     frames: &[GazeFrame],
     source: &GazeSource,
     frame_size: (u32, u32),
     gaze_size: (usize, usize),
     seed: u32,
-    mut predict: impl FnMut(&super::data::GazeExample) -> Result<Vec<f32>, TrainError>,
+    predictors: &mut [&mut Predictor<'_>],
     mut on_frame: impl FnMut(usize),
-) -> Result<EvalReport, TrainError> {
+) -> Result<Vec<EvalReport>, TrainError> {
     let options = MetricOptions::default();
-    let mut scored = Vec::with_capacity(frames.len());
+    let (w, h) = gaze_size;
+    let mut scored: Vec<Vec<FrameScores>> = predictors.iter().map(|_| Vec::new()).collect();
     for (i, f) in frames.iter().enumerate() {
         let ex = load_example(f, source, frame_size, gaze_size)?;
-        let pred = predict(&ex)?;
-        let (w, h) = gaze_size;
         let bad = |e: focusdrive_metrics::MetricError| TrainError::Data(format!("{}: {e}", f.key));
-        let p = GazeMap::new(w, h, pred).map_err(bad)?;
-        let g = GazeMap::new(w, h, ex.gaze).map_err(bad)?;
-        let scores = evaluate_pair(
-            &p,
-            &g,
-            &options,
-            &mut NumpyLegacyRng::new(pair_seed(seed, i)),
-        )
-        .map_err(bad)?;
-        scored.push(FrameScores {
-            key: f.key.clone(),
-            group: table_row(&f.dataset),
-            scores,
-        });
+        let g = GazeMap::new(w, h, ex.gaze.clone()).map_err(bad)?;
+        for (predict, out) in predictors.iter_mut().zip(&mut scored) {
+            let p = GazeMap::new(w, h, predict(&ex)?).map_err(bad)?;
+            let mut rng = NumpyLegacyRng::new(pair_seed(seed, i));
+            let scores = evaluate_pair(&p, &g, &options, &mut rng).map_err(bad)?;
+            out.push(FrameScores {
+                key: f.key.clone(),
+                group: table_row(&f.dataset),
+                scores,
+            });
+        }
         on_frame(i + 1);
     }
-    Ok(report(scored))
+    Ok(scored.into_iter().map(report).collect())
 }
 
-/// Scores the model on `frames`.
+/// Scores the model on `frames` and, with `centre_baseline`, the centre-bias map in the same
+/// pass.
 pub fn evaluate(
     model: &GazeModel,
     frames: &[GazeFrame],
     source: &GazeSource,
     seed: u32,
+    centre_baseline: bool,
     on_frame: impl FnMut(usize),
-) -> Result<EvalReport, TrainError> {
+) -> Result<(EvalReport, Option<EvalReport>), TrainError> {
     let frame = (model.config.frame[0], model.config.frame[1]);
-    let size = model.config.gaze_adapter.out_size;
-    evaluate_with(
+    let [h, w] = model.config.gaze_adapter.out_size;
+    let centre = centre_bias((w, h));
+    let mut predict_model = |ex: &GazeExample| model.predict(&ex.image, &ex.scene);
+    let mut predict_centre = |_: &GazeExample| Ok(centre.clone());
+    let mut predictors: Vec<&mut Predictor<'_>> = vec![&mut predict_model];
+    if centre_baseline {
+        predictors.push(&mut predict_centre);
+    }
+    let mut reports = evaluate_with(
         frames,
         source,
         frame,
-        (size[1], size[0]),
+        (w, h),
         seed,
-        |ex| model.predict(&ex.image, &ex.scene),
+        &mut predictors,
         on_frame,
-    )
+    )?
+    .into_iter();
+    let model_report = reports.next().expect("one report per predictor");
+    Ok((model_report, reports.next()))
 }
 
 /// Dataset means per row in Table 1 order, then `All`.

@@ -11,7 +11,9 @@ pub mod model;
 pub mod train;
 
 pub use data::{list_frames, load_example, GazeExample, GazeFrame, GazeSource};
-pub use eval::{centre_bias, evaluate, evaluate_with, table_row, EvalReport, FrameScores};
+pub use eval::{
+    centre_bias, evaluate, evaluate_with, table_row, EvalReport, FrameScores, Predictor,
+};
 pub use example::{encode_example, tokenizer_corpus, EncodedExample};
 pub use model::{GazeModel, GazeModelConfig, LossTerms, CONFIG_FILE};
 pub use train::{train_gaze, GazeTrainConfig, StepReport, TrainSummary};

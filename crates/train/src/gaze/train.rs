@@ -248,7 +248,8 @@ pub fn train_gaze(
                 } else {
                     cfg.eval_limit.min(ef.len())
                 };
-                let report = evaluate(model, &ef[..limit], src, cfg.seed as u32, |_| {})?;
+                let (report, _) =
+                    evaluate(model, &ef[..limit], src, cfg.seed as u32, false, |_| {})?;
                 if let Some(all) = report.rows.last() {
                     entry.extra.insert("eval_cc".into(), all.1.cc);
                     entry.extra.insert("eval_kld".into(), all.1.kld);
