@@ -190,12 +190,13 @@ pub fn train_gaze(
     );
     let mut last_eval = None;
     let parallel = cfg.batch_size > 1 && model.focus.vlm().device().is_cpu();
+    let mut order = epoch_order(frames.len(), cfg.seed, state.epoch);
     while state.step < total_steps {
         if state.cursor as usize + per_step > frames.len() {
             state.epoch += 1;
             state.cursor = 0;
+            order = epoch_order(frames.len(), cfg.seed, state.epoch);
         }
-        let order = epoch_order(frames.len(), cfg.seed, state.epoch);
         let mut grads = Grads::new();
         let mut sums: BTreeMap<String, f64> = BTreeMap::new();
         for _ in 0..cfg.grad_accum {
