@@ -290,6 +290,20 @@ impl GazeModel {
         Ok(tok.decode(&ids)?)
     }
 
+    /// Writes the files that describe the model into `dest`: the description files that exist
+    /// in `source` (the directory the model was loaded from) and `focusdrive.json`.
+    pub fn write_description(&self, source: &Path, dest: &Path) -> Result<(), TrainError> {
+        for name in DESCRIPTION_FILES {
+            let from = source.join(name);
+            if from.is_file() {
+                std::fs::copy(&from, dest.join(name)).map_err(|e| TrainError::io(&from, e))?;
+            }
+        }
+        let text = serde_json::to_string_pretty(&self.config).expect("plain config");
+        let path = dest.join(CONFIG_FILE);
+        std::fs::write(&path, text).map_err(|e| TrainError::io(&path, e))
+    }
+
     /// Writes a complete model directory to `dir`: the description files of `source` (the
     /// directory the model was loaded from), `focusdrive.json` and `model.safetensors`. The
     /// directory is written beside `dir` and renamed into place.
@@ -299,10 +313,7 @@ impl GazeModel {
             std::fs::remove_dir_all(&tmp).map_err(|e| TrainError::io(&tmp, e))?;
         }
         std::fs::create_dir_all(&tmp).map_err(|e| TrainError::io(&tmp, e))?;
-        copy_description(source, &tmp)?;
-        let text = serde_json::to_string_pretty(&self.config).expect("plain config");
-        let path = tmp.join(CONFIG_FILE);
-        std::fs::write(&path, text).map_err(|e| TrainError::io(&path, e))?;
+        self.write_description(source, &tmp)?;
         let weights = tmp.join("model.safetensors");
         self.varmap
             .save(&weights)
@@ -316,21 +327,6 @@ impl GazeModel {
         std::fs::rename(&tmp, dir).map_err(|e| TrainError::io(dir, e))?;
         Ok(())
     }
-}
-
-/// Copies the description files that exist in `source` into `dest`.
-pub fn copy_description(source: &Path, dest: &Path) -> Result<(), TrainError> {
-    for name in DESCRIPTION_FILES
-        .iter()
-        .chain(std::iter::once(&CONFIG_FILE))
-    {
-        let from = source.join(name);
-        if from.is_file() {
-            let to = dest.join(name);
-            std::fs::copy(&from, &to).map_err(|e| TrainError::io(&from, e))?;
-        }
-    }
-    Ok(())
 }
 
 /// `focusdrive.json` of `dir`, when present.

@@ -13,7 +13,7 @@
 
 use super::data::{list_frames, load_example, GazeFrame, GazeSource};
 use super::eval::{evaluate, EvalReport};
-use super::model::{copy_description, GazeModel};
+use super::model::GazeModel;
 use crate::adamw::{AdamW, AdamWConfig};
 use crate::checkpoint::{
     latest_checkpoint, load_checkpoint, save_checkpoint, LogEntry, TrainState,
@@ -271,12 +271,7 @@ pub fn train_gaze(
         if state.step % cfg.save_every == 0 || state.step == total_steps {
             let groups = opt.groups().to_vec();
             let dir = save_checkpoint(out, state.step, &groups, &opt, &state, cfg.keep)?;
-            copy_description(model_dir, &dir)?;
-            std::fs::write(
-                dir.join(super::model::CONFIG_FILE),
-                serde_json::to_string_pretty(&model.config).expect("plain config"),
-            )
-            .map_err(|e| TrainError::io(&dir, e))?;
+            model.write_description(model_dir, &dir)?;
         }
     }
     let model_out = out.join("model");
