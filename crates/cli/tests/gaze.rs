@@ -307,3 +307,51 @@ fn an_unknown_device_is_named() {
     let err = tiny_train_error(tmp.path(), &tmp.path().join("r"), &["--device", "tpu"]);
     assert!(err.contains("--device") && err.contains("tpu"), "{err}");
 }
+
+/// The learned-reference-ID ablation and PaDT's robust CE are reachable from `gaze train`.
+#[test]
+fn learned_reference_ids_and_robust_ce_train_from_the_cli() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let world = tmp.path().join("world");
+    generate_world(&world, "5", "2");
+    let run = tmp.path().join("run");
+    let out = ok(&focusdrive(&[
+        "gaze",
+        "train",
+        "--data",
+        s(&world.join("w3da")),
+        "--model",
+        "tiny",
+        "--out",
+        s(&run),
+        "--max-steps",
+        "2",
+        "--frame",
+        "256x144",
+        "--eval-split",
+        "none",
+        "--reference",
+        "learned-id",
+        "--table-size",
+        "200",
+        "--robust-ce",
+    ]));
+    assert!(out.contains("trained 2 steps"), "{out}");
+    let cfg: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run.join("model/focusdrive.json")).expect("focusdrive.json"),
+    )
+    .expect("parses");
+    assert_eq!(cfg["padt"]["reference"]["kind"], "learned_id");
+    assert_eq!(cfg["padt"]["reference"]["table_size"], 200);
+    let state: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run.join("checkpoint-2/state.json")).expect("state.json"),
+    )
+    .expect("parses");
+    assert_eq!(state["config"]["train"]["robust_ce"], true);
+    let weights = std::fs::read(run.join("model/model.safetensors")).expect("weights");
+    let header = String::from_utf8_lossy(&weights[..weights.len().min(1 << 16)]);
+    assert!(
+        header.contains("vrt_id_embed.weight"),
+        "no learned table in the export"
+    );
+}
