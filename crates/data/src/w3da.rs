@@ -103,9 +103,55 @@ fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>, DataError> {
     Ok(v)
 }
 
-/// Reads `<root>/<dataset>/<split>` as the W3DA loader does (quirks in the module doc).
-pub fn read_w3da(root: &Path, dataset: &str, split: &str) -> Result<Vec<W3daFrame>, DataError> {
-    let mut out = Vec::new();
+/// Why the W3DA loader leaves a frame of `raw_frames/` out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum DropReason {
+    /// No `<frame>.json` beside the video's `raw_frames/`.
+    NoRecord,
+    /// The answer lacks the substring `Reason`.
+    NoReason,
+    /// The question is empty.
+    EmptyQuestion,
+    /// The record's `raw_frames` file does not exist.
+    MissingImage,
+    /// The record's `gazemap_frames` file does not exist.
+    MissingGazeMap,
+}
+
+impl std::fmt::Display for DropReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::NoRecord => "no <frame>.json",
+            Self::NoReason => "no `Reason` in the answer",
+            Self::EmptyQuestion => "an empty question",
+            Self::MissingImage => "the image file is missing",
+            Self::MissingGazeMap => "the gaze map file is missing",
+        })
+    }
+}
+
+/// A frame the loader left out, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DroppedFrame {
+    /// The file in `raw_frames/`.
+    pub frame: PathBuf,
+    /// Why.
+    pub reason: DropReason,
+}
+
+/// What [`read_w3da`] found: the frames the loader yields, in its order, and those it drops.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct W3daSplit {
+    /// The frames, in the loader's order.
+    pub frames: Vec<W3daFrame>,
+    /// The frames of `raw_frames/` it leaves out.
+    pub dropped: Vec<DroppedFrame>,
+}
+
+/// Reads `<root>/<dataset>/<split>` as the W3DA loader does (quirks in the module doc), keeping
+/// count of the frames it drops.
+pub fn read_w3da(root: &Path, dataset: &str, split: &str) -> Result<W3daSplit, DataError> {
+    let mut out = W3daSplit::default();
     for vid in sorted_entries(&root.join(dataset).join(split))? {
         let raw = vid.join("raw_frames");
         if !raw.is_dir() {
@@ -115,8 +161,15 @@ pub fn read_w3da(root: &Path, dataset: &str, split: &str) -> Result<Vec<W3daFram
             let Some(stem) = frame.file_stem().map(|s| s.to_string_lossy().to_string()) else {
                 continue;
             };
+            let mut drop = |reason| {
+                out.dropped.push(DroppedFrame {
+                    frame: frame.clone(),
+                    reason,
+                })
+            };
             let json = vid.join(format!("{stem}.json"));
             let Ok(text) = std::fs::read_to_string(&json) else {
+                drop(DropReason::NoRecord);
                 continue;
             };
             // A UTF-8 byte-order mark (Windows editors write one) is not JSON: skip it.
@@ -133,14 +186,22 @@ pub fn read_w3da(root: &Path, dataset: &str, split: &str) -> Result<Vec<W3daFram
                 root.join(&record.gazemap_frames),
             );
             // Quirks of the loader: no "Reason" in the answer, empty text or missing files drop the frame.
-            if !record.answers.contains("Reason")
-                || record.questions.is_empty()
-                || !image.is_file()
-                || !gaze_map.is_file()
-            {
+            let reason = if !record.answers.contains("Reason") {
+                Some(DropReason::NoReason)
+            } else if record.questions.is_empty() {
+                Some(DropReason::EmptyQuestion)
+            } else if !image.is_file() {
+                Some(DropReason::MissingImage)
+            } else if !gaze_map.is_file() {
+                Some(DropReason::MissingGazeMap)
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                drop(reason);
                 continue;
             }
-            out.push(W3daFrame {
+            out.frames.push(W3daFrame {
                 json,
                 image,
                 gaze_map,
@@ -149,4 +210,18 @@ pub fn read_w3da(root: &Path, dataset: &str, split: &str) -> Result<Vec<W3daFram
         }
     }
     Ok(out)
+}
+
+/// The dropped frames counted by reason, in words: `2 with no `Reason` in the answer, 1 with
+/// the gaze map file missing` (empty when none was dropped).
+pub fn describe_dropped(dropped: &[DroppedFrame]) -> String {
+    let mut counts = std::collections::BTreeMap::new();
+    for d in dropped {
+        *counts.entry(d.reason).or_insert(0usize) += 1;
+    }
+    counts
+        .iter()
+        .map(|(reason, n)| format!("{n} × {reason}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }

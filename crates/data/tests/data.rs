@@ -5,7 +5,8 @@ use focusdrive_data::layout::{
     parse_samples, read_split, samples_to_jsonl, SAMPLES_FILE, SCENES_FILE,
 };
 use focusdrive_data::w3da::{
-    frame_paths, read_w3da, scene_before, scene_from_question, W3daRecord, QUESTION_TEMPLATE,
+    describe_dropped, frame_paths, read_w3da, scene_before, scene_from_question, DropReason,
+    W3daRecord, QUESTION_TEMPLATE,
 };
 use focusdrive_data::DataError;
 use std::path::{Path, PathBuf};
@@ -169,7 +170,18 @@ fn w3da_reader_follows_the_loader() {
     write("0001", "000002", "Region 1: car. Reason 1: To brake.");
     write("0001", "000001", "Region 1: car. Reason 1: To brake.");
     write("0001", "000003", "Region 1: car, no reason given.");
-    let frames = read_w3da(root.path(), "SYNTH", "test").expect("reads");
+    let split = read_w3da(root.path(), "SYNTH", "test").expect("reads");
+    // The frame without a reason is dropped and counted.
+    assert_eq!(split.dropped.len(), 1, "{:?}", split.dropped);
+    assert_eq!(split.dropped[0].reason, DropReason::NoReason);
+    assert!(split.dropped[0]
+        .frame
+        .ends_with("0001/raw_frames/000003.png"));
+    assert_eq!(
+        describe_dropped(&split.dropped),
+        "1 × no `Reason` in the answer"
+    );
+    let frames = split.frames;
     let names: Vec<String> = frames.iter().map(|f| f.record.raw_frames.clone()).collect();
     assert_eq!(
         names,

@@ -17,6 +17,7 @@ use crate::error::{Result, TrainError};
 use crate::param::{all_params, check_unique_names, ParamGroup};
 use crate::schedule::Schedule;
 use candle_core::{Device, Tensor};
+use focusdrive_model::qwen3vl::checkpoint::set_created_file_mode;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -171,6 +172,7 @@ fn write_tensors(path: &Path, tensors: &HashMap<String, Tensor>) -> Result<()> {
         path: path.to_path_buf(),
         source,
     })?;
+    set_created_file_mode(path).map_err(|e| TrainError::io(path, e))?;
     sync_path(path)
 }
 

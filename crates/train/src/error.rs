@@ -26,6 +26,9 @@ pub enum TrainError {
         /// The first field that differs.
         diff: Box<crate::identity::Difference>,
     },
+    /// An image that cannot be read or used (the variant names the file).
+    #[error(transparent)]
+    Image(#[from] focusdrive_imageio::ImageIoError),
     /// A dataset that cannot be used, with the file and what is wrong.
     #[error("{0}")]
     Data(String),

@@ -5,7 +5,8 @@
 //! A.2.1) to the description's `frame` when it is set, the image as it is otherwise.
 //! What it is not: the Qwen3-VL processor's own resize (bicubic, `focusdrive_model::qwen3vl`).
 
-use crate::error::{Result, TrainError};
+use crate::error::Result;
+use focusdrive_imageio::{check_shape, ReadLimits, ShapeLimits};
 use focusdrive_metrics::resize::resize_levels;
 use focusdrive_model::FocusDriveModel;
 use image::RgbImage;
@@ -36,9 +37,16 @@ pub fn fit_frame(model: &FocusDriveModel, img: RgbImage) -> RgbImage {
     }
 }
 
-/// Reads an image file as RGB.
+/// Reads an image file as RGB within `focusdrive-imageio`'s default limits (a decompression bomb
+/// is an error naming the file, found before anything is decoded).
 pub fn read_rgb(path: &Path) -> Result<RgbImage> {
-    Ok(image::open(path)
-        .map_err(|e| TrainError::Data(format!("{}: {e}", path.display())))?
-        .to_rgb8())
+    Ok(focusdrive_imageio::read_rgb(path, &ReadLimits::default())?)
+}
+
+/// Reads an image a user hands a model command ([`read_rgb`]) and refuses one too small or too
+/// elongated to be resized to a model's frame without distortion ([`ShapeLimits::default`]).
+pub fn read_model_image(path: &Path) -> Result<RgbImage> {
+    let img = read_rgb(path)?;
+    check_shape(path, img.dimensions(), &ShapeLimits::default())?;
+    Ok(img)
 }

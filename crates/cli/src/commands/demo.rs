@@ -15,21 +15,22 @@
 //! The learning rates are the demo's, not the paper's: models trained from noise for a few
 //! hundred steps need larger steps than the paper's fine-tuning of Qwen3-VL-2B.
 
-use super::gaze::{
-    gaze_size, gray_png, overlay_png, rows_json, score, DataArgs, ReferenceArg, TrainArgs,
-};
+use super::gaze::{gaze_size, rows_json, score, DataArgs, ReferenceArg, Scored, TrainArgs};
 use super::plan::{
-    load_planner, overlay_png as plan_overlay_png, write_eval, GrpoArgs, RewardArg, VariantArg,
+    load_planner, overlay_image as plan_overlay_image, write_eval, GrpoArgs, RewardArg, VariantArg,
 };
 use super::run::{base_model, RunArgs};
-use crate::output::{write_atomic, Progress};
+use crate::output::{write_atomic, write_image, Progress};
 use anyhow::{Context, Result};
 use clap::Args;
 use focusdrive_metrics::MeanReport;
 use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::dataset::Summary;
-use focusdrive_train::gaze::{centre_bias, list_frames, load_example, predict as gaze_predict};
+use focusdrive_train::gaze::{
+    centre_bias, gaze_levels, gaze_overlay, list_frames, load_example, predict as gaze_predict,
+    OverlayScale,
+};
 use focusdrive_train::plan::encode::tokenizer_corpus;
 use focusdrive_train::plan::eval::{render_stage_table, EPDMS_COLUMNS, PDMS_COLUMNS};
 use focusdrive_train::plan::{
@@ -104,6 +105,7 @@ pub struct DemoArgs {
 impl DemoArgs {
     /// Checks every flag before any work starts.
     fn validate(&self) -> Result<()> {
+        crate::output::check_output_dir(&self.out, "--out")?;
         let positive = [
             ("--scenes", self.scenes),
             ("--epochs", self.epochs),
@@ -180,8 +182,8 @@ fn gaze_half(a: &DemoArgs, world: &Path, overlays: &Path) -> Result<GazeOutcome>
         split: "training".into(),
         eval_split: "none".into(),
         model: "tiny".into(),
-        out: gaze_out,
         run: RunArgs {
+            out: gaze_out,
             epochs: Some(a.epochs),
             batch_size: Some(a.batch_size),
             seed: Some(a.seed),
@@ -198,13 +200,14 @@ fn gaze_half(a: &DemoArgs, world: &Path, overlays: &Path) -> Result<GazeOutcome>
         rank: 64,
         reference: ReferenceArg::Prototype,
         table_size: 2040,
-        device: "cpu".into(),
     })?;
     let seconds = t.elapsed().as_secs_f64();
     let model = FocusDriveModel::load_frozen(&summary.model_dir, &Device::Cpu)?;
     let source = data.source("test");
-    let (report, base) = score(&model, &source, None, 0, true)?;
-    let base = base.context("the baseline was requested")?;
+    let Scored {
+        report, baseline, ..
+    } = score(&model, &source, None, 0, true)?;
+    let base = baseline.context("the baseline was requested")?;
     let cc = |rows: &[(String, MeanReport)]| rows.last().map_or(f64::NAN, |r| r.1.cc);
     let (cc_model, cc_base) = (cc(&report.rows), cc(&base.rows));
     let size = gaze_size(&model);
@@ -220,17 +223,18 @@ fn gaze_half(a: &DemoArgs, world: &Path, overlays: &Path) -> Result<GazeOutcome>
         let stem = f.key.replace(['/', '\\'], "_");
         for (suffix, map) in [("pred", &pred), ("gt", &ex.gaze)] {
             let path = overlays.join(format!("{stem}_{suffix}.png"));
-            write_atomic(&path, &overlay_png(&ex.image, map, size)?)?;
+            let img = gaze_overlay(&ex.image, map, size, OverlayScale::Stretch);
+            write_image(&path, &img.into())?;
             drawn.push(path);
         }
-        write_atomic(
+        write_image(
             &overlays.join(format!("{stem}_heatmap.png")),
-            &gray_png(&pred, size)?,
+            &gaze_levels(&pred, size).into(),
         )?;
     }
-    write_atomic(
+    write_image(
         &overlays.join("centre_bias.png"),
-        &gray_png(&centre_bias(size), size)?,
+        &gaze_levels(&centre_bias(size), size).into(),
     )?;
     let loss = (
         summary.history.first().map_or(f64::NAN, |e| e.loss),
@@ -284,10 +288,10 @@ fn plan_run(
             split: "navtrain".into(),
             eval_split: "none".into(),
             model: model.display().to_string(),
-            out,
             variant,
             frame: Some(a.plan_frame.clone()),
             run: RunArgs {
+                out,
                 epochs: Some(epochs),
                 batch_size: Some(1),
                 grad_accum: Some(1),
@@ -301,7 +305,6 @@ fn plan_run(
             weight_decay: 0.05,
             robust_ce: false,
             max_new_tokens: a.max_new_tokens,
-            device: "cpu".into(),
         },
     )?;
     Ok(summary.model_dir)
@@ -315,8 +318,8 @@ fn grpo_run(a: &DemoArgs, sft: &Path, out: PathBuf) -> Result<FitSummary<GrpoRep
         split: "navtrain".into(),
         eval_split: "none".into(),
         model: sft.to_path_buf(),
-        out,
         run: RunArgs {
+            out,
             steps: Some(a.grpo_steps),
             seed: Some(a.seed),
             save_every: 200,
@@ -333,7 +336,6 @@ fn grpo_run(a: &DemoArgs, sft: &Path, out: PathBuf) -> Result<FitSummary<GrpoRep
         min_reward_std: d.min_reward_std,
         reward: RewardArg::Pdms,
         train_eval_scenes: a.grpo_eval_scenes,
-        device: "cpu".into(),
     })
 }
 
@@ -438,9 +440,9 @@ fn plan_half(a: &DemoArgs, overlays: &Path) -> Result<PlanOutcome> {
     let text_cot = recipe(VariantArg::TextCot, &base, "text-cot")?;
     for i in 0..a.overlays.min(test.len()) {
         let path = overlays.join(format!("plan_{}.png", test.sample(i).token));
-        write_atomic(
+        write_image(
             &path,
-            &plan_overlay_png(&test, i, &focus.rft.predictions[i])?,
+            &plan_overlay_image(&test, i, &focus.rft.predictions[i])?,
         )?;
     }
     let seconds = t.elapsed().as_secs_f64();

@@ -12,24 +12,25 @@
 
 use super::eval::gaze::render_table;
 use super::run::{base_model, observer, report_summary, RunArgs};
-use crate::output::{write_atomic, Progress};
+use crate::output::{check_image_output, check_output_file, write_atomic, write_image, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use focusdrive_data::w3da::QUESTION_TEMPLATE;
+use focusdrive_imageio::{ReadLimits, ShapeLimits};
 use focusdrive_metrics::MeanReport;
 use focusdrive_model::gaze::GazeAdapterConfig;
 use focusdrive_model::model::{LoadOptions, ModelDescription, DESCRIPTION_FILE};
 use focusdrive_model::padt::{PadtConfig, Variant};
 use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::FocusDriveModel;
-use focusdrive_train::frame::resize_rgb;
+use focusdrive_train::frame::read_model_image;
 use focusdrive_train::gaze::{
-    evaluate, explain as gaze_explain, list_frames, predict as gaze_predict, tokenizer_corpus,
-    EvalReport, GazeEvalSet, GazeSettings, GazeSource, GazeTask,
+    evaluate, explain as gaze_explain, gaze_levels, gaze_overlay, predict as gaze_predict,
+    scan_frames, tokenizer_corpus, EvalReport, GazeEvalSet, GazeSettings, GazeSource, GazeTask,
+    OverlayScale,
 };
 use focusdrive_train::{fit, FitSummary};
 use serde_json::json;
-use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 /// Gaze-model subcommands.
@@ -94,9 +95,6 @@ pub struct TrainArgs {
     /// A Qwen3-VL (or FocusDrive) checkpoint directory, or `tiny` for a fresh tiny model.
     #[arg(long)]
     pub(crate) model: String,
-    /// Output folder: checkpoints, `model/` and, for `--model tiny`, `base/`.
-    #[arg(long)]
-    pub(crate) out: PathBuf,
     #[command(flatten)]
     pub(crate) run: RunArgs,
     /// Learning rate of Qwen3-VL and the projector (paper: 1e-5).
@@ -126,9 +124,6 @@ pub struct TrainArgs {
     /// Rows of the learned reference-id table (`--reference learned-id`).
     #[arg(long, default_value_t = PadtConfig::default().learned_id_rows)]
     pub(crate) table_size: usize,
-    /// `cpu` or `cuda:N`.
-    #[arg(long, default_value = "cpu")]
-    pub(crate) device: String,
 }
 
 /// Arguments of `gaze predict`.
@@ -143,12 +138,17 @@ pub struct PredictArgs {
     /// Scenario description.
     #[arg(long)]
     scene: String,
-    /// Output heatmap PNG (8-bit, 256×256, level = round(255·Ĝ)).
+    /// Output heatmap (8-bit gray, 256×256, level = round(255·Ĝ); PNG or JPEG by the extension).
     #[arg(long)]
     out: PathBuf,
-    /// Also write the heatmap blended over the image.
+    /// Also write the heatmap blended over the image, with a colour bar (PNG or JPEG by the
+    /// extension).
     #[arg(long)]
     overlay: Option<PathBuf>,
+    /// What the ends of the overlay's colour scale stand for: `stretch` (the map's own minimum
+    /// and maximum, printed on the bar) or `absolute` (Ĝ = 0 and 1, so maps compare).
+    #[arg(long, value_enum, default_value_t = ScaleArg::Stretch)]
+    overlay_scale: ScaleArg,
     /// Also generate the focus span and explanation (greedy, at most N tokens) and print it.
     #[arg(long, value_name = "N")]
     explain: Option<usize>,
@@ -168,8 +168,8 @@ pub struct EvalArgs {
     /// Split folder.
     #[arg(long, default_value = "test")]
     split: String,
-    /// Evaluate the first N frames only.
-    #[arg(long)]
+    /// Evaluate the first N frames only (N ≥ 1; default: all).
+    #[arg(long, value_parser = super::run::at_least_one)]
     limit: Option<usize>,
     /// Also score the centre-bias baseline.
     #[arg(long)]
@@ -189,6 +189,24 @@ pub struct EvalArgs {
     device: String,
 }
 
+/// `--overlay-scale`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub(crate) enum ScaleArg {
+    /// The map's own minimum and maximum.
+    Stretch,
+    /// Ĝ = 0 and Ĝ = 1.
+    Absolute,
+}
+
+impl From<ScaleArg> for OverlayScale {
+    fn from(a: ScaleArg) -> Self {
+        match a {
+            ScaleArg::Stretch => Self::Stretch,
+            ScaleArg::Absolute => Self::Absolute,
+        }
+    }
+}
+
 /// Runs a gaze subcommand.
 pub fn run(cmd: GazeCommand) -> Result<()> {
     match cmd {
@@ -198,22 +216,36 @@ pub fn run(cmd: GazeCommand) -> Result<()> {
     }
 }
 
+/// A `--frame WxH`: both sides at least 32 px, at most the largest image we read
+/// (`focusdrive-imageio`'s 8192 px), and no more elongated than [`ShapeLimits::default`]; checked
+/// before anything is allocated.
 pub(crate) fn parse_frame(text: &str) -> Result<[u32; 2]> {
     let parsed = text
         .split_once(['x', 'X'])
         .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)));
+    let max = ReadLimits::default().max_side;
+    let shape = ShapeLimits::default();
     match parsed {
-        Some((w, h)) if w >= 32 && h >= 32 => Ok([w, h]),
-        _ => bail!("--frame: expected WxH with both sides ≥ 32 px (e.g. 1024x576), got `{text}`"),
+        Some((w, h)) if w >= 32 && h >= 32 && w <= max && h <= max => {
+            let aspect = w.max(h) as f64 / w.min(h) as f64;
+            if aspect > shape.max_aspect {
+                bail!(
+                    "--frame {text}: aspect ratio {aspect:.2}:1 exceeds {}:1",
+                    shape.max_aspect
+                );
+            }
+            Ok([w, h])
+        }
+        _ => bail!(
+            "--frame: expected WxH with both sides from 32 to {max} px (e.g. 1024x576), got `{text}`"
+        ),
     }
 }
 
 /// Trains; returns the summary (the demo reads it).
 pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
     let frame = parse_frame(&a.frame)?;
-    let device = parse_device(&a.device)?;
-    let run = a.run.config(GazeTask::preset())?;
-    let book = a.run.bookkeeping(&a.out)?;
+    let (run, book, device) = a.run.prepare(GazeTask::preset())?;
     let settings = GazeSettings {
         lr_vlm: a.lr_vlm,
         lr_adapter: a.lr_adapter,
@@ -244,7 +276,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
         .context("model settings")?;
     let train_src = a.data.source(&a.split);
     let eval_src = (a.eval_split != "none").then(|| a.data.source(&a.eval_split));
-    let model_dir = base_model(&a.model, &a.out, run.seed, || {
+    let model_dir = base_model(&a.model, &a.run.out, run.seed, || {
         Ok(tokenizer_corpus(&train_src)?)
     })?;
     let model = FocusDriveModel::load(
@@ -263,58 +295,12 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
         eval_src.map(|source| GazeEvalSet { source, seed: 0 }),
     )?;
     let summary = fit(&model, &task, &run, &book, observer("gaze"))
-        .with_context(|| format!("training into {}", a.out.display()))?;
+        .with_context(|| format!("training into {}", a.run.out.display()))?;
     report_summary(&summary);
     if let Some(e) = &summary.eval {
         print!("{}", render_table(&e.report.rows));
     }
     Ok(summary)
-}
-
-/// Encodes an 8-bit gray map as PNG.
-pub(crate) fn gray_png(values: &[f32], (w, h): (usize, usize)) -> Result<Vec<u8>> {
-    let levels: Vec<u8> = values
-        .iter()
-        .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
-        .collect();
-    let img = image::GrayImage::from_raw(w as u32, h as u32, levels).context("map size")?;
-    let mut buf = Cursor::new(Vec::new());
-    img.write_to(&mut buf, image::ImageFormat::Png)
-        .context("encoding PNG")?;
-    Ok(buf.into_inner())
-}
-
-/// The map (min–max stretched for display) over `image`: a blue → green → red ramp whose
-/// opacity grows with the value (0 transparent, 1 at 70 %).
-pub(crate) fn overlay_png(
-    image: &image::RgbImage,
-    values: &[f32],
-    (w, h): (usize, usize),
-) -> Result<Vec<u8>> {
-    let (lo, hi) = values
-        .iter()
-        .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-    let span = if hi > lo { hi - lo } else { 1.0 };
-    let level = |t: f32| (255.0 * t.clamp(0.0, 1.0)).round() as u8;
-    // The stretched value, as a one-channel image resized to the frame.
-    let ramp = image::RgbImage::from_fn(w as u32, h as u32, |x, y| {
-        let t = (values[y as usize * w + x as usize] - lo) / span;
-        image::Rgb([level(t), 0, 0])
-    });
-    let ramp = resize_rgb(&ramp, image.dimensions());
-    let mut out = image.clone();
-    for (p, q) in out.pixels_mut().zip(ramp.pixels()) {
-        let t = q.0[0] as f32 / 255.0;
-        let colour = [level(t), level(1.0 - (2.0 * t - 1.0).abs()), level(1.0 - t)];
-        let alpha = 0.7 * t;
-        for (v, c) in p.0.iter_mut().zip(colour) {
-            *v = (*v as f32 * (1.0 - alpha) + c as f32 * alpha).round() as u8;
-        }
-    }
-    let mut buf = Cursor::new(Vec::new());
-    out.write_to(&mut buf, image::ImageFormat::Png)
-        .context("encoding PNG")?;
-    Ok(buf.into_inner())
 }
 
 /// `cpu` or `cuda:N` (the latter needs a build with the `cuda` feature).
@@ -332,6 +318,13 @@ pub(crate) fn parse_device(text: &str) -> Result<Device> {
 
 /// Loads a trained gaze model (one with a gaze adapter) for inference.
 fn load_trained(dir: &Path, device: &str) -> Result<FocusDriveModel> {
+    check_trained(dir)?;
+    FocusDriveModel::load_frozen(dir, &parse_device(device)?)
+        .with_context(|| format!("loading {}", dir.display()))
+}
+
+/// Refuses, from its description alone, a model directory that is not a trained gaze model.
+fn check_trained(dir: &Path) -> Result<()> {
     match ModelDescription::read(dir)? {
         Some(d) if d.gaze_adapter.is_some() => {}
         Some(_) => bail!(
@@ -343,8 +336,7 @@ fn load_trained(dir: &Path, device: &str) -> Result<FocusDriveModel> {
             dir.display()
         ),
     }
-    FocusDriveModel::load_frozen(dir, &parse_device(device)?)
-        .with_context(|| format!("loading {}", dir.display()))
+    Ok(())
 }
 
 /// The size `(W_g, H_g)` of the model's gaze maps.
@@ -358,17 +350,23 @@ pub(crate) fn gaze_size(model: &FocusDriveModel) -> (usize, usize) {
 }
 
 fn predict(a: PredictArgs) -> Result<()> {
+    check_image_output(&a.out, "--out")?;
+    if let Some(path) = &a.overlay {
+        check_image_output(path, "--overlay")?;
+    }
+    let img = read_model_image(&a.image).context("--image")?;
     let model = load_trained(&a.model, &a.device)?;
-    let img = image::open(&a.image)
-        .with_context(|| format!("reading {}", a.image.display()))?
-        .to_rgb8();
     let map = gaze_predict(&model, &img, &a.scene)?;
     let size = gaze_size(&model);
-    write_atomic(&a.out, &gray_png(&map, size)?)?;
-    if let Some(path) = &a.overlay {
-        write_atomic(path, &overlay_png(&img, &map, size)?)?;
-    }
+    write_image(&a.out, &gaze_levels(&map, size).into())?;
     println!("wrote {}", a.out.display());
+    if let Some(path) = &a.overlay {
+        write_image(
+            path,
+            &gaze_overlay(&img, &map, size, a.overlay_scale.into()).into(),
+        )?;
+        println!("wrote {}", path.display());
+    }
     if let Some(n) = a.explain {
         println!("{}", gaze_explain(&model, &img, &a.scene, n)?);
     }
@@ -384,14 +382,28 @@ pub(crate) fn rows_json(rows: &[(String, MeanReport)]) -> serde_json::Value {
 }
 
 /// Scores the model (and, with `baseline`, the centre bias) on `frames` of `source`.
+/// A model (and optionally the centre-bias baseline) scored on a split.
+pub(crate) struct Scored {
+    pub(crate) report: EvalReport,
+    pub(crate) baseline: Option<EvalReport>,
+    /// Frames the W3DA loader's rules left out (said on stderr).
+    pub(crate) dropped: usize,
+}
+
+/// Scores the first `limit` frames (all when `None`) of `source`, with progress; the frames the
+/// loader drops are counted and said on stderr, never silently lost.
 pub(crate) fn score(
     model: &FocusDriveModel,
     source: &GazeSource,
     limit: Option<usize>,
     seed: u32,
     baseline: bool,
-) -> Result<(EvalReport, Option<EvalReport>)> {
-    let mut frames = list_frames(source)?;
+) -> Result<Scored> {
+    let scan = scan_frames(source)?;
+    if let Some(note) = scan.dropped_note() {
+        eprintln!("{}: {note}", source.root.join(&source.split).display());
+    }
+    let mut frames = scan.frames;
     if let Some(n) = limit {
         frames.truncate(n);
     }
@@ -400,13 +412,26 @@ pub(crate) fn score(
         bar.set_done(i as u64, "")
     })?;
     bar.finish();
-    Ok((report, base))
+    Ok(Scored {
+        report,
+        baseline: base,
+        dropped: scan.dropped.len(),
+    })
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
+    for (path, flag) in [(&a.json, "--json"), (&a.per_map, "--per-map")] {
+        if let Some(p) = path {
+            check_output_file(p, flag)?;
+        }
+    }
     let model = load_trained(&a.model, &a.device)?;
     let source = a.data.source(&a.split);
-    let (report, base) = score(&model, &source, a.limit, a.seed, a.baseline)?;
+    let Scored {
+        report,
+        baseline: base,
+        dropped,
+    } = score(&model, &source, a.limit, a.seed, a.baseline)?;
     println!("FocusDrive gaze model ({})", a.model.display());
     print!("{}", render_table(&report.rows));
     if let Some(b) = &base {
@@ -418,6 +443,7 @@ fn eval(a: EvalArgs) -> Result<()> {
             "model": rows_json(&report.rows),
             "centre_bias": base.as_ref().map(|b| rows_json(&b.rows)),
             "frames": report.frames.len(),
+            "dropped_frames": dropped,
             "seed": a.seed,
         });
         let text = serde_json::to_string_pretty(&doc).expect("plain JSON") + "\n";

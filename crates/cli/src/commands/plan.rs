@@ -14,7 +14,7 @@
 
 use super::gaze::parse_device;
 use super::run::{base_model, observer, report_summary, write_curves, RunArgs};
-use crate::output::{write_atomic, write_image, Progress};
+use crate::output::{check_image_output, check_output_dir, write_atomic, write_image, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use focusdrive_format::PatchGrid;
@@ -22,6 +22,7 @@ use focusdrive_model::model::{LoadOptions, ModelDescription};
 use focusdrive_model::padt::Variant;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
+use focusdrive_train::frame::read_rgb;
 use focusdrive_train::plan::encode::tokenizer_corpus;
 use focusdrive_train::plan::{
     evaluate_plans, predict, DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind,
@@ -88,9 +89,6 @@ pub struct TrainArgs {
     /// `tiny` for a fresh tiny model.
     #[arg(long)]
     pub(crate) model: String,
-    /// Output folder: checkpoints, `model/` and, for `--model tiny`, `base/`.
-    #[arg(long)]
-    pub(crate) out: PathBuf,
     /// The completion format (Tables 4–5 rows).
     #[arg(long, value_enum, default_value_t = VariantArg::Focusdrive)]
     pub(crate) variant: VariantArg,
@@ -112,9 +110,6 @@ pub struct TrainArgs {
     /// Generated-token limit of the periodic plan evaluation.
     #[arg(long, default_value_t = DecodeSettings::default().max_new_tokens)]
     pub(crate) max_new_tokens: usize,
-    /// `cpu` or `cuda:N`.
-    #[arg(long, default_value = "cpu")]
-    pub(crate) device: String,
 }
 
 /// `--reward`.
@@ -141,9 +136,6 @@ pub struct GrpoArgs {
     /// The SFT planner (`plan sft`'s `RUN/model`): the policy's start and the frozen KL reference.
     #[arg(long)]
     pub(crate) model: PathBuf,
-    /// Output folder.
-    #[arg(long)]
-    pub(crate) out: PathBuf,
     #[command(flatten)]
     pub(crate) run: RunArgs,
     /// Completions per scene G.
@@ -176,9 +168,6 @@ pub struct GrpoArgs {
     /// Training scenes decoded greedily at every evaluation (their PDMS should rise).
     #[arg(long, default_value_t = 32)]
     pub(crate) train_eval_scenes: usize,
-    /// `cpu` or `cuda:N`.
-    #[arg(long, default_value = "cpu")]
-    pub(crate) device: String,
 }
 
 /// Arguments of `plan predict`.
@@ -222,8 +211,8 @@ pub struct EvalArgs {
     /// Output folder: pdms.txt/json, epdms.txt/json, rows.jsonl, trajectories.jsonl.
     #[arg(long)]
     out: PathBuf,
-    /// Evaluate the first N scenes only.
-    #[arg(long)]
+    /// Evaluate the first N scenes only (N ≥ 1; default: all).
+    #[arg(long, value_parser = super::run::at_least_one)]
     limit: Option<usize>,
     /// Also score the human, constant-velocity and PDM-Closed trajectories on the same scenes.
     #[arg(long)]
@@ -275,9 +264,7 @@ fn held_out(data: &Path, split: &str) -> Result<Option<PlanSet>> {
 
 /// Trains a warm-up or SFT run; returns the summary (the demo reads it).
 pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> {
-    let device = parse_device(&a.device)?;
-    let run = a.run.config(PlanTask::preset(kind))?;
-    let book = a.run.bookkeeping(&a.out)?;
+    let (run, book, device) = a.run.prepare(PlanTask::preset(kind))?;
     if a.max_new_tokens == 0 {
         bail!("--max-new-tokens must be at least 1");
     }
@@ -297,7 +284,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
     }
     let train_set = PlanSet::read(&a.data, &a.split)?;
     let eval_set = held_out(&a.data, &a.eval_split)?;
-    let base = base_model(&a.model, &a.out, run.seed, || {
+    let base = base_model(&a.model, &a.run.out, run.seed, || {
         Ok(tokenizer_corpus(&train_set.split.samples)?)
     })?;
     let model = FocusDriveModel::load(
@@ -322,7 +309,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
         LmKind::Sft => "sft",
     };
     let summary = fit(&model, &task, &run, &book, observer(what))
-        .with_context(|| format!("training into {}", a.out.display()))?;
+        .with_context(|| format!("training into {}", a.run.out.display()))?;
     report_summary(&summary);
     match summary.eval.as_ref().map(|e| &e.report) {
         Some(LmReport::Plan(p)) => print!("{}\n{}", p.pdms_text(), p.epdms_text()),
@@ -336,9 +323,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
 
 /// Runs GRPO; returns the summary (the demo reads it).
 pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
-    let device = parse_device(&a.device)?;
-    let run = a.run.config(GrpoTask::preset())?;
-    let book = a.run.bookkeeping(&a.out)?;
+    let (run, book, device) = a.run.prepare(GrpoTask::preset())?;
     let settings = GrpoSettings {
         group: a.group,
         temperature: a.temperature,
@@ -363,7 +348,7 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
             ..DecodeSettings::default()
         },
     });
-    let reference = load_planner(&a.model, &a.device)?;
+    let reference = load_planner(&a.model, &a.run.device)?;
     let policy = FocusDriveModel::load(
         &a.model,
         &LoadOptions {
@@ -384,10 +369,10 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
         },
     )?;
     let summary = fit(&policy, &task, &run, &book, observer("grpo"))
-        .with_context(|| format!("training into {}", a.out.display()))?;
+        .with_context(|| format!("training into {}", a.run.out.display()))?;
     report_summary(&summary);
     let curves = write_curves(
-        &a.out,
+        &a.run.out,
         &summary.history,
         &[
             "reward",
@@ -429,6 +414,9 @@ fn predict_one(a: PredictArgs) -> Result<()> {
     if a.max_new_tokens == 0 {
         bail!("--max-new-tokens must be at least 1");
     }
+    if let Some(path) = &a.overlay {
+        check_image_output(path, "--overlay")?;
+    }
     let set = PlanSet::read(&a.data, &a.split)?;
     let Some(i) = set.split.position(&a.token) else {
         bail!(
@@ -448,7 +436,7 @@ fn predict_one(a: PredictArgs) -> Result<()> {
         },
     )?;
     if let Some(path) = &a.overlay {
-        write_atomic(path, &overlay_png(&set, i, &p)?)?;
+        write_image(path, &overlay_image(&set, i, &p)?)?;
         eprintln!("wrote {}", path.display());
     }
     println!(
@@ -458,31 +446,25 @@ fn predict_one(a: PredictArgs) -> Result<()> {
     Ok(())
 }
 
-/// The prediction picture of sample `i` (front image with focus cell and trajectory, bird's-eye
-/// view) as PNG bytes.
-pub(crate) fn overlay_png(set: &PlanSet, i: usize, p: &PlanPrediction) -> Result<Vec<u8>> {
+/// The prediction picture of sample `i`: the front image with focus cell and trajectory, beside
+/// a bird's-eye view.
+pub(crate) fn overlay_image(set: &PlanSet, i: usize, p: &PlanPrediction) -> Result<DynamicImage> {
     let sample = set.sample(i);
-    let front = image::open(set.split.image_path(sample))
-        .with_context(|| format!("reading the image of `{}`", sample.token))?
-        .to_rgb8();
+    let front = read_rgb(&set.split.image_path(sample))
+        .with_context(|| format!("reading the image of `{}`", sample.token))?;
     let grid = PatchGrid::for_image(front.width(), front.height())?;
     let waypoints = p
         .parsed
         .as_ref()
         .map_or(&[][..], |c| c.waypoints.as_slice());
-    let img = plan_overlay(
+    Ok(DynamicImage::ImageRgb8(plan_overlay(
         &front,
         sample.intrinsics.as_ref(),
         &grid,
         &set.split.scenes[i],
         waypoints,
         p.focus_cell,
-    );
-    let mut buf = std::io::Cursor::new(Vec::new());
-    image::DynamicImage::ImageRgb8(img)
-        .write_to(&mut buf, image::ImageFormat::Png)
-        .context("encoding PNG")?;
-    Ok(buf.into_inner())
+    )))
 }
 
 /// Writes the outputs of a plan evaluation into `out`; returns the files written.
@@ -530,9 +512,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     if a.max_new_tokens == 0 {
         bail!("--max-new-tokens must be at least 1");
     }
-    if a.out.is_file() {
-        bail!("--out {}: a file; give a folder", a.out.display());
-    }
+    check_output_dir(&a.out, "--out")?;
     let set = PlanSet::read(&a.data, &a.split)?;
     let model = load_planner(&a.model, &a.device)?;
     let n = a.limit.unwrap_or(set.len()).min(set.len());

@@ -5,9 +5,11 @@
 //! defaults for each task live there), so `gaze train`, `plan warmup`, `plan sft` and `plan
 //! grpo` read the same way and differ only in their presets.
 
-use crate::output::{write_image, Progress};
+use super::gaze::parse_device;
+use crate::output::{check_output_dir, write_image, Progress};
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinyOrigin, TinySpec};
 use focusdrive_train::fit::StepReport;
 use focusdrive_train::{Bookkeeping, Decay, FitSummary, LogEntry, RunConfig, Warmup};
@@ -15,8 +17,15 @@ use focusdrive_world::chart::{render, Panel, PanelKind, Series, PALETTE};
 use std::path::{Path, PathBuf};
 
 /// The run flags shared by every training command (each overrides the task's preset).
-#[derive(Debug, Args, Clone, Default)]
+#[derive(Debug, Args, Clone)]
 pub struct RunArgs {
+    /// Output folder: `run.json`, checkpoints, `model/` and, for `--model tiny`, `base/`; a
+    /// folder that holds a checkpoint of the same run resumes from it.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+    /// `cpu` or `cuda:N`.
+    #[arg(long, default_value_t = RunArgs::default().device)]
+    pub(crate) device: String,
     /// Passes over the training items.
     #[arg(long)]
     pub(crate) epochs: Option<u64>,
@@ -45,17 +54,54 @@ pub struct RunArgs {
     #[arg(long)]
     pub(crate) seed: Option<u64>,
     /// Checkpoint every N steps (and at the end).
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = RunArgs::default().save_every)]
     pub(crate) save_every: u64,
     /// Checkpoints kept.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = RunArgs::default().keep)]
     pub(crate) keep: usize,
     /// Evaluate every N steps (0: at the end only).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = RunArgs::default().eval_every)]
     pub(crate) eval_every: u64,
-    /// Items used by the periodic evaluations (default: all; the final one always uses all).
-    #[arg(long)]
+    /// Items used by the periodic evaluations, at least 1 (default: all; the final one always
+    /// uses all).
+    #[arg(long, value_parser = at_least_one)]
     pub(crate) eval_limit: Option<usize>,
+}
+
+impl Default for RunArgs {
+    /// The flags' defaults: no override of the preset, checkpoints every 500 steps, 2 kept,
+    /// evaluation at the end only, on the CPU (`out` is empty: callers set it).
+    fn default() -> Self {
+        Self {
+            out: PathBuf::new(),
+            device: "cpu".into(),
+            epochs: None,
+            steps: None,
+            batch_size: None,
+            grad_accum: None,
+            warmup_ratio: None,
+            warmup_steps: None,
+            decay: None,
+            max_grad_norm: None,
+            seed: None,
+            save_every: 500,
+            keep: 2,
+            eval_every: 0,
+            eval_limit: None,
+        }
+    }
+}
+
+/// A count flag's value: a whole number of at least 1 (every `--limit`-like flag means "the
+/// first N"; leaving the flag out means all, and 0 is refused rather than read as either).
+pub(crate) fn at_least_one(text: &str) -> std::result::Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("0 would use nothing; leave the flag out to use all".into()),
+        Ok(n) => Ok(n),
+        Err(_) => Err(format!(
+            "expected a whole number of at least 1, got `{text}`"
+        )),
+    }
 }
 
 /// `--decay`.
@@ -71,7 +117,7 @@ pub(crate) enum DecayArg {
 
 impl RunArgs {
     /// `preset` with the given flags applied, checked.
-    pub(crate) fn config(&self, mut preset: RunConfig) -> Result<RunConfig> {
+    fn config(&self, mut preset: RunConfig) -> Result<RunConfig> {
         if let Some(e) = self.epochs {
             preset.epochs = Some(e);
             if self.steps.is_none() {
@@ -113,8 +159,16 @@ impl RunArgs {
         Ok(preset)
     }
 
+    /// What every training command does first, before any work: checks `--out`, the device,
+    /// `preset` with the flags applied, and the bookkeeping.
+    pub(crate) fn prepare(&self, preset: RunConfig) -> Result<(RunConfig, Bookkeeping, Device)> {
+        check_output_dir(&self.out, "--out")?;
+        let device = parse_device(&self.device)?;
+        Ok((self.config(preset)?, self.bookkeeping()?, device))
+    }
+
     /// Where and how often the run writes.
-    pub(crate) fn bookkeeping(&self, out: &Path) -> Result<Bookkeeping> {
+    fn bookkeeping(&self) -> Result<Bookkeeping> {
         if self.save_every == 0 {
             bail!("--save-every must be at least 1");
         }
@@ -122,7 +176,7 @@ impl RunArgs {
             bail!("--keep must be at least 1");
         }
         Ok(Bookkeeping {
-            out: out.to_path_buf(),
+            out: self.out.clone(),
             save_every: self.save_every,
             keep: self.keep,
             eval_every: self.eval_every,

@@ -1,7 +1,7 @@
 //! `focusdrive gaze train|predict|eval` and `focusdrive demo`, run as a user runs them, on the
 //! synthetic world.
 
-use crate::common::{failed, focusdrive, ok, s};
+use crate::common::{failed, focusdrive, ok, s, text};
 use std::path::Path;
 
 /// `gaze train --model tiny` on `data` into `out`, expected to fail; its stderr.
@@ -116,8 +116,11 @@ fn train_resume_predict_and_eval_on_the_world() {
     let f = image::open(&frame).expect("frame");
     assert_eq!((o.width(), o.height()), (f.width(), f.height()));
 
+    // A frame without its record: the loader drops it, and the evaluation says so.
+    let orphan = frame.with_file_name("999999.png");
+    std::fs::copy(&frame, &orphan).expect("copy");
     let json = tmp.path().join("eval.json");
-    let table = ok(&focusdrive(&[
+    let evaluated = focusdrive(&[
         "gaze",
         "eval",
         "--model",
@@ -127,8 +130,15 @@ fn train_resume_predict_and_eval_on_the_world() {
         "--baseline",
         "--json",
         s(&json),
-    ]));
+    ]);
+    let table = ok(&evaluated);
     assert!(table.contains("centre-bias baseline"), "{table}");
+    let (_, said) = text(&evaluated);
+    assert!(
+        said.contains("1 of 3 frames left out by the W3DA loader's rules (1 × no <frame>.json)"),
+        "{said}"
+    );
+    std::fs::remove_file(&orphan).expect("remove");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
     for who in ["model", "centre_bias"] {
@@ -136,6 +146,7 @@ fn train_resume_predict_and_eval_on_the_world() {
         assert!((-1.0..=1.0).contains(&cc), "{who}: {cc}");
     }
     assert_eq!(v["frames"].as_u64(), Some(2));
+    assert_eq!(v["dropped_frames"].as_u64(), Some(1));
     let per_map = tmp.path().join("frames.jsonl");
     ok(&focusdrive(&[
         "gaze",
@@ -195,7 +206,7 @@ fn bad_input_is_named() {
         "--model",
         s(&qwen),
         "--image",
-        s(&qwen.join("config.json")),
+        s(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/gaze/gt/BDDA/0005.png")),
         "--scene",
         "x",
         "--out",
@@ -273,6 +284,37 @@ fn a_plain_qwen3vl_checkpoint_trains_with_fresh_heads() {
     ] {
         assert!(text.contains(name), "{name} missing from the export");
     }
+    // Weights get the permissions of every other file written (not the safetensors crate's
+    // private temporary file's 0600).
+    #[cfg(unix)]
+    for dir in ["model", "checkpoint-2", "base"] {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = run.join(dir);
+        if !dir.is_dir() {
+            continue;
+        }
+        let mode = |f: &str| {
+            let m = std::fs::metadata(dir.join(f))
+                .expect(f)
+                .permissions()
+                .mode();
+            m & 0o777
+        };
+        let written = ["focusdrive.json", "state.json", "config.json"]
+            .into_iter()
+            .find(|f| dir.join(f).is_file())
+            .expect("a file we write");
+        for weights in ["model.safetensors", "optimizer.safetensors"] {
+            if dir.join(weights).is_file() {
+                assert_eq!(
+                    mode(weights),
+                    mode(written),
+                    "{}",
+                    dir.join(weights).display()
+                );
+            }
+        }
+    }
 }
 
 #[test]
@@ -332,4 +374,96 @@ fn learned_reference_ids_and_robust_ce_train_from_the_cli() {
         header.contains("vrt_id_embed.weight"),
         "no learned table in the export"
     );
+}
+
+/// A run killed mid-training resumes only as the same run: another `--data` or another
+/// `--model` (one changed byte of the weights) is refused, naming the field that differs, and
+/// the original command then continues from the checkpoint it left.
+#[test]
+fn a_killed_run_resumes_only_with_its_own_data_and_model() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (world_a, world_b) = (tmp.path().join("a"), tmp.path().join("b"));
+    generate_world(&world_a, "5", "1");
+    generate_world(&world_b, "5", "2");
+    let fixture =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../model/tests/fixtures/qwen3vl-tiny/model");
+    let other_model = tmp.path().join("other-model");
+    std::fs::create_dir_all(&other_model).expect("mkdir");
+    for e in std::fs::read_dir(&fixture).expect("fixture") {
+        let e = e.expect("entry");
+        std::fs::copy(e.path(), other_model.join(e.file_name())).expect("copy");
+    }
+    let weights = other_model.join("model.safetensors");
+    let mut bytes = std::fs::read(&weights).expect("weights");
+    let last = bytes.len() - 1;
+    bytes[last] ^= 1;
+    std::fs::write(&weights, bytes).expect("write");
+    let run = tmp.path().join("run");
+    let args = |data: &Path, model: &Path| -> Vec<String> {
+        [
+            "gaze",
+            "train",
+            "--data",
+            s(&data.join("w3da")),
+            "--model",
+            s(model),
+            "--out",
+            s(&run),
+            "--max-steps",
+            "30",
+            "--save-every",
+            "1",
+            "--frame",
+            "256x144",
+            "--eval-split",
+            "none",
+        ]
+        .iter()
+        .map(|a| a.to_string())
+        .collect()
+    };
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_focusdrive"))
+        .args(args(&world_a, &fixture))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("starts");
+    let started = std::time::Instant::now();
+    while !run.join("checkpoint-2/state.json").is_file() {
+        assert!(
+            started.elapsed().as_secs() < 300,
+            "no checkpoint-2 after 300 s"
+        );
+        assert!(child.try_wait().expect("wait").is_none(), "ended early");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.kill().expect("SIGKILL");
+    child.wait().expect("reaped");
+    let refused = |data: &Path, model: &Path| {
+        let a = args(data, model);
+        failed(&focusdrive(
+            &a.iter().map(String::as_str).collect::<Vec<_>>(),
+        ))
+    };
+    let err = refused(&world_b, &fixture);
+    assert!(
+        err.contains("another run") && err.contains("train.files"),
+        "{err}"
+    );
+    let err = refused(&world_a, &other_model);
+    assert!(
+        err.contains("another run") && err.contains("`model."),
+        "{err}"
+    );
+    // The refusals changed nothing: the original run goes on from its last checkpoint.
+    assert!(
+        !run.join("model").exists(),
+        "the run finished before it was killed"
+    );
+    let resume = args(&world_a, &fixture);
+    let out = ok(&focusdrive(
+        &resume.iter().map(String::as_str).collect::<Vec<_>>(),
+    ));
+    assert!(out.contains("resumed from step"), "{out}");
+    assert!(run.join("model/model.safetensors").is_file());
 }

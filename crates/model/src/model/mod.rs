@@ -32,7 +32,9 @@ pub use error::{ModelError, Result};
 
 use crate::gaze::{GazeAdapter, GazeAdapterConfig};
 use crate::padt::{FocusInput, FocusModel, FocusOutput, Variant};
-use crate::qwen3vl::checkpoint::{load_config, load_preprocessor, safetensors_files};
+use crate::qwen3vl::checkpoint::{
+    load_config, load_preprocessor, safetensors_files, set_created_file_mode,
+};
 use crate::qwen3vl::{reinit_seeded, ChatTokenizer, ImageProcessor, Qwen3Vl};
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Init, VarBuilder, VarMap};
@@ -326,7 +328,8 @@ impl FocusDriveModel {
         std::fs::create_dir_all(&tmp).map_err(|e| ModelError::io(&tmp, e))?;
         let written = self.write_description(&tmp).and_then(|()| {
             let weights = tmp.join(WEIGHTS_FILE);
-            varmap.save(&weights).map_err(tensors_error(&weights))
+            varmap.save(&weights).map_err(tensors_error(&weights))?;
+            set_created_file_mode(&weights).map_err(|e| ModelError::io(&weights, e))
         });
         if let Err(e) = written {
             let _ = std::fs::remove_dir_all(&tmp);

@@ -54,6 +54,22 @@ fn read(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Qwen3VlError::io(path, e))
 }
 
+/// Gives `path` the permissions of a file freshly created in its folder (what the umask allows,
+/// e.g. 0644), as every other file we write has: the safetensors crate writes through a private
+/// (0600) temporary file and renames it into place.
+pub fn set_created_file_mode(path: &Path) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        let probe = path.with_extension(format!("mode-probe-{}", std::process::id()));
+        let created = std::fs::File::create(&probe).and_then(|f| f.metadata());
+        let _ = std::fs::remove_file(&probe);
+        std::fs::set_permissions(path, created?.permissions())?;
+    }
+    #[cfg(not(unix))]
+    let _ = path;
+    Ok(())
+}
+
 /// The safetensors files of a checkpoint directory, from the index when there is one.
 pub fn safetensors_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let index = dir.join("model.safetensors.index.json");

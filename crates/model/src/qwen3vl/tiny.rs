@@ -346,6 +346,7 @@ pub fn write_tiny_checkpoint(
     reinit_seeded(&varmap, seed, 0.02, |_| true, |_, _| None)?;
     let weights = tmp.join("model.safetensors");
     varmap.save(&weights)?;
+    super::checkpoint::set_created_file_mode(&weights).map_err(io(&weights))?;
     // 4. What the directory was made from, so that a caller reusing it can check.
     let origin = TinyOrigin::new(corpus, spec, seed);
     let origin_path = tmp.join(TINY_ORIGIN_FILE);

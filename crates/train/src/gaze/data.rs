@@ -10,7 +10,7 @@
 
 use crate::error::TrainError;
 use crate::frame::{read_rgb, resize_rgb};
-use focusdrive_data::w3da::{read_w3da, scene_before, W3daFrame};
+use focusdrive_data::w3da::{describe_dropped, read_w3da, scene_before, DroppedFrame, W3daFrame};
 use focusdrive_metrics::read_map;
 use image::RgbImage;
 use std::path::{Path, PathBuf};
@@ -59,8 +59,41 @@ pub struct GazeExample {
     pub gaze_size: (usize, usize),
 }
 
-/// Lists the frames of `source`, datasets in name order, frames in loader order.
+/// The frames of a source and those the W3DA loader drops.
+#[derive(Debug, Clone, Default)]
+pub struct FrameScan {
+    /// The frames, datasets in name order, frames in loader order.
+    pub frames: Vec<GazeFrame>,
+    /// The frames of `raw_frames/` the loader leaves out (module doc of `focusdrive_data::w3da`).
+    pub dropped: Vec<DroppedFrame>,
+}
+
+impl FrameScan {
+    /// `N frames dropped by the W3DA loader's rules (…reasons…)`, or `None` when none was.
+    pub fn dropped_note(&self) -> Option<String> {
+        (!self.dropped.is_empty()).then(|| {
+            format!(
+                "{} of {} frames left out by the W3DA loader's rules ({})",
+                self.dropped.len(),
+                self.dropped.len() + self.frames.len(),
+                describe_dropped(&self.dropped)
+            )
+        })
+    }
+}
+
+/// Lists the frames of `source`, datasets in name order, frames in loader order; frames the
+/// loader drops are logged as a warning ([`scan_frames`] returns them).
 pub fn list_frames(source: &GazeSource) -> Result<Vec<GazeFrame>, TrainError> {
+    let scan = scan_frames(source)?;
+    if let Some(note) = scan.dropped_note() {
+        tracing::warn!("{}: {note}", source.root.join(&source.split).display());
+    }
+    Ok(scan.frames)
+}
+
+/// The frames of `source` and the ones the loader drops (at least one frame must remain).
+pub fn scan_frames(source: &GazeSource) -> Result<FrameScan, TrainError> {
     let datasets = if source.datasets.is_empty() {
         let mut names: Vec<String> = std::fs::read_dir(&source.root)
             .map_err(|e| TrainError::io(&source.root, e))?
@@ -74,7 +107,7 @@ pub fn list_frames(source: &GazeSource) -> Result<Vec<GazeFrame>, TrainError> {
     } else {
         source.datasets.clone()
     };
-    let mut out = Vec::new();
+    let mut out = FrameScan::default();
     for dataset in datasets {
         let dir = source.root.join(&dataset).join(&source.split);
         if !dir.is_dir() {
@@ -84,23 +117,37 @@ pub fn list_frames(source: &GazeSource) -> Result<Vec<GazeFrame>, TrainError> {
                 source.split
             )));
         }
-        let frames = read_w3da(&source.root, &dataset, &source.split)
+        let split = read_w3da(&source.root, &dataset, &source.split)
             .map_err(|e| TrainError::Data(e.to_string()))?;
-        for frame in frames {
+        out.dropped.extend(split.dropped);
+        for frame in split.frames {
             let key = Path::new(&frame.record.gazemap_frames)
                 .with_extension("")
                 .to_string_lossy()
                 .replace('\\', "/");
-            out.push(GazeFrame {
+            out.frames.push(GazeFrame {
                 dataset: dataset.clone(),
                 key,
                 frame,
             });
         }
     }
-    if out.is_empty() {
+    let cut = |f: &GazeFrame| f.frame.record.questions.contains(&source.template_start);
+    if !source.template_start.is_empty() && !out.frames.is_empty() && !out.frames.iter().any(cut) {
         return Err(TrainError::Data(format!(
-            "{}: no W3DA frames in split `{}` (expected <dataset>/{}/<video>/raw_frames/…)",
+            "{}: the template start `{}` occurs in none of the {} questions of split `{}`, so every scene description would be the whole question; pass the opening words of the question template (--template-start)",
+            source.root.display(),
+            source.template_start,
+            out.frames.len(),
+            source.split
+        )));
+    }
+    if out.frames.is_empty() {
+        let dropped = out
+            .dropped_note()
+            .map_or(String::new(), |note| format!("; {note}"));
+        return Err(TrainError::Data(format!(
+            "{}: no W3DA frames in split `{}` (expected <dataset>/{}/<video>/raw_frames/…){dropped}",
             source.root.display(),
             source.split,
             source.split

@@ -1,0 +1,194 @@
+//! Gaze maps as pictures: the 8-bit map itself and the map blended over its camera frame with
+//! a colour bar.
+//!
+//! What it is: [`gaze_levels`] (level = round(255·Ĝ), the PNG `gaze predict` writes and the
+//! metrics read back) and [`gaze_overlay`]: the map resized to the frame (Pillow's bilinear
+//! filter, as [`crate::frame::resize_rgb`]), coloured by a blue → green → red ramp whose opacity
+//! grows with the value (0 transparent, the top of the scale at 70 %), and a colour bar at the
+//! right edge printing the values its ends stand for. [`OverlayScale`] says what the ends are:
+//! the map's own minimum and maximum (every map looks equally confident; the bar says how
+//! strong it really is) or the absolute range 0–1 of Ĝ (maps compare with each other).
+//! What it is not: a heatmap renderer for other value ranges.
+
+use crate::frame::resize_rgb;
+use focusdrive_world::raster::{draw_text, GLYPH};
+use image::{GrayImage, Luma, Rgb, RgbImage};
+
+/// What the ends of an overlay's colour scale stand for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OverlayScale {
+    /// The map's own minimum and maximum.
+    #[default]
+    Stretch,
+    /// Ĝ = 0 and Ĝ = 1.
+    Absolute,
+}
+
+impl OverlayScale {
+    /// The value range `(low, high)` the scale spans for `values` (a flat map: a range of 1
+    /// from its value, so that it shows as the bottom of the scale).
+    fn range(self, values: &[f32]) -> (f32, f32) {
+        match self {
+            Self::Absolute => (0.0, 1.0),
+            Self::Stretch => {
+                let (lo, hi) = values
+                    .iter()
+                    .filter(|v| v.is_finite())
+                    .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+                if lo > hi {
+                    (0.0, 1.0)
+                } else if hi > lo {
+                    (lo, hi)
+                } else {
+                    (lo, lo + 1.0)
+                }
+            }
+        }
+    }
+}
+
+fn level(t: f32) -> u8 {
+    (255.0 * t.clamp(0.0, 1.0)).round() as u8
+}
+
+/// The ramp colour of a position `t ∈ [0, 1]` on the scale.
+fn ramp(t: f32) -> [u8; 3] {
+    [level(t), level(1.0 - (2.0 * t - 1.0).abs()), level(1.0 - t)]
+}
+
+/// The map as an 8-bit gray image: level = round(255·clamp(Ĝ, 0, 1)).
+pub fn gaze_levels(values: &[f32], (w, h): (usize, usize)) -> GrayImage {
+    assert_eq!(values.len(), w * h, "a {w}×{h} map");
+    GrayImage::from_fn(w as u32, h as u32, |x, y| {
+        Luma([level(values[y as usize * w + x as usize])])
+    })
+}
+
+/// The `w`×`h` map `values` over `frame` (module doc), the same size as `frame`.
+pub fn gaze_overlay(
+    frame: &RgbImage,
+    values: &[f32],
+    (w, h): (usize, usize),
+    scale: OverlayScale,
+) -> RgbImage {
+    assert_eq!(values.len(), w * h, "a {w}×{h} map");
+    let (lo, hi) = scale.range(values);
+    // The position on the scale, as a one-channel image resized to the frame.
+    let positions = RgbImage::from_fn(w as u32, h as u32, |x, y| {
+        let t = (values[y as usize * w + x as usize] - lo) / (hi - lo);
+        Rgb([level(t), 0, 0])
+    });
+    let positions = resize_rgb(&positions, frame.dimensions());
+    let mut out = frame.clone();
+    for (p, q) in out.pixels_mut().zip(positions.pixels()) {
+        let t = q.0[0] as f32 / 255.0;
+        blend(p, ramp(t), 0.7 * t);
+    }
+    colour_bar(&mut out, lo, hi);
+    out
+}
+
+fn blend(p: &mut Rgb<u8>, colour: [u8; 3], alpha: f32) {
+    for (v, c) in p.0.iter_mut().zip(colour) {
+        *v = (*v as f32 * (1.0 - alpha) + c as f32 * alpha).round() as u8;
+    }
+}
+
+/// A vertical bar at the right edge (the scale's top value above it, its bottom value below),
+/// on a dark backing so that it reads on any frame; left out of frames too small to hold it.
+fn colour_bar(img: &mut RgbImage, lo: f32, hi: f32) {
+    let (width, height) = img.dimensions();
+    let labels = [format!("{hi:.2}"), format!("{lo:.2}")];
+    let text_w = labels.iter().map(|l| l.len() as u32).max().unwrap_or(0) * GLYPH;
+    let bar_w = (width / 40).max(6);
+    let bar_h = height * 3 / 5;
+    let margin = 4;
+    let panel_w = text_w.max(bar_w) + 2 * margin;
+    let panel_h = bar_h + 2 * GLYPH + 4 * margin;
+    if panel_w + margin > width || panel_h + margin > height {
+        return;
+    }
+    let x0 = width - panel_w - margin;
+    let y0 = (height - panel_h) / 2;
+    for y in y0..y0 + panel_h {
+        for x in x0..x0 + panel_w {
+            blend(img.get_pixel_mut(x, y), [0, 0, 0], 0.6);
+        }
+    }
+    let bar_x = x0 + (panel_w - bar_w) / 2;
+    let bar_y = y0 + GLYPH + 2 * margin;
+    for dy in 0..bar_h {
+        // Top = the high end.
+        let colour = ramp(1.0 - dy as f32 / (bar_h - 1).max(1) as f32);
+        for x in bar_x..bar_x + bar_w {
+            img.put_pixel(x, bar_y + dy, Rgb(colour));
+        }
+    }
+    let white = [255, 255, 255];
+    let text_x = |label: &str| x0 + (panel_w - label.len() as u32 * GLYPH) / 2;
+    draw_text(img, text_x(&labels[0]), y0 + margin, &labels[0], 1, white);
+    let below = bar_y + bar_h + margin;
+    draw_text(img, text_x(&labels[1]), below, &labels[1], 1, white);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 16×16 map, zero but for a 4×4 block of `peak` around its centre.
+    fn map_with_peak(peak: f32) -> Vec<f32> {
+        let mut v = vec![0.0; 16 * 16];
+        for y in 6..10 {
+            for x in 6..10 {
+                v[y * 16 + x] = peak;
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn levels_round_and_clamp() {
+        let img = gaze_levels(&[0.0, 0.5, 1.2, -0.1], (2, 2));
+        assert_eq!(img.as_raw(), &vec![0, 128, 255, 0]);
+    }
+
+    #[test]
+    fn a_weak_map_looks_weak_on_the_absolute_scale_only() {
+        let frame = RgbImage::from_pixel(320, 180, Rgb([0, 0, 0]));
+        let weak = map_with_peak(0.1);
+        let centre = |img: &RgbImage| img.get_pixel(160, 90).0[0];
+        let stretched = gaze_overlay(&frame, &weak, (16, 16), OverlayScale::Stretch);
+        let absolute = gaze_overlay(&frame, &weak, (16, 16), OverlayScale::Absolute);
+        assert!(centre(&stretched) > 100, "{}", centre(&stretched));
+        assert!(centre(&absolute) < 10, "{}", centre(&absolute));
+        assert_eq!(stretched.dimensions(), frame.dimensions());
+    }
+
+    #[test]
+    fn the_colour_bar_runs_from_red_at_the_top_to_blue_at_the_bottom() {
+        let frame = RgbImage::from_pixel(320, 180, Rgb([0, 0, 0]));
+        let img = gaze_overlay(&frame, &[0.0; 256], (16, 16), OverlayScale::Absolute);
+        // The bar's column: the right edge's panel, centred.
+        let x = (0..320)
+            .rev()
+            .find(|&x| img.get_pixel(x, 90).0[1] > 0)
+            .expect("bar");
+        let column: Vec<[u8; 3]> = (0..180).map(|y| img.get_pixel(x, y).0).collect();
+        let top = column
+            .iter()
+            .position(|c| c[0] == 255 && c[2] == 0)
+            .expect("red top");
+        let bottom = column
+            .iter()
+            .rposition(|c| c[2] == 255 && c[0] == 0)
+            .expect("blue end");
+        assert!(top < 90 && bottom > 90, "{top} {bottom}");
+    }
+
+    #[test]
+    fn a_frame_too_small_for_the_bar_gets_none() {
+        let frame = RgbImage::from_pixel(20, 20, Rgb([10, 10, 10]));
+        let img = gaze_overlay(&frame, &[0.0; 4], (2, 2), OverlayScale::Absolute);
+        assert!(img.pixels().all(|p| p.0 == [10, 10, 10]));
+    }
+}
