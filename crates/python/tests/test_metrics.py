@@ -1,5 +1,5 @@
 """focusdrive.metrics against the reference's golden values (LLada ``utils/sal_metrics.py``), through Python
-exactly as through Rust: the tolerances of ``crates/metrics/tests/golden.rs`` (KLdiv, CC, SIM 1e-5, NSS 1e-4,
+exactly as through Rust: the tolerances of ``crates/metrics/tests/metrics/golden.rs`` (KLdiv, CC, SIM 1e-5, NSS 1e-4,
 AUC-J 1e-9, a seeded AUC-B run 1e-12).
 """
 

@@ -1,7 +1,7 @@
 """focusdrive.pdm against the upstream scorers' golden values, through Python exactly as through Rust.
 
 The expected values were computed by the unmodified NAVSIM scorers (``../shared/golden/pdm/README.md``);
-the tolerances are the Rust golden test's (``crates/pdm/tests/golden.rs``): discrete sub-scores exact,
+the tolerances are the Rust golden test's (``crates/pdm/tests/pdm/golden.rs``): discrete sub-scores exact,
 EP and the aggregates within 1e-9, reference poses and simulated states within 1e-9.
 """
 

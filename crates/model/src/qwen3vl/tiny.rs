@@ -121,7 +121,8 @@ fn train_tokenizer(corpus: &[String], bpe_vocab: usize) -> Result<tokenizers::To
         PostProcessorWrapper,
         DecoderWrapper,
     > = TokenizerImpl::new(BPE::default());
-    tok.with_normalizer(Some(NormalizerWrapper::NFC(NFC)));
+    tok.with_normalizer(Some(NormalizerWrapper::NFC(NFC)))
+        .map_err(tok_err("normalizer"))?;
     tok.with_pre_tokenizer(Some(PreTokenizerWrapper::Sequence(Sequence::new(vec![
         PreTokenizerWrapper::Split(split),
         PreTokenizerWrapper::ByteLevel(byte_level),
@@ -139,12 +140,13 @@ fn train_tokenizer(corpus: &[String], bpe_vocab: usize) -> Result<tokenizers::To
         .iter()
         .map(|s| AddedToken::from(*s, true).normalized(false))
         .collect();
-    tok.add_special_tokens(&specials);
+    tok.add_special_tokens(specials)
+        .map_err(tok_err("special tokens"))?;
     let added: Vec<AddedToken> = ADDED
         .iter()
         .map(|s| AddedToken::from(*s, false).normalized(false))
         .collect();
-    tok.add_tokens(&added);
+    tok.add_tokens(added).map_err(tok_err("added tokens"))?;
     Ok(tok.into())
 }
 

@@ -1,7 +1,7 @@
 //! Tests of the gaze adapter and loss: golden cases from PyTorch (`tools/golden/gaze_adapter.py`,
 //! committed under `tests/fixtures/gaze-adapter`), gradients, z-score, interpolation, errors.
 
-mod compare;
+use crate::compare;
 
 use candle_core::{DType, Device, IndexOp, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};

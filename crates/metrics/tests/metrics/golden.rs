@@ -2,7 +2,7 @@
 //! (LLada `utils/sal_metrics.py`), on the committed subset and, when present, on the
 //! full `../shared/golden/gaze` set. Tolerances are the golden README's.
 
-mod common;
+use crate::common;
 
 use focusdrive_metrics::{
     auc_borji_run, evaluate_pair, read_map, AucInputs, BorjiFlavour, DatasetMeans, GazeMap,

@@ -2,10 +2,8 @@
 //! reference input embeddings, the masked extended head, the robust CE, mixed decoding, the
 //! learned-id control and the `<|VRT_n|>` tokenizer.
 
-// Only the tiny case is used here; the golden helpers serve `tests/qwen3vl.rs`.
-#[allow(dead_code)]
-mod common;
-mod compare;
+use crate::common;
+use crate::compare;
 
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};

@@ -1,8 +1,8 @@
 //! Golden tests of the Qwen3-VL port against transformers outputs (`tools/golden/qwen3vl.py`),
 //! plus loading variants, embedding overrides, errors and the gradient check.
 
-mod common;
-mod compare;
+use crate::common;
+use crate::compare;
 
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};

@@ -5,9 +5,8 @@
 //! teacher-forced log-probabilities of given completions equal one-row scoring, the sampler's
 //! own log-probabilities and their gradients.
 
-#[allow(dead_code)]
-mod common;
-mod compare;
+use crate::common;
+use crate::compare;
 
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};

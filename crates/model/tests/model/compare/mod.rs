@@ -1,6 +1,4 @@
-//! Tensor comparisons shared by the model's test targets (each target uses a subset, hence
-//! the `dead_code` allowance).
-#![allow(dead_code)]
+//! Tensor comparisons shared by the model's test modules.
 
 use candle_core::{DType, Tensor};
 

@@ -1,0 +1,11 @@
+//! Integration tests of focusdrive-model, one module per part: the Qwen3-VL port against transformers
+//! (`qwen3vl`), PaDT references (`padt`), padded batches and batched decoding (`batch`), the gaze
+//! adapter (`gaze`) and the tiny checkpoint writer (`tiny`); `common` and `compare` are shared.
+
+mod batch;
+mod common;
+mod compare;
+mod gaze;
+mod padt;
+mod qwen3vl;
+mod tiny;
