@@ -6,7 +6,7 @@
 //! grpo` read the same way and differ only in their presets.
 
 use super::gaze::parse_device;
-use crate::output::{check_output_dir, write_image, Progress};
+use crate::output::{check_output_dir, counted, write_image, Progress};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use focusdrive_model::qwen3vl::Device;
@@ -290,12 +290,60 @@ pub(crate) fn report_summary<R>(summary: &FitSummary<R>) {
     if summary.resumed_from > 0 {
         println!("resumed from step {}", summary.resumed_from);
     }
-    let last = summary.history.last();
     println!(
-        "trained {} step{}; last loss {:.4}; model in {}",
-        summary.steps,
-        if summary.steps == 1 { "" } else { "s" },
-        last.map_or(f64::NAN, |e| e.loss),
+        "trained {}; {}; model in {}",
+        counted(summary.steps, "step", "steps"),
+        last_loss(&summary.history),
         summary.model_dir.display()
     );
+}
+
+/// The last step's loss, or why there is none: a step without an update (every GRPO group of it
+/// skipped) has no loss, so the last finite one is named with its step.
+fn last_loss(history: &[LogEntry]) -> String {
+    let last_step = history.last().map(|e| e.step);
+    match history.iter().rev().find(|e| e.loss.is_finite()) {
+        Some(e) if Some(e.step) == last_step => format!("last loss {:.4}", e.loss),
+        Some(e) => format!(
+            "last loss – (step {} took no update); last finite loss {:.4} at step {}",
+            last_step.unwrap_or(0),
+            e.loss,
+            e.step
+        ),
+        None if last_step.is_some() => "no loss: no step took an update".into(),
+        None => "no step logged".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn entry(step: u64, loss: f64) -> LogEntry {
+        LogEntry {
+            step,
+            epoch: 0,
+            loss,
+            lr: 1e-3,
+            grad_norm: f64::NAN,
+            extra: Default::default(),
+        }
+    }
+
+    #[test]
+    fn a_step_without_an_update_names_the_last_finite_loss() {
+        assert_eq!(
+            last_loss(&[entry(1, 2.5), entry(2, 1.25)]),
+            "last loss 1.2500"
+        );
+        assert_eq!(
+            last_loss(&[entry(1, 2.5), entry(2, f64::NAN)]),
+            "last loss – (step 2 took no update); last finite loss 2.5000 at step 1"
+        );
+        assert_eq!(
+            last_loss(&[entry(1, f64::NAN)]),
+            "no loss: no step took an update"
+        );
+        assert_eq!(last_loss(&[]), "no step logged");
+    }
 }
