@@ -212,8 +212,8 @@ pub fn read_w3da(root: &Path, dataset: &str, split: &str) -> Result<W3daSplit, D
     Ok(out)
 }
 
-/// The dropped frames counted by reason, in words: `2 with no `Reason` in the answer, 1 with
-/// the gaze map file missing` (empty when none was dropped).
+/// The dropped frames counted by reason, in words: ``2 × no `Reason` in the answer, 1 × the
+/// gaze map file is missing`` (empty when none was dropped).
 pub fn describe_dropped(dropped: &[DroppedFrame]) -> String {
     let mut counts = std::collections::BTreeMap::new();
     for d in dropped {

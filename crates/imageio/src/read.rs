@@ -112,6 +112,23 @@ impl Default for ShapeLimits {
     }
 }
 
+impl ShapeLimits {
+    /// What is wrong with a `width`×`height` image under these limits: smaller than `min_side`
+    /// or more elongated than `max_aspect` (`None`: nothing).
+    pub fn problem(&self, (width, height): (u32, u32)) -> Option<String> {
+        if width.min(height) < self.min_side {
+            return Some(format!("each side must be at least {} px", self.min_side));
+        }
+        let aspect = width.max(height) as f64 / width.min(height) as f64;
+        (aspect > self.max_aspect).then(|| {
+            format!(
+                "aspect ratio {aspect:.2}:1 exceeds {}:1; resizing it to the model's frame would distort it",
+                self.max_aspect
+            )
+        })
+    }
+}
+
 /// Refuses an image of `width`×`height` (read from `path`, which only names it in the error)
 /// that is smaller than `limits.min_side` or more elongated than `limits.max_aspect`.
 pub fn check_shape(
@@ -119,24 +136,13 @@ pub fn check_shape(
     (width, height): (u32, u32),
     limits: &ShapeLimits,
 ) -> Result<(), ImageIoError> {
-    let shape = |problem: String| ImageIoError::Shape {
-        path: path.to_path_buf(),
-        width,
-        height,
-        problem,
-    };
-    if width.min(height) < limits.min_side {
-        return Err(shape(format!(
-            "each side must be at least {} px",
-            limits.min_side
-        )));
+    match limits.problem((width, height)) {
+        Some(problem) => Err(ImageIoError::Shape {
+            path: path.to_path_buf(),
+            width,
+            height,
+            problem,
+        }),
+        None => Ok(()),
     }
-    let aspect = width.max(height) as f64 / width.min(height) as f64;
-    if aspect > limits.max_aspect {
-        return Err(shape(format!(
-            "aspect ratio {aspect:.2}:1 exceeds {}:1; resizing it to the model's frame would distort it",
-            limits.max_aspect
-        )));
-    }
-    Ok(())
 }

@@ -225,19 +225,16 @@ pub(crate) fn parse_frame(text: &str) -> Result<[u32; 2]> {
         .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)));
     let max = ReadLimits::default().max_side;
     let shape = ShapeLimits::default();
+    let min = shape.min_side;
     match parsed {
-        Some((w, h)) if w >= 32 && h >= 32 && w <= max && h <= max => {
-            let aspect = w.max(h) as f64 / w.min(h) as f64;
-            if aspect > shape.max_aspect {
-                bail!(
-                    "--frame {text}: aspect ratio {aspect:.2}:1 exceeds {}:1",
-                    shape.max_aspect
-                );
+        Some((w, h)) if (min..=max).contains(&w) && (min..=max).contains(&h) => {
+            match shape.problem((w, h)) {
+                Some(problem) => bail!("--frame {text}: {problem}"),
+                None => Ok([w, h]),
             }
-            Ok([w, h])
         }
         _ => bail!(
-            "--frame: expected WxH with both sides from 32 to {max} px (e.g. 1024x576), got `{text}`"
+            "--frame: expected WxH with both sides from {min} to {max} px (e.g. 1024x576), got `{text}`"
         ),
     }
 }
