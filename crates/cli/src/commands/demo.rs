@@ -5,13 +5,16 @@
 //!    scene): a planning layout (`navtrain`, `navtest`) and a W3DA-layout gaze split;
 //! 2. `gaze/`: a fresh tiny Qwen3-VL + visual references + gaze adapter trained on the gaze split
 //!    (`gaze train --model tiny`), scored on its test split against the centre-bias baseline;
-//! 3. `plan/`: a fresh tiny planner base, the reference warm-up → FocusDrive SFT, and the text-CoT
-//!    SFT from the same base (`plan warmup`, `plan sft`);
-//! 4. `plan eval` of both planners on navtest with the human and constant-velocity rows;
+//! 3. `plan/`: a fresh tiny planner base, the reference warm-up → FocusDrive SFT → GRPO, and the
+//!    text-CoT SFT → GRPO from the same base (`plan warmup`, `plan sft`, `plan grpo`);
+//! 4. `plan eval` of every planner on navtest with the human and constant-velocity rows;
 //! 5. `overlays/`: gaze maps over test frames and planning predictions of a few scenes;
 //! 6. `report.md` and `report.json`: settings, timings, every table and the verdicts.
 //!
-//! A second run reuses the world and resumes (or skips) every training run, so it is cheap.
+//! `--gaze-only` stops after step 2; `--planner-sft-only` runs only the FocusDrive planner of
+//! step 3 (warm-up → SFT) and its evaluation of step 4, with the same settings (what the CLI
+//! suite checks). A second run reuses the world and resumes (or skips) every training run, so
+//! it is cheap.
 //! The learning rates are the demo's, not the paper's: models trained from noise for a few
 //! hundred steps need larger steps than the paper's fine-tuning of Qwen3-VL-2B.
 
@@ -100,6 +103,10 @@ pub struct DemoArgs {
     /// Skip the planning half (gaze only).
     #[arg(long)]
     gaze_only: bool,
+    /// Only the planning half's FocusDrive SFT with the demo's settings: reference warm-up →
+    /// SFT → navtest evaluation beside the baselines (no gaze, text-CoT or GRPO).
+    #[arg(long, conflicts_with = "gaze_only")]
+    planner_sft_only: bool,
 }
 
 impl DemoArgs {
@@ -339,14 +346,20 @@ fn grpo_run(a: &DemoArgs, sft: &Path, out: PathBuf) -> Result<FitSummary<GrpoRep
     })
 }
 
-/// One planner through the recipe: SFT, then GRPO from it; navtest evaluations of both, and the
-/// greedy PDMS of the fixed training scenes before and after GRPO.
-struct Recipe {
-    sft: PlanEval,
+/// A planner's GRPO stage: the run, its navtest evaluation, and the greedy PDMS of the fixed
+/// training scenes before and after it.
+struct Rl {
     rft: PlanEval,
     train_before: f64,
     train_after: f64,
     grpo: FitSummary<GrpoReport>,
+}
+
+/// One planner through the recipe: SFT and its navtest evaluation, then (in the full demo) GRPO
+/// from it.
+struct Recipe {
+    sft: PlanEval,
+    rl: Option<Rl>,
 }
 
 /// The planning half's outcome.
@@ -354,12 +367,14 @@ struct PlanOutcome {
     seconds: f64,
     report_md: String,
     json: serde_json::Value,
-    focus: Recipe,
-    text_cot: Recipe,
 }
 
 fn pdms_of(e: &PlanEval) -> f64 {
     e.methods[0].pdms.mean_of("pdms")
+}
+
+fn epdms_of(e: &PlanEval, row: usize) -> f64 {
+    e.methods[row].epdms.mean_of("epdms")
 }
 
 fn plan_half(a: &DemoArgs, overlays: &Path) -> Result<PlanOutcome> {
@@ -371,8 +386,14 @@ fn plan_half(a: &DemoArgs, overlays: &Path) -> Result<PlanOutcome> {
     let base = base_model("tiny", &plan, a.seed, || {
         Ok(tokenizer_corpus(&train.split.samples)?)
     })?;
+    let full = !a.planner_sft_only;
     println!(
-        "3/5 planner: reference warm-up → FocusDrive SFT → GRPO, and text-CoT SFT → GRPO, on CPU"
+        "3/5 planner: {}",
+        if full {
+            "reference warm-up → FocusDrive SFT → GRPO, and text-CoT SFT → GRPO, on CPU"
+        } else {
+            "reference warm-up → FocusDrive SFT, on CPU"
+        }
     );
     let warm = plan_run(
         a,
@@ -413,7 +434,9 @@ fn plan_half(a: &DemoArgs, overlays: &Path) -> Result<PlanOutcome> {
         )?;
         // The SFT planner, loaded once: the training scenes before GRPO and navtest.
         let sft_model = load_planner(&sft_dir, "cpu")?;
-        let before = evaluate(&sft_model, &train, Some(a.grpo_eval_scenes), false)?;
+        let before = full
+            .then(|| evaluate(&sft_model, &train, Some(a.grpo_eval_scenes), false))
+            .transpose()?;
         println!(
             "4/5 plan eval of the {name} planners on navtest ({} scenes)",
             test.len()
@@ -421,6 +444,9 @@ fn plan_half(a: &DemoArgs, overlays: &Path) -> Result<PlanOutcome> {
         let sft = evaluate(&sft_model, &test, None, variant == VariantArg::Focusdrive)?;
         drop(sft_model);
         write_eval(&sft, &plan.join(format!("eval-sft-{name}")))?;
+        let Some(before) = before else {
+            return Ok(Recipe { sft, rl: None });
+        };
         let grpo = grpo_run(a, &sft_dir, plan.join(format!("grpo-{name}")))?;
         let after = grpo
             .eval
@@ -430,94 +456,143 @@ fn plan_half(a: &DemoArgs, overlays: &Path) -> Result<PlanOutcome> {
         write_eval(&rft, &plan.join(format!("eval-grpo-{name}")))?;
         Ok(Recipe {
             sft,
-            rft,
-            train_before: pdms_of(&before),
-            train_after: after,
-            grpo,
+            rl: Some(Rl {
+                rft,
+                train_before: pdms_of(&before),
+                train_after: after,
+                grpo,
+            }),
         })
     };
     let focus = recipe(VariantArg::Focusdrive, &warm, "focusdrive")?;
-    let text_cot = recipe(VariantArg::TextCot, &base, "text-cot")?;
+    let text_cot = full
+        .then(|| recipe(VariantArg::TextCot, &base, "text-cot"))
+        .transpose()?;
+    // The overlays show the last stage of the FocusDrive planner.
+    let last = focus.rl.as_ref().map_or(&focus.sft, |rl| &rl.rft);
     for i in 0..a.overlays.min(test.len()) {
         let path = overlays.join(format!("plan_{}.png", test.sample(i).token));
-        write_image(
-            &path,
-            &plan_overlay_image(&test, i, &focus.rft.predictions[i])?,
-        )?;
+        write_image(&path, &plan_overlay_image(&test, i, &last.predictions[i])?)?;
     }
     let seconds = t.elapsed().as_secs_f64();
+    // Table rows: the baselines (human, constant velocity), then each planner's stages.
+    let mut stages: Vec<(String, &PlanEval)> = Vec::new();
+    for (name, r) in [
+        ("Text CoT", text_cot.as_ref()),
+        ("FocusDrive", Some(&focus)),
+    ] {
+        let Some(r) = r else { continue };
+        stages.push((format!("{name} SFT"), &r.sft));
+        if let Some(rl) = &r.rl {
+            stages.push((format!("{name} RFT"), &rl.rft));
+        }
+    }
+    let table = |title: &str, cols: &[(&str, &str)], pick: fn(&MethodRow) -> &Summary| {
+        let mut rows: Vec<(&str, &Summary)> = focus.sft.methods[1..3]
+            .iter()
+            .map(|m| (m.label.as_str(), pick(m)))
+            .collect();
+        rows.extend(
+            stages
+                .iter()
+                .map(|(n, e)| (n.as_str(), pick(&e.methods[0]))),
+        );
+        render_table(title, cols, &rows)
+    };
+    let pdms = table("PDMS (NAVSIM v1.1)", &PDMS_COLUMNS, |m| &m.pdms);
+    let epdms = table("EPDMS (NAVSIM v2)", &EPDMS_COLUMNS, |m| &m.epdms);
     let label = |m: &MethodRow, name: &str| MethodRow {
         label: name.to_string(),
         ..m.clone()
     };
-    let rows = |pick: fn(&MethodRow) -> &Summary| -> Vec<(String, Summary)> {
-        let mut v: Vec<(String, Summary)> = focus.sft.methods[1..3]
-            .iter()
-            .map(|m| (m.label.clone(), pick(m).clone()))
-            .collect();
-        for (name, e) in [
-            ("Text CoT SFT", &text_cot.sft),
-            ("Text CoT RFT", &text_cot.rft),
-            ("FocusDrive SFT", &focus.sft),
-            ("FocusDrive RFT", &focus.rft),
-        ] {
-            v.push((name.to_string(), pick(&e.methods[0]).clone()));
-        }
-        v
-    };
-    let table = |title: &str, cols: &[(&str, &str)], pick: fn(&MethodRow) -> &Summary| {
-        let owned = rows(pick);
-        let refs: Vec<(&str, &Summary)> = owned.iter().map(|(n, s)| (n.as_str(), s)).collect();
-        render_table(title, cols, &refs)
-    };
-    let pdms = table("PDMS (NAVSIM v1.1)", &PDMS_COLUMNS, |m| &m.pdms);
-    let epdms = table("EPDMS (NAVSIM v2)", &EPDMS_COLUMNS, |m| &m.epdms);
-    let stages = render_stage_table(&[
+    let stage_table = match (&text_cot, &focus.rl) {
         (
-            "Supervised fine-tuning",
-            &label(&text_cot.sft.methods[0], "Text CoT baseline"),
-            &label(&focus.sft.methods[0], "FocusDrive"),
-        ),
-        (
-            "Reinforcement fine-tuning",
-            &label(&text_cot.rft.methods[0], "Text CoT baseline"),
-            &label(&focus.rft.methods[0], "FocusDrive"),
-        ),
-    ]);
+            Some(Recipe {
+                sft: cot_sft,
+                rl: Some(cot_rl),
+            }),
+            Some(fd_rl),
+        ) => render_stage_table(&[
+            (
+                "Supervised fine-tuning",
+                &label(&cot_sft.methods[0], "Text CoT baseline"),
+                &label(&focus.sft.methods[0], "FocusDrive"),
+            ),
+            (
+                "Reinforcement fine-tuning",
+                &label(&cot_rl.rft.methods[0], "Text CoT baseline"),
+                &label(&fd_rl.rft.methods[0], "FocusDrive"),
+            ),
+        ]),
+        _ => String::new(),
+    };
     let mut md = String::new();
     let _ = writeln!(
         md,
         "## Planning (navtest, {} scenes; greedy decoding)\n",
         test.len()
     );
-    let _ = writeln!(md, "```\n{pdms}\n{epdms}\n{stages}```\n");
-    for (name, r) in [("FocusDrive", &focus), ("Text CoT", &text_cot)] {
+    let _ = writeln!(md, "```\n{pdms}\n{epdms}\n{stage_table}```\n");
+    for (name, r) in [
+        ("FocusDrive", Some(&focus)),
+        ("Text CoT", text_cot.as_ref()),
+    ] {
+        let Some(r) = r else { continue };
         let _ = writeln!(md, "- {name} SFT: {}", r.sft.note().trim_end());
-        let _ = writeln!(md, "- {name} RFT: {}", r.rft.note().trim_end());
-        let _ = writeln!(
+        if let Some(rl) = &r.rl {
+            let _ = writeln!(md, "- {name} RFT: {}", rl.rft.note().trim_end());
+            let _ = writeln!(
+                md,
+                "- {name} GRPO: {} steps of G = {}; greedy PDMS on the first {} training scenes {:.4} → {:.4}",
+                rl.grpo.steps, a.grpo_group, a.grpo_eval_scenes, rl.train_before, rl.train_after
+            );
+        }
+    }
+    let cv = epdms_of(&focus.sft, 2);
+    let fd = epdms_of(&focus.sft, 0);
+    let _ = write!(
+        md,
+        "\n**EPDMS: FocusDrive SFT {fd:.4}{}, constant velocity {cv:.4}; FocusDrive parse rate {:.1} % (SFT)",
+        text_cot
+            .as_ref()
+            .map(|c| format!(", text-CoT SFT {:.4}", epdms_of(&c.sft, 0)))
+            .unwrap_or_default(),
+        100.0 * focus.sft.rates.parse_rate()
+    );
+    if let Some(rl) = &focus.rl {
+        let _ = write!(
             md,
-            "- {name} GRPO: {} steps of G = {}; greedy PDMS on the first {} training scenes {:.4} → {:.4}",
-            r.grpo.steps, a.grpo_group, a.grpo_eval_scenes, r.train_before, r.train_after
+            "; RFT EPDMS {:.4}, parse rate {:.1} %",
+            epdms_of(&rl.rft, 0),
+            100.0 * rl.rft.rates.parse_rate()
         );
     }
-    md.push('\n');
-    print!("{pdms}\n{epdms}\n{stages}");
+    md.push_str(".**\n\n");
+    print!("{pdms}\n{epdms}\n{stage_table}");
+    println!(
+        "FocusDrive SFT: parse rate {:.1} %, EPDMS {fd:.4} vs constant velocity {cv:.4} ({} it)",
+        100.0 * focus.sft.rates.parse_rate(),
+        if fd > cv { "beats" } else { "does not beat" }
+    );
     let recipe_json = |r: &Recipe| {
-        json!({"sft": r.sft.to_json(), "rft": r.rft.to_json(),
-               "grpo_steps": r.grpo.steps,
-               "train_scenes_pdms": {"before": r.train_before, "after": r.train_after}})
+        let mut v = json!({"sft": r.sft.to_json()});
+        if let Some(rl) = &r.rl {
+            v["rft"] = rl.rft.to_json();
+            v["grpo_steps"] = json!(rl.grpo.steps);
+            v["train_scenes_pdms"] = json!({"before": rl.train_before, "after": rl.train_after});
+        }
+        v
     };
+    let mut json = json!({"focusdrive": recipe_json(&focus),
+                          "sft_beats_constant_velocity_on_epdms": fd > cv});
+    if let Some(c) = &text_cot {
+        json["text_cot"] = recipe_json(c);
+    }
     Ok(PlanOutcome {
         seconds,
         report_md: md,
-        json: json!({"focusdrive": recipe_json(&focus), "text_cot": recipe_json(&text_cot)}),
-        focus,
-        text_cot,
+        json,
     })
-}
-
-fn epdms(e: &PlanEval, row: usize) -> f64 {
-    e.methods[row].epdms.mean_of("epdms")
 }
 
 /// Runs the demo.
@@ -544,7 +619,11 @@ pub fn run(a: DemoArgs) -> Result<()> {
     }
     let world_s = started.elapsed().as_secs_f64();
     let overlays = a.out.join("overlays");
-    let gaze = gaze_half(&a, &world, &overlays)?;
+    let gaze = if a.planner_sft_only {
+        None
+    } else {
+        Some(gaze_half(&a, &world, &overlays)?)
+    };
     let plan = if a.gaze_only {
         None
     } else {
@@ -558,39 +637,41 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let _ = writeln!(
         md,
         "- world generation {world_s:.1} s, gaze {:.0} s, planning {:.0} s, total {total_s:.0} s\n",
-        gaze.seconds,
+        gaze.as_ref().map_or(0.0, |g| g.seconds),
         plan.as_ref().map_or(0.0, |p| p.seconds)
     );
-    md.push_str(&gaze.report_md);
     let mut doc = json!({
         "scenes": a.scenes, "seed": a.seed,
-        "seconds": {"world": world_s, "gaze": gaze.seconds, "total": total_s},
-        "gaze": gaze.json,
+        "seconds": {"world": world_s, "total": total_s},
     });
+    if let Some(g) = &gaze {
+        md.push_str(&g.report_md);
+        doc["gaze"] = g.json.clone();
+        doc["seconds"]["gaze"] = json!(g.seconds);
+    }
     if let Some(p) = &plan {
         md.push_str(&p.report_md);
-        let (cv, cot, fd, fd_rft) = (
-            epdms(&p.focus.sft, 2),
-            epdms(&p.text_cot.sft, 0),
-            epdms(&p.focus.sft, 0),
-            epdms(&p.focus.rft, 0),
-        );
-        let _ = writeln!(md, "**EPDMS: FocusDrive SFT {fd:.4} → RFT {fd_rft:.4}, text-CoT SFT {cot:.4}, constant velocity {cv:.4}; parse rate {:.1} % (SFT), {:.1} % (RFT).**\n", 100.0 * p.focus.sft.rates.parse_rate(), 100.0 * p.focus.rft.rates.parse_rate());
         doc["planning"] = p.json.clone();
         doc["seconds"]["planning"] = json!(p.seconds);
     }
     write_atomic(&a.out.join("report.md"), md.as_bytes())?;
     let text = serde_json::to_string_pretty(&doc).context("report JSON")? + "\n";
     write_atomic(&a.out.join("report.json"), text.as_bytes())?;
-    println!(
-        "gaze: {} steps, loss {:.4} → {:.4}; CC {:.4} vs centre bias {:.4} ({} the baseline); report in {}",
-        gaze.steps,
-        gaze.loss.0,
-        gaze.loss.1,
-        gaze.cc.0,
-        gaze.cc.1,
-        if gaze.cc.0 > gaze.cc.1 { "beats" } else { "does not beat" },
-        a.out.join("report.md").display()
-    );
+    if let Some(g) = &gaze {
+        println!(
+            "gaze: {} steps, loss {:.4} → {:.4}; CC {:.4} vs centre bias {:.4} ({} the baseline)",
+            g.steps,
+            g.loss.0,
+            g.loss.1,
+            g.cc.0,
+            g.cc.1,
+            if g.cc.0 > g.cc.1 {
+                "beats"
+            } else {
+                "does not beat"
+            },
+        );
+    }
+    println!("report in {}", a.out.join("report.md").display());
     Ok(())
 }

@@ -220,3 +220,48 @@ fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
         "{table}"
     );
 }
+
+/// The demo's planning settings (`demo --planner-sft-only`: the demo's world, warm-up and SFT,
+/// unchanged): the FocusDrive SFT planner parses at least 95 % of navtest and beats constant
+/// velocity on EPDMS. Measured at these settings: 40 of 40 parsed, EPDMS 0.7226 vs 0.6980.
+#[test]
+fn demo_planner_parses_and_beats_constant_velocity_on_epdms() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("demo");
+    let stdout = ok(&focusdrive(&[
+        "demo",
+        "--out",
+        s(&out),
+        "--planner-sft-only",
+    ]));
+    assert!(stdout.contains("FocusDrive SFT: parse rate"), "{stdout}");
+    let v: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("report.json")).expect("report.json"),
+    )
+    .expect("parses");
+    assert!(v.get("gaze").is_none(), "no gaze half: {v}");
+    let sft = &v["planning"]["focusdrive"]["sft"];
+    let parse = sft["parse_rate"].as_f64().expect("parse rate");
+    assert!(parse >= 0.95, "parse rate {parse}");
+    let epdms = |label: &str| {
+        sft["methods"]
+            .as_array()
+            .expect("methods")
+            .iter()
+            .find(|m| m["label"] == label)
+            .and_then(|m| m["epdms"]["means"]["epdms"]["mean"].as_f64())
+            .unwrap_or_else(|| panic!("no EPDMS of {label}: {sft}"))
+    };
+    let (model, cv) = (epdms("FocusDrive"), epdms("Constant velocity"));
+    assert!(model > cv, "EPDMS {model} vs constant velocity {cv}");
+    assert_eq!(v["planning"]["sft_beats_constant_velocity_on_epdms"], true);
+    assert!(v["planning"].get("text_cot").is_none());
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(report.contains("Constant velocity") && report.contains("FocusDrive SFT"));
+    assert!(
+        std::fs::read_dir(out.join("overlays"))
+            .expect("overlays")
+            .count()
+            >= 4
+    );
+}

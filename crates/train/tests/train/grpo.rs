@@ -1,6 +1,5 @@
-//! GRPO on a tiny world: a resumed run is bit-exact (sampling streams, rewards, KL included).
-//! (Whether a short run raises the reward is measured by the demo, whose planner is trained
-//! long enough to parse; a test-sized SFT does not parse yet, so every group would be skipped.)
+//! GRPO on a tiny world: a short run raises the mean reward of its scene, and a resumed run is
+//! bit-exact (sampling streams, rewards, KL included).
 
 use super::world::{planner, tiny_world, Run};
 use candle_core::Device;
@@ -8,7 +7,8 @@ use focusdrive_format::Variant;
 use focusdrive_model::model::LoadOptions;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::plan::{
-    GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind, LmSettings, PlanSet, PlanTask,
+    evaluate_plans, DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind,
+    LmSettings, PlanSet, PlanTask,
 };
 use focusdrive_train::{fit, Bookkeeping, FitSummary, RunConfig, Warmup};
 use std::path::{Path, PathBuf};
@@ -109,4 +109,45 @@ fn grpo_resume_is_bit_exact() {
     };
     assert_eq!(bits(&straight), bits(&resumed));
     assert!(straight.history.iter().all(|e| e.extra.contains_key("kl")));
+}
+
+/// One scene, an SFT planner of 120 steps, then 20 GRPO steps of G = 8 (lr 1e-4, β 0.04, at
+/// most 192 new tokens): the sampled groups' mean reward rises. The tiny planner is flat (its
+/// greedy tokens have p ≈ 0.1–0.2), so at the paper's temperature 1.1 no sample parses and every
+/// group is skipped; at 0.2 some of the first groups parse. Measured (the same at 1 and 2
+/// threads): mean reward of the first 4 steps 0.163, of the last 8 0.502; greedy PDMS of the
+/// scene 0.417 before, 0.661 after.
+#[test]
+fn grpo_raises_the_mean_reward_of_its_scene() {
+    let r = tiny_world(1);
+    let dir = r.root.parent().unwrap().to_path_buf();
+    let sft_dir = sft(&r, &dir.join("sft"), 120);
+    let settings = GrpoSettings {
+        group: 8,
+        temperature: 0.2,
+        max_new_tokens: 192,
+        lr: 1e-4,
+        ..GrpoSettings::default()
+    };
+    let greedy_pdms = |model_dir: &Path| {
+        let model = FocusDriveModel::load_frozen(model_dir, &Device::Cpu).unwrap();
+        let set = PlanSet::read(&r.root, "navtrain").unwrap();
+        let decode = DecodeSettings {
+            max_new_tokens: settings.max_new_tokens,
+            ..DecodeSettings::default()
+        };
+        let e = evaluate_plans(&model, &set, "FocusDrive", decode, None, false, &|| {}).unwrap();
+        e.methods[0].pdms.mean_of("pdms")
+    };
+    let before = greedy_pdms(&sft_dir);
+    let run = grpo(&r, &sft_dir, &dir.join("grpo"), 20, &settings);
+    let rewards: Vec<f64> = run.history.iter().map(|e| e.extra["reward"]).collect();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (first, last) = (mean(&rewards[..4]), mean(&rewards[12..]));
+    assert!(
+        last > first + 0.15,
+        "mean reward of the first 4 steps {first:.3}, of the last 8 {last:.3}: {rewards:?}"
+    );
+    let after = greedy_pdms(&run.model_dir);
+    assert!(after > before, "greedy PDMS {before:.3} → {after:.3}");
 }
