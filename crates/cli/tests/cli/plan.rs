@@ -223,7 +223,7 @@ fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
 
 /// The demo's planning settings (`demo --planner-sft-only`: the demo's world, warm-up and SFT,
 /// unchanged): the FocusDrive SFT planner parses at least 95 % of navtest and beats constant
-/// velocity on EPDMS. Measured at these settings: 40 of 40 parsed, EPDMS 0.7226 vs 0.6980.
+/// velocity on EPDMS. Measured at these settings: 40 of 40 parsed, EPDMS 0.7226 vs 0.6976.
 #[test]
 fn demo_planner_parses_and_beats_constant_velocity_on_epdms() {
     let tmp = tempfile::tempdir().expect("tmp");
