@@ -634,12 +634,14 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let mut md = String::new();
     let _ = writeln!(md, "# FocusDrive demo report\n");
     let _ = writeln!(md, "Synthetic world: {} scenes (seed {}), 512×288 frames; tiny Qwen3-VL models trained from noise on CPU.\n", a.scenes, a.seed);
-    let _ = writeln!(
-        md,
-        "- world generation {world_s:.1} s, gaze {:.0} s, planning {:.0} s, total {total_s:.0} s\n",
-        gaze.as_ref().map_or(0.0, |g| g.seconds),
-        plan.as_ref().map_or(0.0, |p| p.seconds)
-    );
+    let mut times = format!("- world generation {world_s:.1} s");
+    if let Some(g) = &gaze {
+        let _ = write!(times, ", gaze {:.0} s", g.seconds);
+    }
+    if let Some(p) = &plan {
+        let _ = write!(times, ", planning {:.0} s", p.seconds);
+    }
+    let _ = writeln!(md, "{times}, total {total_s:.0} s\n");
     let mut doc = json!({
         "scenes": a.scenes, "seed": a.seed,
         "seconds": {"world": world_s, "total": total_s},
