@@ -1,7 +1,7 @@
 //! `focusdrive eval gaze` end to end: values against the reference's golden cases,
 //! the table and JSON, and every error path.
 
-use crate::common::{focusdrive, text};
+use crate::common::{focusdrive, read_json, text};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -15,10 +15,7 @@ fn golden_fixtures() -> PathBuf {
 
 /// Lays the committed golden pairs out as `pred/<group>/<id>.png`, `gt/<group>/<id>.png`.
 fn golden_layout(dir: &Path, sixteen_bit: bool) -> Vec<Value> {
-    let cases: Value = serde_json::from_str(
-        &std::fs::read_to_string(golden_fixtures().join("cases.json")).unwrap(),
-    )
-    .unwrap();
+    let cases = read_json(&golden_fixtures().join("cases.json"));
     let mut used = Vec::new();
     for (i, case) in cases["cases"].as_array().unwrap().iter().enumerate() {
         let pred_field = if sixteen_bit { "pred_16bit" } else { "pred" };
@@ -153,7 +150,7 @@ fn example_maps_give_the_grouped_table_and_json() {
         4,
         "{stdout}"
     );
-    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    let doc = read_json(&json_path);
     let names: Vec<&String> = doc["groups"].as_object().unwrap().keys().collect();
     assert_eq!(names, ["Normal", "Safety", "Accident", "All"]);
     let all = &doc["groups"]["All"];

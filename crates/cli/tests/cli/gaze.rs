@@ -1,7 +1,7 @@
 //! `focusdrive gaze train|predict|eval` and `focusdrive demo`, run as a user runs them, on the
 //! synthetic world.
 
-use crate::common::{failed, focusdrive, ok, s, text};
+use crate::common::{failed, focusdrive, ok, read_json, s, text};
 use std::path::Path;
 
 /// `gaze train --model tiny` on `data` into `out`, expected to fail; its stderr.
@@ -139,8 +139,7 @@ fn train_resume_predict_and_eval_on_the_world() {
         "{said}"
     );
     std::fs::remove_file(&orphan).expect("remove");
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    let v = read_json(&json);
     for who in ["model", "centre_bias"] {
         let cc = v[who]["All"]["cc"].as_f64().expect("a CC");
         assert!((-1.0..=1.0).contains(&cc), "{who}: {cc}");
@@ -231,10 +230,7 @@ fn demo_beats_the_centre_bias_baseline_on_cc() {
         "--gaze-only",
     ]));
     assert!(stdout.contains("beats the baseline"), "{stdout}");
-    let v: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("report.json")).expect("report.json"),
-    )
-    .expect("parses");
+    let v = read_json(&out.join("report.json"));
     let model = v["gaze"]["model"]["All"]["cc"].as_f64().expect("model CC");
     let base = v["gaze"]["centre_bias"]["All"]["cc"]
         .as_f64()
@@ -353,17 +349,12 @@ fn learned_reference_ids_and_robust_ce_train_from_the_cli() {
         "--robust-ce",
     ]));
     assert!(out.contains("trained 2 steps"), "{out}");
-    let cfg: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(run.join("model/focusdrive.json")).expect("focusdrive.json"),
-    )
-    .expect("parses");
+    let cfg = read_json(&run.join("model/focusdrive.json"));
     assert_eq!(cfg["padt"]["variant"], "learned_id");
     assert_eq!(cfg["padt"]["learned_id_rows"], 200);
     // Training settings live in the run's identity, not in the model description.
     assert!(cfg.get("robust_ce").is_none() && cfg["padt"].get("robust_ce").is_none());
-    let identity: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).expect("run.json"))
-            .expect("parses");
+    let identity = read_json(&run.join("run.json"));
     assert_eq!(
         identity["settings"]["settings"]["robust_ce"], true,
         "{identity}"

@@ -1,7 +1,7 @@
 //! `focusdrive plan warmup|sft|predict|eval` run as a user runs them, on a small synthetic world:
 //! the commands chain, resume and refuse another run in the same folder.
 
-use crate::common::{focusdrive, ok, s};
+use crate::common::{focusdrive, ok, read_json, s};
 
 #[test]
 fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
@@ -235,10 +235,7 @@ fn demo_planner_parses_and_beats_constant_velocity_on_epdms() {
         "--planner-sft-only",
     ]));
     assert!(stdout.contains("FocusDrive SFT: parse rate"), "{stdout}");
-    let v: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("report.json")).expect("report.json"),
-    )
-    .expect("parses");
+    let v = read_json(&out.join("report.json"));
     assert!(v.get("gaze").is_none(), "no gaze half: {v}");
     let sft = &v["planning"]["focusdrive"]["sft"];
     let parse = sft["parse_rate"].as_f64().expect("parse rate");

@@ -1,6 +1,6 @@
 //! `focusdrive world generate` and `focusdrive world show`, run as a user runs them.
 
-use crate::common::focusdrive;
+use crate::common::{focusdrive, read_json};
 use std::path::Path;
 use std::process::Command;
 
@@ -51,9 +51,7 @@ fn generate_then_show() {
     }
     // The gaze split in W3DA layout: a JSON per frame whose paths exist, gray maps of the image size.
     let vid = out.join("w3da/SYNTH/training/0001");
-    let rec: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(vid.join("000001.json")).expect("json"))
-            .expect("json");
+    let rec = read_json(&vid.join("000001.json"));
     assert!(rec["answers"].as_str().expect("answers").contains("Reason"));
     let map = image::open(
         out.join("w3da")
