@@ -112,13 +112,15 @@ fn grpo_resume_is_bit_exact() {
 }
 
 /// One scene, an SFT planner of 120 steps, then 20 GRPO steps of G = 8 (lr 1e-4, β 0.04, at
-/// most 192 new tokens): the sampled groups' mean reward rises. The tiny planner is flat (its
-/// greedy tokens have p ≈ 0.1–0.2), so at the paper's temperature 1.1 no sample parses and every
-/// group is skipped; at 0.2 some of the first groups parse. Measured (the same at 1 and 2
-/// threads): mean reward of the first 4 steps 0.163, of the last 8 0.502; greedy PDMS of the
-/// scene 0.417 before, 0.661 after.
+/// most 192 new tokens): the reward of the scene under the policy's greedy decoding rises. The
+/// tiny planner is flat (its greedy tokens have p ≈ 0.1–0.2), so at the paper's temperature 1.1
+/// no sample parses and every group is skipped; at 0.2 some of the first groups parse.
+/// Asserted: a rise over 0.05. Measured (GRPO seed 7, the same at 1 and 2 threads): greedy PDMS
+/// 0.417 → 0.661 (seeds 3 and 5: → 0.544). The groups' mean sampled reward is too noisy at this
+/// budget to assert on: first 4 steps → last 8, 0.163 → 0.502 with seed 7, 0.306 → 0.449 with 3,
+/// but 0.428 → 0.350 with 5.
 #[test]
-fn grpo_raises_the_mean_reward_of_its_scene() {
+fn grpo_raises_the_reward_of_its_scene() {
     let r = tiny_world(1);
     let dir = r.root.parent().unwrap().to_path_buf();
     let sft_dir = sft(&r, &dir.join("sft"), 120);
@@ -141,13 +143,18 @@ fn grpo_raises_the_mean_reward_of_its_scene() {
     };
     let before = greedy_pdms(&sft_dir);
     let run = grpo(&r, &sft_dir, &dir.join("grpo"), 20, &settings);
-    let rewards: Vec<f64> = run.history.iter().map(|e| e.extra["reward"]).collect();
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let (first, last) = (mean(&rewards[..4]), mean(&rewards[12..]));
     assert!(
-        last > first + 0.15,
-        "mean reward of the first 4 steps {first:.3}, of the last 8 {last:.3}: {rewards:?}"
+        run.history
+            .iter()
+            .filter(|e| e.extra["skipped"] == 0.0)
+            .count()
+            >= 10,
+        "most steps take part in an update: {:?}",
+        run.history
     );
     let after = greedy_pdms(&run.model_dir);
-    assert!(after > before, "greedy PDMS {before:.3} → {after:.3}");
+    assert!(
+        after > before + 0.05,
+        "greedy PDMS of the scene {before:.3} → {after:.3}"
+    );
 }
