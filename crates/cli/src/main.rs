@@ -46,6 +46,9 @@ enum Command {
     /// End to end on the synthetic world: data, a tiny gaze model trained on CPU, evaluation
     /// against a centre-bias baseline, heatmap overlays and a report.
     Demo(commands::demo::DemoArgs),
+    /// Data parallel training on this machine: one process per GPU, each running `<command>`
+    /// with torchrun's environment (RANK, WORLD_SIZE, LOCAL_RANK, MASTER_ADDR, MASTER_PORT).
+    Launch(commands::launch::LaunchArgs),
     /// Driving-focus annotation: screening, the review web app, export and statistics.
     #[command(subcommand)]
     Annotate(commands::annotate::AnnotateCommand),
@@ -76,6 +79,7 @@ fn main() -> ExitCode {
         Command::Plan(cmd) => commands::plan::run(cmd),
         Command::Demo(args) => commands::demo::run(args),
         Command::Annotate(cmd) => commands::annotate::run(cmd),
+        Command::Launch(args) => commands::launch::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,7 +4,9 @@
 //! Configs: `tiny` (the committed golden checkpoint's config, its 100×70 image) and `mid`
 //! (`tools/bench/qwen3vl-mid.json`: text hidden 512, 8 layers, vocabulary 151936; vision
 //! width 256, 8 blocks; a 512×288 image → 144 image tokens). The PyTorch side is
-//! `tools/bench/qwen3vl_bench.py` on the same configs and thread count.
+//! `tools/bench/qwen3vl_bench.py` on the same configs and thread count. `2b` (Qwen3-VL-2B's
+//! shapes, the paper's 1920×1088 frame → 2040 image tokens) runs only when named, on the device
+//! `FOCUSDRIVE_BENCH_DEVICE` names (`scripts/gpu-check.sh`).
 //!
 //! Run: `RAYON_NUM_THREADS=2 cargo bench -p focusdrive-model --bench qwen3vl -- [tiny|mid]`.
 //! Prints prompt tokens, prefill tokens/s (vision + decoder prefill + last logits), decode
@@ -61,5 +63,9 @@ fn main() {
     }
     if want("mid") {
         run("mid", &config("mid"), (512, 288), 24);
+    }
+    // Only when asked for (the GPU check): the paper's frame on Qwen3-VL-2B's shapes.
+    if which.iter().any(|w| w == "2b") {
+        run("2b", &config("2b"), (1920, 1088), 64);
     }
 }

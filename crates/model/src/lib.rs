@@ -42,9 +42,11 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod device;
 pub mod gaze;
 pub mod model;
 pub mod padt;
 pub mod qwen3vl;
 
+pub use device::{parse_device, DeviceError};
 pub use model::FocusDriveModel;

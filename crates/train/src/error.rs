@@ -29,6 +29,9 @@ pub enum TrainError {
     /// An image that cannot be read or used (the variant names the file).
     #[error(transparent)]
     Image(#[from] focusdrive_imageio::ImageIoError),
+    /// A collective of data parallel training failed (a rank failed, left or timed out).
+    #[error(transparent)]
+    Dist(#[from] crate::dist::DistError),
     /// A dataset that cannot be used, with the file and what is wrong.
     #[error("{0}")]
     Data(String),

@@ -26,12 +26,15 @@
 //! vary); it then counts as a zero contribution to the step's mean. A step whose items are all
 //! skipped takes no optimiser update (parameters, moments and AdamW's step count unchanged) but
 //! counts as a step of the run (the schedule advances; the log says `skipped_update = 1`).
-//! What it is not: data parallel across devices.
+//! Data parallel: [`fit_distributed`] runs the same loop on every rank of a [`Collective`]
+//! group (its doc); [`fit`] is the one-process run.
+//! What it is not: model or pipeline parallel.
 
 use crate::adamw::{AdamW, AdamWConfig};
 use crate::checkpoint::{
     latest_checkpoint, load_checkpoint, save_checkpoint, LogEntry, TrainState,
 };
+use crate::dist::{all_reduce_buckets, broadcast_buckets, Collective, Solo};
 use crate::error::{Result, TrainError};
 use crate::grads::{clip_grad_norm, Grads};
 use crate::identity::{dir_identity, first_difference};
@@ -324,15 +327,25 @@ fn epoch_order(n: usize, seed: u64, epoch: u64) -> Vec<usize> {
     order
 }
 
-/// The identity of a run of `task` on `model` with `run` (what `run.json` records).
-pub fn run_identity<T: Task>(model: &FocusDriveModel, task: &T, run: &RunConfig) -> Result<Value> {
-    Ok(json!({
+/// The identity of a run of `task` on `model` with `run` on `world_size` ranks (what `run.json`
+/// records; the world size only when it is not 1, so one-process runs keep their identity).
+pub fn run_identity<T: Task>(
+    model: &FocusDriveModel,
+    task: &T,
+    run: &RunConfig,
+    world_size: usize,
+) -> Result<Value> {
+    let mut identity = json!({
         "task": task.name(),
         "run": run,
         "settings": task.identity()?,
         "model": dir_identity(model.dir())?,
         "description": model.description,
-    }))
+    });
+    if world_size > 1 {
+        identity["world_size"] = json!(world_size);
+    }
+    Ok(identity)
 }
 
 /// Checks `identity` against `OUT/run.json` (written when absent): the same run, or an error
@@ -361,12 +374,13 @@ pub fn check_run_identity(out: &Path, identity: &Value) -> Result<()> {
     std::fs::rename(&tmp, &path).map_err(|e| TrainError::io(&path, e))
 }
 
-/// The number of optimiser steps of `run` over `items` items.
-pub fn total_steps(run: &RunConfig, items: usize) -> Result<u64> {
-    let per_step = run.per_step();
+/// The number of optimiser steps of `run` over `items` items on `world_size` ranks (a step
+/// takes `batch_size × grad_accum` items on every rank).
+pub fn total_steps(run: &RunConfig, items: usize, world_size: usize) -> Result<u64> {
+    let per_step = run.per_step() * world_size;
     if items < per_step {
         return Err(TrainError::Data(format!(
-            "{items} training items, fewer than one step's {per_step} (batch_size × grad_accum)"
+            "{items} training items, fewer than one step's {per_step} (batch_size × grad_accum × ranks)"
         )));
     }
     let per_epoch = (items / per_step) as u64;
@@ -386,6 +400,25 @@ pub fn fit<T: Task>(
     task: &T,
     run: &RunConfig,
     book: &Bookkeeping,
+    on_step: impl FnMut(&StepReport<'_, T::Report>),
+) -> Result<FitSummary<T::Report>> {
+    fit_distributed(model, task, run, book, &Solo, on_step)
+}
+
+/// [`fit`] on rank `comm.rank()` of a data parallel group (see [`crate::dist`]). Every rank
+/// runs the same step on its own items — rank `r` takes items `r·batch_size..(r+1)·batch_size`
+/// of each micro-batch window of `batch_size × world_size` items of the shared epoch order —
+/// and the gradients, loss and log values are summed over ranks before the update, so `N`
+/// ranks of batch `b` take the steps one process of batch `N·b` takes. Rank 0's weights are
+/// broadcast before the first step; rank 0 alone writes `run.json`, the log, checkpoints and
+/// the exported model, and runs the evaluations; the others only read a checkpoint to resume.
+/// The world size is part of the run's identity: a resume with another one is refused.
+pub fn fit_distributed<T: Task>(
+    model: &FocusDriveModel,
+    task: &T,
+    run: &RunConfig,
+    book: &Bookkeeping,
+    comm: &dyn Collective,
     mut on_step: impl FnMut(&StepReport<'_, T::Report>),
 ) -> Result<FitSummary<T::Report>> {
     run.validate()?;
@@ -395,8 +428,10 @@ pub fn fit<T: Task>(
             focusdrive_model::model::ModelError::Frozen { what: "training" },
         ));
     }
-    let total = total_steps(run, task.len())?;
-    let per_step = run.per_step();
+    let (world, rank) = (comm.world_size(), comm.rank());
+    let lead = rank == 0;
+    let total = total_steps(run, task.len(), world)?;
+    let per_step = run.per_step() * world;
     let warmup_steps = match run.warmup {
         Warmup::Ratio(r) => (r * total as f64).ceil() as u64,
         Warmup::Steps(s) => s,
@@ -406,8 +441,13 @@ pub fn fit<T: Task>(
         warmup_steps,
         total_steps: total,
     };
-    let identity = run_identity(model, task, run)?;
-    check_run_identity(&book.out, &identity)?;
+    let identity = run_identity(model, task, run, world)?;
+    if lead {
+        check_run_identity(&book.out, &identity)?;
+    }
+    if world > 1 {
+        same_identity_on_every_rank(comm, &identity)?;
+    }
     let mut opt = AdamW::new(task.param_groups(model), AdamWConfig::default())?;
     let mut state = TrainState::new(run.seed, schedule, identity.clone());
     let mut resumed_from = 0;
@@ -423,9 +463,14 @@ pub fn fit<T: Task>(
         resumed_from = state.step;
         tracing::info!(step = state.step, dir = %dir.display(), "resuming");
     }
-    rewrite_log(&book.out, &state.history)?;
+    if lead {
+        rewrite_log(&book.out, &state.history)?;
+    }
     let params: Vec<Param> = all_params(opt.groups()).cloned().collect();
     let param_refs: Vec<&Param> = params.iter().collect();
+    if world > 1 {
+        broadcast_params(comm, &params)?;
+    }
     let lr0 = opt.groups().first().map_or(0.0, |g| g.lr);
     let parallel = run.batch_size > 1 && model.device().is_cpu();
     let n = task.len();
@@ -438,11 +483,9 @@ pub fn fit<T: Task>(
             order = epoch_order(n, run.seed, state.epoch);
         }
         let mut grads = Grads::new();
-        let mut loss_sum = 0.0;
-        let mut included = 0usize;
-        let mut sums: BTreeMap<String, f64> = BTreeMap::new();
+        let mut local = StepSums::default();
         for _ in 0..run.grad_accum {
-            let start = state.cursor as usize;
+            let start = state.cursor as usize + rank * run.batch_size;
             let items: Vec<Item> = order[start..start + run.batch_size]
                 .iter()
                 .map(|&index| Item {
@@ -469,15 +512,25 @@ pub fn fit<T: Task>(
                 let (store, c) = result?;
                 if let Some((store, value)) = store {
                     grads.add(&store, &param_refs, 1.0 / per_step as f64)?;
-                    loss_sum += value / per_step as f64;
-                    included += 1;
+                    local.loss += value / per_step as f64;
+                    local.included += 1;
                 }
                 for (k, v) in c.logged {
-                    *sums.entry(k.into()).or_default() += v / per_step as f64;
+                    *local.logged.entry(k.into()).or_default() += v / per_step as f64;
                 }
             }
-            state.cursor += run.batch_size as u64;
+            state.cursor += (run.batch_size * world) as u64;
         }
+        let StepSums {
+            loss: loss_sum,
+            included,
+            logged: mut sums,
+            ..
+        } = if world > 1 {
+            reduce_step(comm, &params, &mut grads, local)?
+        } else {
+            local
+        };
         let factor = schedule.factor(state.step);
         let grad_norm = if included > 0 {
             let norm = clip_grad_norm(&mut grads, run.max_grad_norm)?;
@@ -501,7 +554,7 @@ pub fn fit<T: Task>(
             extra: sums,
         };
         let due = book.eval_every > 0 && state.step % book.eval_every == 0;
-        let eval_now = if due || state.step == total {
+        let eval_now = if lead && (due || state.step == total) {
             let limit = if state.step == total {
                 None
             } else {
@@ -518,7 +571,9 @@ pub fn fit<T: Task>(
             None
         };
         state.history.push(entry.clone());
-        append_log(&book.out, &entry)?;
+        if lead {
+            append_log(&book.out, &entry)?;
+        }
         on_step(&StepReport {
             entry: &entry,
             total_steps: total,
@@ -527,14 +582,16 @@ pub fn fit<T: Task>(
         if eval_now.is_some() {
             last_eval = eval_now;
         }
-        if state.step % book.save_every == 0 || state.step == total {
+        if lead && (state.step % book.save_every == 0 || state.step == total) {
             let groups = opt.groups().to_vec();
             let dir = save_checkpoint(&book.out, state.step, &groups, &opt, &state, book.keep)?;
             model.write_description(&dir)?;
         }
     }
     let model_dir = book.out.join("model");
-    model.export(&model_dir)?;
+    if lead {
+        model.export(&model_dir)?;
+    }
     Ok(FitSummary {
         steps: state.step,
         resumed_from,
@@ -542,4 +599,98 @@ pub fn fit<T: Task>(
         eval: last_eval,
         history: state.history,
     })
+}
+
+/// What one rank's items added to a step: the loss and log sums (already divided by the
+/// global item count), how many items had a loss, and which parameters (indices into the
+/// optimiser's order) received a gradient.
+#[derive(Debug, Default, Serialize, Deserialize)]
+struct StepSums {
+    loss: f64,
+    included: usize,
+    logged: BTreeMap<String, f64>,
+    with_grad: Vec<usize>,
+}
+
+/// Sums a step over ranks: the log values (in rank order, f64) and the gradients of every
+/// parameter that received one on any rank (zeros where a rank has none), reduced in buckets;
+/// `grads` becomes the sum, in the optimiser's parameter order.
+fn reduce_step(
+    comm: &dyn Collective,
+    params: &[Param],
+    grads: &mut Grads,
+    mut local: StepSums,
+) -> Result<StepSums> {
+    local.with_grad = (0..params.len())
+        .filter(|&i| grads.get(&params[i]).is_some())
+        .collect();
+    let mine = serde_json::to_vec(&local).unwrap_or_default();
+    let mut sum = StepSums::default();
+    let mut with_grad = vec![false; params.len()];
+    for (peer, bytes) in comm.all_gather_bytes(&mine)?.iter().enumerate() {
+        let theirs: StepSums =
+            serde_json::from_slice(bytes).map_err(|e| crate::dist::DistError::Mismatch {
+                rank: comm.rank(),
+                op: "step sums",
+                peer,
+                detail: format!("sent sums that do not parse: {e}"),
+            })?;
+        sum.loss += theirs.loss;
+        sum.included += theirs.included;
+        for (k, v) in theirs.logged {
+            *sum.logged.entry(k).or_default() += v;
+        }
+        for i in theirs.with_grad {
+            if let Some(slot) = with_grad.get_mut(i) {
+                *slot = true;
+            }
+        }
+    }
+    let reduced: Vec<&Param> = params
+        .iter()
+        .zip(&with_grad)
+        .filter_map(|(p, &has)| has.then_some(p))
+        .collect();
+    let local_grads = reduced
+        .iter()
+        .map(|p| match grads.get(p) {
+            Some(g) => Ok(g.clone()),
+            None => Tensor::zeros(p.var.shape(), candle_core::DType::F32, p.var.device()),
+        })
+        .collect::<candle_core::Result<Vec<_>>>()?;
+    let summed = all_reduce_buckets(comm, &local_grads)?;
+    *grads = Grads::new();
+    for (p, g) in reduced.into_iter().zip(summed) {
+        grads.accumulate(p, g)?;
+    }
+    Ok(sum)
+}
+
+/// Refuses to start when another rank's run identity differs from this rank's (other data,
+/// settings or model on one machine of the group), naming the field.
+fn same_identity_on_every_rank(comm: &dyn Collective, identity: &Value) -> Result<()> {
+    let mine = serde_json::to_vec(identity).unwrap_or_default();
+    let all = comm.all_gather_bytes(&mine)?;
+    let rank0: Value = serde_json::from_slice(&all[0]).unwrap_or(Value::Null);
+    match first_difference(&rank0, identity) {
+        Some(diff) => Err(TrainError::Dist(crate::dist::DistError::Mismatch {
+            rank: comm.rank(),
+            op: "start",
+            peer: 0,
+            detail: format!("runs another training: {diff} (rank 0 → this rank)"),
+        })),
+        None => Ok(()),
+    }
+}
+
+/// Sets every parameter to rank 0's value.
+fn broadcast_params(comm: &dyn Collective, params: &[Param]) -> Result<()> {
+    let values: Vec<Tensor> = params
+        .iter()
+        .map(|p| p.var.as_tensor().to_dtype(candle_core::DType::F32))
+        .collect::<candle_core::Result<_>>()?;
+    for (p, v) in params.iter().zip(broadcast_buckets(comm, &values)?) {
+        p.var.set(&v.to_dtype(p.var.dtype())?)?;
+    }
+    Ok(())
 }

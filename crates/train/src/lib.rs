@@ -21,6 +21,8 @@
 //! - [`fit`]: the one loop over a [`Task`] — order, micro-batches, accumulation, clipping,
 //!   schedule, checkpoints, exact resume with a checked run identity ([`identity`]), periodic
 //!   evaluation.
+//! - [`dist`]: data parallel training — the [`dist::Collective`] trait, its TCP (CPU) and NCCL
+//!   (GPU) groups and torchrun's launch environment; [`fit_distributed`] runs the loop on one rank.
 //! - [`gaze`]: the gaze task (paper Sec. 3.4, App. A.2) and its Table-1 evaluation.
 //!
 //! ```
@@ -45,6 +47,7 @@
 
 mod adamw;
 mod checkpoint;
+pub mod dist;
 mod error;
 pub mod fit;
 pub mod frame;
@@ -62,8 +65,8 @@ pub use checkpoint::{
 };
 pub use error::{Result, TrainError};
 pub use fit::{
-    fit, Bookkeeping, Contribution, Evaluated, FitSummary, Item, RunConfig, StepReport, Task,
-    Warmup,
+    fit, fit_distributed, Bookkeeping, Contribution, Evaluated, FitSummary, Item, RunConfig,
+    StepReport, Task, Warmup,
 };
 pub use grads::{clip_grad_norm, Grads};
 pub use param::{all_params, decay_groups, decays, Param, ParamGroup, DEFAULT_WEIGHT_DECAY};

@@ -30,6 +30,7 @@ use focusdrive_metrics::MeanReport;
 use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::dataset::Summary;
+use focusdrive_train::dist::Solo;
 use focusdrive_train::gaze::{
     centre_bias, gaze_levels, gaze_overlay, list_frames, load_example, predict as gaze_predict,
     OverlayScale,
@@ -383,7 +384,7 @@ fn plan_half(a: &DemoArgs, overlays: &Path) -> Result<PlanOutcome> {
     let plan = a.out.join("plan");
     let train = PlanSet::read(&world, "navtrain")?;
     let test = PlanSet::read(&world, "navtest")?;
-    let base = base_model("tiny", &plan, a.seed, || {
+    let base = base_model("tiny", &plan, a.seed, &Solo, || {
         Ok(tokenizer_corpus(&train.split.samples)?)
     })?;
     let full = !a.planner_sft_only;

@@ -11,7 +11,7 @@
 //!   `eval gaze`; `--baseline` adds the centre-bias rows.
 
 use super::eval::gaze::render_table;
-use super::run::{base_model, observer, report_summary, RunArgs};
+use super::run::{base_model, report_summary, RunArgs};
 use crate::output::{check_image_output, check_output_file, write_atomic, write_image, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
@@ -22,14 +22,14 @@ use focusdrive_model::gaze::GazeAdapterConfig;
 use focusdrive_model::model::{LoadOptions, ModelDescription, DESCRIPTION_FILE};
 use focusdrive_model::padt::{PadtConfig, Variant};
 use focusdrive_model::qwen3vl::Device;
-use focusdrive_model::FocusDriveModel;
+use focusdrive_model::{DeviceError, FocusDriveModel};
 use focusdrive_train::frame::read_model_image;
 use focusdrive_train::gaze::{
     evaluate, explain as gaze_explain, gaze_levels, gaze_overlay, predict as gaze_predict,
     scan_frames, tokenizer_corpus, EvalReport, GazeEvalSet, GazeSettings, GazeSource, GazeTask,
     OverlayScale,
 };
-use focusdrive_train::{fit, FitSummary};
+use focusdrive_train::FitSummary;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -242,7 +242,8 @@ pub(crate) fn parse_frame(text: &str) -> Result<[u32; 2]> {
 /// Trains; returns the summary (the demo reads it).
 pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
     let frame = parse_frame(&a.frame)?;
-    let (run, book, device) = a.run.prepare(GazeTask::preset())?;
+    let prepared = a.run.prepare(GazeTask::preset())?;
+    let (run, device) = (&prepared.run, prepared.device.clone());
     let settings = GazeSettings {
         lr_vlm: a.lr_vlm,
         lr_adapter: a.lr_adapter,
@@ -273,9 +274,13 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
         .context("model settings")?;
     let train_src = a.data.source(&a.split);
     let eval_src = (a.eval_split != "none").then(|| a.data.source(&a.eval_split));
-    let model_dir = base_model(&a.model, &a.run.out, run.seed, || {
-        Ok(tokenizer_corpus(&train_src)?)
-    })?;
+    let model_dir = base_model(
+        &a.model,
+        &a.run.out,
+        run.seed,
+        prepared.comm.as_ref(),
+        || Ok(tokenizer_corpus(&train_src)?),
+    )?;
     let model = FocusDriveModel::load(
         &model_dir,
         &LoadOptions {
@@ -291,8 +296,10 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
         train_src,
         eval_src.map(|source| GazeEvalSet { source, seed: 0 }),
     )?;
-    let summary = fit(&model, &task, &run, &book, observer("gaze"))
-        .with_context(|| format!("training into {}", a.run.out.display()))?;
+    let summary = prepared.fit(&model, &task, "gaze")?;
+    if !prepared.lead() {
+        return Ok(summary); // rank 0 reports and draws
+    }
     report_summary(&summary);
     if let Some(e) = &summary.eval {
         print!("{}", render_table(&e.report.rows));
@@ -302,14 +309,17 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
 
 /// `cpu` or `cuda:N` (the latter needs a build with the `cuda` feature).
 pub(crate) fn parse_device(text: &str) -> Result<Device> {
-    if text == "cpu" {
-        return Ok(Device::Cpu);
-    }
-    match text.strip_prefix("cuda:").map(str::parse::<usize>) {
-        Some(Ok(n)) => Device::new_cuda(n).with_context(|| {
-            format!("--device {text}: CUDA device {n} is not available (build with `cargo build --release -p focusdrive-cli --features cuda`, and check the NVIDIA driver)")
-        }),
-        _ => bail!("--device: expected `cpu` or `cuda:N`, got `{text}`"),
+    match focusdrive_model::parse_device(text) {
+        Ok(device) => Ok(device),
+        Err(e @ DeviceError::Name { .. }) => bail!("--device: {e}"),
+        Err(e @ DeviceError::Unavailable { .. }) => {
+            let hint = if cfg!(feature = "cuda") {
+                "check the NVIDIA driver (`nvidia-smi`) and CUDA_VISIBLE_DEVICES"
+            } else {
+                "this build has no CUDA support: `scripts/cuda-toolchain.sh`, then `cargo build --release -p focusdrive-cli --features cuda`"
+            };
+            Err(anyhow::Error::new(e).context(format!("--device {text} ({hint})")))
+        }
     }
 }
 

@@ -5,6 +5,7 @@ pub mod chat;
 pub mod demo;
 pub mod eval;
 pub mod gaze;
+pub mod launch;
 pub mod pdm;
 pub mod plan;
 mod run;

@@ -13,7 +13,7 @@
 //! A run folder that holds a checkpoint resumes from it (same data, model and settings).
 
 use super::gaze::parse_device;
-use super::run::{base_model, observer, report_summary, write_curves, RunArgs};
+use super::run::{base_model, report_summary, write_curves, RunArgs};
 use crate::output::{check_image_output, check_output_dir, write_atomic, write_image, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
@@ -28,7 +28,7 @@ use focusdrive_train::plan::{
     evaluate_plans, predict, DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind,
     LmReport, LmSettings, PlanEval, PlanEvalSet, PlanPrediction, PlanSet, PlanTask, Reward,
 };
-use focusdrive_train::{fit, FitSummary};
+use focusdrive_train::FitSummary;
 use focusdrive_world::chart::{render, Panel, PanelKind, PALETTE};
 use focusdrive_world::plan_plot::plan_overlay;
 use image::DynamicImage;
@@ -264,7 +264,8 @@ fn held_out(data: &Path, split: &str) -> Result<Option<PlanSet>> {
 
 /// Trains a warm-up or SFT run; returns the summary (the demo reads it).
 pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> {
-    let (run, book, device) = a.run.prepare(PlanTask::preset(kind))?;
+    let prepared = a.run.prepare(PlanTask::preset(kind))?;
+    let (run, device) = (&prepared.run, prepared.device.clone());
     if a.max_new_tokens == 0 {
         bail!("--max-new-tokens must be at least 1");
     }
@@ -284,9 +285,13 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
     }
     let train_set = PlanSet::read(&a.data, &a.split)?;
     let eval_set = held_out(&a.data, &a.eval_split)?;
-    let base = base_model(&a.model, &a.run.out, run.seed, || {
-        Ok(tokenizer_corpus(&train_set.split.samples)?)
-    })?;
+    let base = base_model(
+        &a.model,
+        &a.run.out,
+        run.seed,
+        prepared.comm.as_ref(),
+        || Ok(tokenizer_corpus(&train_set.split.samples)?),
+    )?;
     let model = FocusDriveModel::load(
         &base,
         &LoadOptions {
@@ -308,8 +313,10 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
         LmKind::Warmup => "warm-up",
         LmKind::Sft => "sft",
     };
-    let summary = fit(&model, &task, &run, &book, observer(what))
-        .with_context(|| format!("training into {}", a.run.out.display()))?;
+    let summary = prepared.fit(&model, &task, what)?;
+    if !prepared.lead() {
+        return Ok(summary); // rank 0 reports and draws
+    }
     report_summary(&summary);
     match summary.eval.as_ref().map(|e| &e.report) {
         Some(LmReport::Plan(p)) => print!("{}\n{}", p.pdms_text(), p.epdms_text()),
@@ -323,7 +330,8 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
 
 /// Runs GRPO; returns the summary (the demo reads it).
 pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
-    let (run, book, device) = a.run.prepare(GrpoTask::preset())?;
+    let prepared = a.run.prepare(GrpoTask::preset())?;
+    let (run, device) = (&prepared.run, prepared.device.clone());
     let settings = GrpoSettings {
         group: a.group,
         temperature: a.temperature,
@@ -368,8 +376,10 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
             test,
         },
     )?;
-    let summary = fit(&policy, &task, &run, &book, observer("grpo"))
-        .with_context(|| format!("training into {}", a.run.out.display()))?;
+    let summary = prepared.fit(&policy, &task, "grpo")?;
+    if !prepared.lead() {
+        return Ok(summary); // rank 0 reports and draws
+    }
     report_summary(&summary);
     let curves = write_curves(
         &a.run.out,

@@ -11,8 +11,12 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinyOrigin, TinySpec};
+use focusdrive_model::FocusDriveModel;
+use focusdrive_train::dist::{self, Collective, LaunchEnv};
 use focusdrive_train::fit::StepReport;
-use focusdrive_train::{Bookkeeping, Decay, FitSummary, LogEntry, RunConfig, Warmup};
+use focusdrive_train::{
+    fit_distributed, Bookkeeping, Decay, FitSummary, LogEntry, RunConfig, Task, Warmup,
+};
 use focusdrive_world::chart::{render, Panel, PanelKind, Series, PALETTE};
 use std::path::{Path, PathBuf};
 
@@ -160,11 +164,22 @@ impl RunArgs {
     }
 
     /// What every training command does first, before any work: checks `--out`, the device,
-    /// `preset` with the flags applied, and the bookkeeping.
-    pub(crate) fn prepare(&self, preset: RunConfig) -> Result<(RunConfig, Bookkeeping, Device)> {
+    /// `preset` with the flags applied and the bookkeeping, then joins the data parallel group
+    /// of `focusdrive launch`'s environment (one process without it; see `launch.rs`).
+    pub(crate) fn prepare(&self, preset: RunConfig) -> Result<Prepared> {
         check_output_dir(&self.out, "--out")?;
         let device = parse_device(&self.device)?;
-        Ok((self.config(preset)?, self.bookkeeping()?, device))
+        let run = self.config(preset)?;
+        let book = self.bookkeeping()?;
+        let env = LaunchEnv::from_env().context("the launch environment")?;
+        let comm = dist::join(env.as_ref(), &device, dist::DEFAULT_TIMEOUT)
+            .context("joining the data parallel group")?;
+        Ok(Prepared {
+            run,
+            book,
+            device,
+            comm,
+        })
     }
 
     /// Where and how often the run writes.
@@ -185,13 +200,53 @@ impl RunArgs {
     }
 }
 
+/// A training command's checked settings and its data parallel group.
+pub(crate) struct Prepared {
+    /// The run settings.
+    pub(crate) run: RunConfig,
+    /// Where and how often the run writes.
+    pub(crate) book: Bookkeeping,
+    /// The device.
+    pub(crate) device: Device,
+    /// This process's group: `Solo`, or its rank of a launched run.
+    pub(crate) comm: Box<dyn Collective>,
+}
+
+impl Prepared {
+    /// Whether this process reports (rank 0; the only one without a launch).
+    pub(crate) fn lead(&self) -> bool {
+        self.comm.rank() == 0
+    }
+
+    /// Trains `model` on `task` (`what` names it in progress lines) on this process's rank,
+    /// with progress on rank 0 only.
+    pub(crate) fn fit<T: Task>(
+        &self,
+        model: &FocusDriveModel,
+        task: &T,
+        what: &'static str,
+    ) -> Result<FitSummary<T::Report>> {
+        fit_distributed(
+            model,
+            task,
+            &self.run,
+            &self.book,
+            self.comm.as_ref(),
+            observer(what, self.lead()),
+        )
+        .with_context(|| format!("training into {}", self.book.out.display()))
+    }
+}
+
 /// The base model directory of `--model`: the directory itself, or for `tiny` a fresh tiny
 /// Qwen3-VL at `OUT/base` (tokenizer trained on `corpus()`, weights from `seed`), reused when it
-/// was made from the same corpus, spec and seed and refused otherwise.
+/// was made from the same corpus, spec and seed and refused otherwise. In a launched run rank 0
+/// writes it while the others wait, then they check it as a reused one.
 pub(crate) fn base_model(
     model: &str,
     out: &Path,
     seed: u64,
+    comm: &dyn Collective,
     corpus: impl FnOnce() -> Result<Vec<String>>,
 ) -> Result<PathBuf> {
     if model != "tiny" {
@@ -201,6 +256,23 @@ pub(crate) fn base_model(
         }
         return Ok(dir);
     }
+    if comm.rank() == 0 {
+        let written = tiny_base(out, seed, corpus);
+        comm.all_gather_bytes(&[u8::from(written.is_ok())])?;
+        return written;
+    }
+    if comm.all_gather_bytes(&[1])?[0] != [1] {
+        bail!("rank 0 could not write the tiny base model (see its error)");
+    }
+    tiny_base(out, seed, corpus)
+}
+
+/// `OUT/base` for `--model tiny` ([`base_model`]).
+fn tiny_base(
+    out: &Path,
+    seed: u64,
+    corpus: impl FnOnce() -> Result<Vec<String>>,
+) -> Result<PathBuf> {
     let base = out.join("base");
     let corpus = corpus()?;
     let spec = TinySpec::default();
@@ -230,10 +302,14 @@ pub(crate) fn base_model(
 
 /// A progress observer for a run: a bar on a terminal, else a line every few seconds, with the
 /// loss and the task's own metrics of the last step (GRPO: reward, skipped groups, KL, completion
-/// length, parse and focus rates); every step and evaluation in the log at `info`.
-pub(crate) fn observer<R>(what: &'static str) -> impl FnMut(&StepReport<'_, R>) {
+/// length, parse and focus rates); every step and evaluation in the log at `info`. Silent unless
+/// `lead` (the ranks above 0 of a launched run).
+pub(crate) fn observer<R>(what: &'static str, lead: bool) -> impl FnMut(&StepReport<'_, R>) {
     let mut bar: Option<Progress> = None;
     move |r: &StepReport<'_, R>| {
+        if !lead {
+            return;
+        }
         let bar = bar.get_or_insert_with(|| Progress::new(r.total_steps, what));
         let mut fields = format!("loss {:.4}", r.entry.loss);
         for (k, v) in &r.entry.extra {

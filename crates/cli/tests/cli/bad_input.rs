@@ -8,7 +8,8 @@
 //! steps: `["mkdir", path]`, `["write", path, text]`, `["copy", from, to]` (a file or a folder),
 //! `["png", path, width, height, level]` (an 8-bit gray image of one level),
 //! `["field", jsonl, line, field, to, prefix]` (writes `prefix` + the JSON of `field` of line
-//! `line` of a JSONL file) and `["replace", path, from, to]` (text, in place).
+//! `line` of a JSONL file) and `["replace", path, from, to]` (text, in place); `env` sets
+//! environment variables of the run (a launch environment).
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -126,7 +127,11 @@ fn every_bad_input_is_refused_clearly_and_leaves_nothing_behind() {
             setup(&strings(step, tmp.path()));
         }
         let args = strings(&case["args"], tmp.path());
-        let out = Command::new(env!("CARGO_BIN_EXE_focusdrive"))
+        let mut command = Command::new(env!("CARGO_BIN_EXE_focusdrive"));
+        for (var, value) in case["env"].as_object().into_iter().flatten() {
+            command.env(var, value.as_str().expect("env values are strings"));
+        }
+        let out = command
             .args(&args)
             .env("RUST_LOG", "warn")
             .output()

@@ -21,7 +21,7 @@ fn tiny_train_error(data: &Path, out: &Path, extra: &[&str]) -> String {
 }
 
 /// `world generate` of `scenes` scenes from `seed` into `out`.
-fn generate_world(out: &Path, scenes: &str, seed: &str) {
+pub(crate) fn generate_world(out: &Path, scenes: &str, seed: &str) {
     ok(&focusdrive(&[
         "world",
         "generate",

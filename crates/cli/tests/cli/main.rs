@@ -5,6 +5,7 @@ mod chat;
 mod common;
 mod eval_gaze;
 mod gaze;
+mod launch;
 mod pdm;
 mod plan;
 mod world;

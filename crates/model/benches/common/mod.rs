@@ -41,8 +41,9 @@ pub fn prompt(cfg: &Config, n_image: usize, n_text: usize) -> Vec<u32> {
 /// Random weights (the model's own initialisation), then rebuilt from them as constants, the
 /// way a loaded checkpoint is held (inference layout; PyTorch's side runs under `no_grad`).
 pub fn random_model(cfg: &Config) -> Qwen3Vl {
+    let device = bench_device();
     let varmap = VarMap::new();
-    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &device);
     Qwen3Vl::new(cfg, vb).expect("model builds");
     let weights: HashMap<String, Tensor> = varmap
         .data()
@@ -52,11 +53,7 @@ pub fn random_model(cfg: &Config) -> Qwen3Vl {
         .map(|(k, v)| (k.clone(), v.as_tensor().detach()))
         .collect();
     drop(varmap);
-    Qwen3Vl::new(
-        cfg,
-        VarBuilder::from_tensors(weights, DType::F32, &Device::Cpu),
-    )
-    .expect("model builds")
+    Qwen3Vl::new(cfg, VarBuilder::from_tensors(weights, DType::F32, &device)).expect("model builds")
 }
 
 /// Random pixel rows for a `w`×`h` image and its grid.
@@ -68,20 +65,30 @@ pub fn random_image(cfg: &Config, (w, h): (usize, usize)) -> (Tensor, GridThw) {
         w: w / v.patch_size,
     };
     let row = v.in_channels * v.temporal_patch_size * v.patch_size * v.patch_size;
-    let pixels = Tensor::randn(0f32, 1.0, (grid.patches(), row), &Device::Cpu).unwrap();
+    let pixels = Tensor::randn(0f32, 1.0, (grid.patches(), row), &bench_device()).unwrap();
     (pixels, grid)
 }
 
-/// A benchmark config: `tiny` (the committed golden checkpoint's) or `mid`
-/// (`tools/bench/qwen3vl-mid.json`).
+/// A benchmark config: `tiny` (the committed golden checkpoint's), `mid`
+/// (`tools/bench/qwen3vl-mid.json`) or `2b` (`tools/bench/qwen3vl-2b.json`: the shapes of
+/// Qwen3-VL-2B, for the GPU check).
 pub fn config(name: &str) -> Config {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let path: PathBuf = match name {
         "tiny" => root.join("tests/fixtures/qwen3vl-tiny/model/config.json"),
         "mid" => root.join("../../tools/bench/qwen3vl-mid.json"),
-        other => panic!("unknown benchmark config {other}; expected tiny or mid"),
+        "2b" => root.join("../../tools/bench/qwen3vl-2b.json"),
+        other => panic!("unknown benchmark config {other}; expected tiny, mid or 2b"),
     };
     Config::from_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// The device of the run: `FOCUSDRIVE_BENCH_DEVICE` (`cpu`, the default, or `cuda:N`, which
+/// needs the `cuda` feature).
+pub fn bench_device() -> Device {
+    let name = std::env::var("FOCUSDRIVE_BENCH_DEVICE").unwrap_or_else(|_| "cpu".into());
+    focusdrive_model::parse_device(&name)
+        .unwrap_or_else(|e| panic!("FOCUSDRIVE_BENCH_DEVICE={name}: {e}"))
 }
 
 /// The thread count line every bench prints first.

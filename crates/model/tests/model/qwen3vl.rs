@@ -13,8 +13,13 @@ use focusdrive_model::qwen3vl::{
     SamplingParams,
 };
 
+/// The case's checkpoint on the tests' device ([`common::device`]).
 fn load(case: &Case) -> Checkpoint {
-    Checkpoint::load(&case.model_dir(), &LoadOptions::default()).expect("checkpoint loads")
+    let options = LoadOptions {
+        device: common::device(),
+        ..LoadOptions::default()
+    };
+    Checkpoint::load(&case.model_dir(), &options).expect("checkpoint loads")
 }
 
 fn grid_of(case: &Case, name: &str) -> GridThw {
@@ -37,7 +42,10 @@ fn golden_pixels(case: &Case, ckpt: &Checkpoint) -> (Tensor, GridThw) {
         .unwrap()
         .to_vec1::<u8>()
         .unwrap();
-    let pv = ckpt.processor.pixel_values(&levels, &Device::Cpu).unwrap();
+    let pv = ckpt
+        .processor
+        .pixel_values(&levels, &common::device())
+        .unwrap();
     (pv, grid_of(case, "main"))
 }
 
@@ -134,7 +142,7 @@ fn vision_embeddings_and_deepstack_match() {
         let out = ckpt.model.encode_images(&pv, &[g]).unwrap();
         let d = max_abs_diff(&out.embeds, case.tensor("vision.embeds"));
         eprintln!("vision embeds max |Δ| = {d:e}");
-        assert!(d < 1e-4, "vision embeds differ by {d}");
+        assert!(d < common::tolerance(1e-4), "vision embeds differ by {d}");
         let n_ds = ckpt
             .model
             .config()
@@ -144,7 +152,7 @@ fn vision_embeddings_and_deepstack_match() {
         assert_eq!(out.deepstack.len(), n_ds);
         for (k, f) in out.deepstack.iter().enumerate() {
             let d = max_abs_diff(f, case.tensor(&format!("vision.deepstack.{k}")));
-            assert!(d < 1e-4, "deepstack {k} differs by {d}");
+            assert!(d < common::tolerance(1e-4), "deepstack {k} differs by {d}");
         }
     }
 }
@@ -179,8 +187,8 @@ fn prefill_logits_and_hidden_states_match_within_1e4() {
         let dl = max_abs_diff(&logits, case.tensor("prefill.logits"));
         let dh = max_abs_diff(&hidden, case.tensor("prefill.hidden"));
         eprintln!("prefill logits max |Δ| = {dl:e}, hidden max |Δ| = {dh:e}");
-        assert!(dl < 1e-4, "logits differ by {dl}");
-        assert!(dh < 1e-4, "hidden states differ by {dh}");
+        assert!(dl < common::tolerance(1e-4), "logits differ by {dl}");
+        assert!(dh < common::tolerance(1e-4), "hidden states differ by {dh}");
     }
 }
 
@@ -207,7 +215,10 @@ fn greedy_continuation_is_identical_and_decode_logits_match() {
             let row = scores.get(i).unwrap();
             let mine = Tensor::from_slice(step, step.len(), &Device::Cpu).unwrap();
             let d = max_abs_diff(&mine, &row);
-            assert!(d < 1e-4, "decode step {i}: logits differ by {d}");
+            assert!(
+                d < common::tolerance(1e-4),
+                "decode step {i}: logits differ by {d}"
+            );
         }
     }
 }

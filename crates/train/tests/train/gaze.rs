@@ -59,14 +59,14 @@ fn write_set(root: &Path, split: &str, n: usize, seed: u64) {
     }
 }
 
-struct Setup {
+pub(crate) struct Setup {
     _tmp: tempfile::TempDir,
-    root: PathBuf,
-    model_dir: PathBuf,
-    base: PathBuf,
+    pub(crate) root: PathBuf,
+    pub(crate) model_dir: PathBuf,
+    pub(crate) base: PathBuf,
 }
 
-fn setup(frames: usize) -> Setup {
+pub(crate) fn setup(frames: usize) -> Setup {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("w3da");
     write_set(&root, "training", frames, 1);
@@ -85,7 +85,7 @@ fn setup(frames: usize) -> Setup {
     }
 }
 
-fn source(root: &Path, split: &str) -> GazeSource {
+pub(crate) fn source(root: &Path, split: &str) -> GazeSource {
     GazeSource {
         root: root.to_path_buf(),
         split: split.into(),
@@ -100,7 +100,7 @@ fn first_example(src: &GazeSource) -> GazeExample {
     load_example(&frames[0], src, Some((FRAME[0], FRAME[1])), (256, 256)).unwrap()
 }
 
-fn description() -> ModelDescription {
+pub(crate) fn description() -> ModelDescription {
     ModelDescription {
         frame: Some(FRAME),
         gaze_adapter: Some(GazeAdapterConfig {
@@ -112,7 +112,11 @@ fn description() -> ModelDescription {
 }
 
 /// The gaze model of `dir` with the test's heads (or its own with `None`).
-fn load(dir: &Path, description: Option<ModelDescription>, seed: u64) -> FocusDriveModel {
+pub(crate) fn load(
+    dir: &Path,
+    description: Option<ModelDescription>,
+    seed: u64,
+) -> FocusDriveModel {
     FocusDriveModel::load(
         dir,
         &LoadOptions {
@@ -124,7 +128,7 @@ fn load(dir: &Path, description: Option<ModelDescription>, seed: u64) -> FocusDr
     .unwrap()
 }
 
-fn settings() -> GazeSettings {
+pub(crate) fn settings() -> GazeSettings {
     GazeSettings {
         lr_vlm: 1e-3,
         lr_adapter: 3e-3,
@@ -132,7 +136,7 @@ fn settings() -> GazeSettings {
     }
 }
 
-fn run_config(steps: u64) -> RunConfig {
+pub(crate) fn run_config(steps: u64) -> RunConfig {
     RunConfig {
         epochs: Some(100),
         steps: Some(steps),
@@ -141,7 +145,7 @@ fn run_config(steps: u64) -> RunConfig {
     }
 }
 
-fn book(out: &Path) -> Bookkeeping {
+pub(crate) fn book(out: &Path) -> Bookkeeping {
     Bookkeeping {
         save_every: 3,
         keep: 5,

@@ -40,6 +40,24 @@ impl Case {
     }
 }
 
+/// The device the golden Qwen3-VL tests run the model on: `FOCUSDRIVE_TEST_DEVICE` — `cpu`
+/// (the default) or `cuda:N` (a build with the `cuda` feature; `scripts/gpu-check.sh`).
+pub fn device() -> Device {
+    let name = std::env::var("FOCUSDRIVE_TEST_DEVICE").unwrap_or_else(|_| "cpu".into());
+    focusdrive_model::parse_device(&name)
+        .unwrap_or_else(|e| panic!("FOCUSDRIVE_TEST_DEVICE={name}: {e}"))
+}
+
+/// The tolerance of a comparison with transformers' outputs: `cpu` on the CPU; on a GPU at
+/// least 1e-3 (f32 matrix products in cuBLAS sum in another order, and may use TF32).
+pub fn tolerance(cpu: f32) -> f32 {
+    if device().is_cpu() {
+        cpu
+    } else {
+        cpu.max(1e-3)
+    }
+}
+
 /// The committed tiny case.
 pub fn tiny() -> Case {
     Case::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/qwen3vl-tiny"))

@@ -1,6 +1,6 @@
 //! Tensor comparisons shared by the model's test modules.
 
-use candle_core::{DType, Tensor};
+use candle_core::{DType, Device, Tensor};
 
 /// max |t| (f32).
 pub fn max_abs(t: &Tensor) -> f32 {
@@ -26,11 +26,16 @@ pub fn abs_sum(t: &Tensor) -> f32 {
         .unwrap()
 }
 
-/// max |a − b| in f32; the shapes must agree.
+/// max |a − b| in f32 (on the CPU, wherever each lives); the shapes must agree.
 pub fn max_abs_diff(a: &Tensor, b: &Tensor) -> f32 {
     assert_eq!(a.dims(), b.dims(), "shapes differ");
-    let a = a.to_dtype(DType::F32).unwrap();
-    max_abs(&(a - b.to_dtype(DType::F32).unwrap()).unwrap())
+    let cpu = |t: &Tensor| {
+        t.to_device(&Device::Cpu)
+            .unwrap()
+            .to_dtype(DType::F32)
+            .unwrap()
+    };
+    max_abs(&(cpu(a) - cpu(b)).unwrap())
 }
 
 /// max |a − b| / max |b|, the error relative to the reference's scale.
