@@ -9,8 +9,8 @@
 #              scripts/cuda-toolchain.sh unless CUDA_HOME is set; CUDA_COMPUTE_CAP from nvidia-smi)
 #   golden     the Qwen3-VL golden tests (processor, vision tower, prefill logits, greedy decoding against the
 #              transformers fixtures) with the model on the device, tolerance 1e-3 there
-#   gaze       3 gaze training steps of a tiny model at the paper's 1920×1088 frame (f32)
-#   sft        3 planning SFT steps of a tiny planner (f32)
+#   gaze       3 gaze training steps of a tiny model at the paper's 1920×1088 frame, 2 × 2 examples a step (f32)
+#   sft        3 planning SFT steps of a tiny planner, 2 × 2 examples a step (f32)
 #   grpo       one GRPO step: a G = 16 sampling round and its update (f32)
 #   prefill    a Qwen3-VL-2B-shaped model (random weights) on one 1920×1088 frame: prefill and 32 decode steps
 #   launch     2+ GPUs only: the gaze steps data parallel over every GPU (`focusdrive launch`, NCCL)
@@ -71,13 +71,15 @@ FOCUSDRIVE_TEST_DEVICE="$device" step golden cargo test --release --workspace "$
 "$bin" world generate --scenes 24 --seed 3 --out "$out/world" >"$out/world.log" 2>&1
 frame=1920x1088
 [ "$device" = cpu ] && frame=384x192
+# The paper's per-GPU setting (App. A.3.3): 2 examples per micro-batch, 2 accumulation steps.
+per_gpu=(--batch-size 2 --grad-accum 2)
 gaze=(gaze train --data "$out/world/w3da" --model tiny --device "$device" --max-steps 3 --frame "$frame"
-    --eval-split none --save-every 1000)
+    "${per_gpu[@]}" --eval-split none --save-every 1000)
 step gaze "$bin" "${gaze[@]}" --out "$out/gaze"
-step sft "$bin" plan sft --data "$out/world" --model tiny --device "$device" --steps 3 \
+step sft "$bin" plan sft --data "$out/world" --model tiny --device "$device" --steps 3 "${per_gpu[@]}" \
     --eval-split none --out "$out/sft"
 step grpo "$bin" plan grpo --data "$out/world" --model "$out/sft/model" --device "$device" --steps 1 \
-    --group 16 --eval-split none --train-eval-scenes 0 --out "$out/grpo"
+    --batch-size 1 --grad-accum 1 --group 16 --eval-split none --train-eval-scenes 0 --out "$out/grpo"
 if [ "$device" != cpu ]; then
     FOCUSDRIVE_BENCH_DEVICE="$device" step prefill cargo bench --workspace "${features[@]}" --bench qwen3vl -- 2b
     if [ "$gpus" -ge 2 ]; then

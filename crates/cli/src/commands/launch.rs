@@ -8,7 +8,9 @@
 //! ranks above 0 stay quiet but for errors. When a rank exits with an error the others are
 //! killed at once — a rank waiting in NCCL for a dead peer would otherwise wait forever — and
 //! the launch fails naming it; it succeeds when every rank does. Killed is each rank's own
-//! process: a rank command that is a shell script should `exec` its program.
+//! process: a rank command that is a shell script should `exec` its program. On Linux a rank
+//! also gets SIGTERM when the launcher itself dies (Ctrl-C, a scheduler's kill), so no rank
+//! outlives its launch.
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -61,7 +63,9 @@ pub fn run(a: LaunchArgs) -> Result<()> {
         let gpu = visible
             .as_ref()
             .map_or_else(|| rank.to_string(), |v| v[rank].clone());
-        let child = Command::new(program)
+        let mut command = Command::new(program);
+        stop_with_launcher(&mut command);
+        let child = command
             .args(args)
             .env("RANK", rank.to_string())
             .env("LOCAL_RANK", rank.to_string())
@@ -108,6 +112,25 @@ pub fn run(a: LaunchArgs) -> Result<()> {
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+/// Has the kernel send the rank SIGTERM when the launcher dies.
+#[cfg(target_os = "linux")]
+fn stop_with_launcher(command: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: prctl is async-signal-safe and touches only the new process.
+    unsafe {
+        command.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
+/// Elsewhere a rank outlives a launcher that is killed.
+#[cfg(not(target_os = "linux"))]
+fn stop_with_launcher(_: &mut Command) {}
 
 /// Kills the ranks still running and reaps them.
 fn stop(ranks: &mut [(usize, Child)]) {

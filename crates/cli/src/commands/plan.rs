@@ -396,11 +396,13 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
     )?;
     println!("curves in {}", curves.display());
     if let Some(e) = &summary.eval {
-        println!(
-            "greedy PDMS on {} training scenes: {:.4}",
-            e.report.train.rates.scenes,
-            e.metrics.first().map_or(f64::NAN, |m| m.1)
-        );
+        if e.report.train.rates.scenes > 0 {
+            println!(
+                "greedy PDMS on {} training scenes: {:.4}",
+                e.report.train.rates.scenes,
+                e.metrics.first().map_or(f64::NAN, |m| m.1)
+            );
+        }
         if let Some(t) = &e.report.test {
             print!("{}\n{}", t.pdms_text(), t.epdms_text());
         }

@@ -127,3 +127,57 @@ fn two_launched_cpu_ranks_train_the_model_one_process_of_twice_the_batch_trains(
     let log = |out: &str| std::fs::read_to_string(tmp.path().join(out).join("log.jsonl")).unwrap();
     assert_eq!(log("solo"), log("dp"));
 }
+
+/// A launcher that is killed takes its ranks with it (Linux: the kernel signals them).
+#[cfg(target_os = "linux")]
+#[test]
+fn ranks_do_not_outlive_a_killed_launcher() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let script =
+        r#"echo $$ > "$0/pid$RANK.tmp" && mv "$0/pid$RANK.tmp" "$0/pid$RANK" && exec sleep 60"#;
+    let mut launcher = std::process::Command::new(env!("CARGO_BIN_EXE_focusdrive"))
+        .args([
+            "launch",
+            "--gpus",
+            "2",
+            "--",
+            "sh",
+            "-c",
+            script,
+            s(tmp.path()),
+        ])
+        .spawn()
+        .expect("launch starts");
+    let pid_file = |r: usize| tmp.path().join(format!("pid{r}"));
+    let started = Instant::now();
+    while !(pid_file(0).exists() && pid_file(1).exists()) {
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "the ranks did not start"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pids: Vec<String> = (0..2)
+        .map(|r| {
+            std::fs::read_to_string(pid_file(r))
+                .unwrap()
+                .trim()
+                .to_string()
+        })
+        .collect();
+    launcher.kill().expect("kill the launcher");
+    launcher.wait().expect("reap the launcher");
+    let alive = |pid: &str| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .map(|stat| !stat.contains(") Z "))
+            .unwrap_or(false)
+    };
+    let killed = Instant::now();
+    while pids.iter().any(|p| alive(p)) {
+        assert!(
+            killed.elapsed() < Duration::from_secs(10),
+            "ranks {pids:?} outlived the launcher"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

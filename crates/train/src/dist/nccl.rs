@@ -14,12 +14,11 @@ use super::{Collective, DistError, TcpGroup};
 use candle_core::backend::BackendStorage;
 use candle_core::cuda_backend::cudarc::nccl::{Comm, Id, ReduceOp};
 use candle_core::{CpuStorage, CudaDevice, CudaStorage, CustomOp1, DType, Layout, Shape, Tensor};
-use std::sync::Arc;
 
 /// The NCCL group of one rank (module doc).
 pub struct NcclGroup {
     control: TcpGroup,
-    comm: Arc<Comm>,
+    comm: Comm,
 }
 
 // SAFETY: the communicator is used from one thread at a time (the training loop's); NCCL
@@ -67,16 +66,13 @@ impl NcclGroup {
             Id::uninit(internal),
         )
         .map_err(|e| nccl("ncclCommInitRank", e))?;
-        Ok(Self {
-            control,
-            comm: Arc::new(comm),
-        })
+        Ok(Self { control, comm })
     }
 
     fn run(&self, values: &Tensor, op: NcclOp) -> Result<Tensor, DistError> {
         let values = values.to_dtype(DType::F32)?.flatten_all()?.contiguous()?;
         Ok(values.apply_op1_no_bwd(&Launch {
-            comm: self.comm.clone(),
+            comm: &self.comm,
             op,
         })?)
     }
@@ -113,12 +109,12 @@ enum NcclOp {
 }
 
 /// One NCCL collective as a custom op on a contiguous f32 tensor.
-struct Launch {
-    comm: Arc<Comm>,
+struct Launch<'a> {
+    comm: &'a Comm,
     op: NcclOp,
 }
 
-impl CustomOp1 for Launch {
+impl CustomOp1 for Launch<'_> {
     fn name(&self) -> &'static str {
         match self.op {
             NcclOp::AllReduce => "nccl-all-reduce",
