@@ -20,6 +20,8 @@ use std::time::{Duration, Instant};
 
 const MAGIC: &[u8; 4] = b"FDDP";
 const VERSION: u32 = 1;
+/// How long rank 0 waits for a new connection's introduction.
+const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// The collectives, as they are named in errors and tagged on the wire.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -301,12 +303,14 @@ fn accept_all(
             Err(e) => return Err(io(e)),
         };
         stream.set_nonblocking(false).map_err(io)?;
-        configure(&stream, timeout).map_err(io)?;
+        // A connection that is not a rank must not hold up the join for the whole timeout.
+        configure(&stream, timeout.min(HELLO_TIMEOUT)).map_err(io)?;
         let mut hello = [0u8; 16];
         if stream.read_exact(&mut hello).is_err() || &hello[..4] != MAGIC {
             tracing::warn!("a connection that is not a FocusDrive rank was refused");
             continue;
         }
+        configure(&stream, timeout).map_err(io)?;
         let field =
             |i: usize| u32::from_le_bytes(hello[4 * i..4 * i + 4].try_into().unwrap_or_default());
         let (version, rank, world) = (field(1), field(2) as usize, field(3) as usize);

@@ -1,7 +1,7 @@
 //! Data parallel training over the TCP group, ranks as threads on loopback: two ranks of batch
 //! 1 take the steps of one process of batch 2, each rank trains on its own shard, a failing or
-//! silent rank stops the others with an error naming it, and a resume on another number of
-//! ranks is refused.
+//! silent rank stops the others with an error naming it, a 2-rank run resumes on 2 ranks bit for
+//! bit, and a resume on another number of ranks is refused.
 
 use crate::common::max_abs_diff;
 use crate::gaze::{book, description, load, run_config, settings, setup, source, Setup};
@@ -251,6 +251,39 @@ fn a_failing_rank_stops_the_others_with_an_error_naming_it() {
         })) => {}
         other => panic!("rank 0: {other:?}"),
     }
+}
+
+/// A 2-rank run interrupted after its checkpoint at step 3 resumes on 2 ranks and ends bit for
+/// bit where the uninterrupted 2-rank run ends.
+#[test]
+fn a_two_rank_run_resumes_on_two_ranks_where_it_left_off() {
+    let s = setup(4);
+    let dir = s.base.parent().unwrap().to_path_buf();
+    let (straight, resumed) = (dir.join("straight"), dir.join("resumed"));
+    for out in [&straight, &resumed] {
+        let ranks = train_on_ranks(&s, out, 2, &batch(1, 6), None);
+        assert!(ranks.iter().all(|r| r.0.is_ok()));
+    }
+    std::fs::remove_dir_all(resumed.join("checkpoint-6")).unwrap();
+    std::fs::remove_dir_all(resumed.join("model")).unwrap();
+    let ranks = train_on_ranks(&s, &resumed, 2, &batch(1, 6), None);
+    for (rank, (result, seen)) in ranks.iter().enumerate() {
+        let summary = result.as_ref().unwrap();
+        assert_eq!(summary.resumed_from, 3, "rank {rank}");
+        assert!(
+            seen.iter().all(|(step, _)| *step >= 3),
+            "rank {rank} redid a step: {seen:?}"
+        );
+    }
+    let bytes = |out: &Path| std::fs::read(out.join("model/model.safetensors")).unwrap();
+    assert!(
+        bytes(&straight) == bytes(&resumed),
+        "the resumed weights differ"
+    );
+    assert_eq!(
+        std::fs::read_to_string(straight.join("log.jsonl")).unwrap(),
+        std::fs::read_to_string(resumed.join("log.jsonl")).unwrap()
+    );
 }
 
 /// A run folder of a 2-rank run does not resume in one process: the refusal names the world
