@@ -1,4 +1,4 @@
-//! `focusdrive plan warmup|sft|predict|eval` run as a user runs them, on a small synthetic world:
+//! `focusdrive plan warmup|sft|grpo|predict|eval` run as a user runs them, on a small synthetic world:
 //! the commands chain, resume and refuse another run in the same folder.
 
 use crate::common::{focusdrive, ok, read_json, s};
@@ -128,6 +128,37 @@ fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
     );
 
     let model = sft.join("model");
+    // GRPO on the SFT planner: two steps of G = 4, greedy decoding of 2 training scenes before
+    // and after, the log and the curves.
+    let grpo = tmp.path().join("grpo");
+    let out = ok(&focusdrive(&[
+        "plan",
+        "grpo",
+        "--data",
+        s(&world),
+        "--model",
+        s(&model),
+        "--out",
+        s(&grpo),
+        "--steps",
+        "2",
+        "--group",
+        "4",
+        "--max-new-tokens",
+        "24",
+        "--train-eval-scenes",
+        "2",
+        "--eval-split",
+        "none",
+    ]));
+    assert!(
+        out.contains("trained 2 steps") && out.contains("greedy PDMS on 2 training scenes"),
+        "{out}"
+    );
+    assert!(grpo.join("curves.png").is_file() && grpo.join("model/focusdrive.json").is_file());
+    let log = std::fs::read_to_string(grpo.join("log.jsonl")).expect("GRPO log");
+    assert_eq!(log.lines().count(), 2);
+    assert!(log.lines().all(|l| l.contains("\"reward\"")), "{log}");
     // The planner as the annotation tool's model source: screening runs it on every sample.
     let db = tmp.path().join("ann.sqlite");
     let screened = ok(&focusdrive(&[
