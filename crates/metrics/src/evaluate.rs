@@ -1,8 +1,11 @@
 //! One (prediction, ground truth) pair through all six metrics, computing the shared
 //! normalisations once.
 
-use crate::auc::{auc_borji, auc_judd, AucInputs, BorjiFlavour};
-use crate::distribution::{correlation, kl_divergence, nss, similarity, similarity_mit};
+use crate::auc::{auc_judd, AucInputs};
+use crate::borji::{auc_borji, BorjiFlavour};
+use crate::distribution::{
+    kl_divergence_with, similarity_mit, similarity_with, Centred, PairSummary,
+};
 use crate::mt19937::NumpyLegacyRng;
 use crate::{GazeMap, MetricError};
 use serde::{Deserialize, Serialize};
@@ -76,18 +79,24 @@ pub fn evaluate_pair(
         });
     }
     let (p, g) = (pred.values(), gt.values());
-    let auc_inputs = AucInputs::new(pred, gt);
+    // Each map's extrema and sum are taken once, in one pass, for all six metrics.
+    let summary = PairSummary::new(p, g);
+    let centred = Centred::new(p, g, &summary);
+    let auc_inputs = AucInputs::with_summary(pred, gt, &summary);
     // Quirk reproduced (LLada SIM): the code computes mm(G) and then overwrites it
     // with G / ΣG, so only the prediction is min-max normalised.
     let (sim, flavour) = match options.variant {
-        Variant::Benchmark => (similarity(&auc_inputs.s, g), BorjiFlavour::Benchmark),
+        Variant::Benchmark => (
+            similarity_with(&auc_inputs.s, g, auc_inputs.s_sum, summary.gt_sum),
+            BorjiFlavour::Benchmark,
+        ),
         Variant::Mit => (similarity_mit(p, g), BorjiFlavour::Mit),
     };
     Ok(Scores {
-        kld: kl_divergence(p, g),
-        cc: correlation(p, g),
+        kld: kl_divergence_with(p, g, &summary),
+        cc: centred.correlation(),
         sim,
-        nss: nss(p, g),
+        nss: centred.nss(),
         auc_j: auc_judd(&auc_inputs),
         auc_b: auc_borji(&auc_inputs, flavour, options.borji_splits, rng),
     })

@@ -33,19 +33,24 @@
 
 mod aggregate;
 mod auc;
+mod borji;
 pub mod dataset;
 mod distribution;
 mod evaluate;
 pub mod folders;
 mod io;
+mod lanes;
+mod ln;
 mod map;
 mod mt19937;
 mod numeric;
 pub mod resize;
+mod simd;
 pub mod table;
 
 pub use aggregate::{DatasetMeans, MeanReport, Skipped, METRICS};
-pub use auc::{auc_borji, auc_borji_run, auc_judd, fixations, AucInputs, BorjiFlavour, BorjiRun};
+pub use auc::{auc_judd, fixations, AucInputs};
+pub use borji::{auc_borji, auc_borji_run, BorjiFlavour, BorjiRun};
 pub use distribution::{
     correlation, kl_divergence, nss, similarity, similarity_mit, FIXATION_THRESHOLD,
 };

@@ -10,6 +10,8 @@
 //! 32-bit draw masked to the smallest all-ones mask covering `n − 1`, rejected when
 //! above `n − 1`. This is not a general-purpose RNG API; it serves the metrics only.
 
+use crate::simd::wide_fn;
+
 const N: usize = 624;
 const M: usize = 397;
 const MATRIX_A: u32 = 0x9908_b0df;
@@ -36,6 +38,10 @@ impl std::fmt::Debug for NumpyLegacyRng {
 }
 
 impl NumpyLegacyRng {
+    /// The most values one [`Self::draw_blocks`] call-back receives (one generator
+    /// block).
+    pub const BLOCK: usize = N;
+
     /// The generator after `np.random.seed(seed)` (NumPy's `init_genrand`).
     pub fn new(seed: u32) -> Self {
         let mut state = Box::new([0u32; N]);
@@ -56,44 +62,7 @@ impl NumpyLegacyRng {
 
     /// Regenerates the whole state (the "twist") and tempers it into `block`.
     fn refill(&mut self) {
-        #[inline(always)]
-        fn mix(cur: u32, next: u32, far: u32) -> u32 {
-            let y = (cur & UPPER_MASK) | (next & LOWER_MASK);
-            far ^ (y >> 1) ^ ((y & 1).wrapping_neg() & MATRIX_A)
-        }
-        let mt = &mut *self.state;
-        // Four words at a time (one SSE2 vector): each group reads words that are
-        // still old (i + 1 … i + 4) or already new (i + M − N …), as the scalar
-        // recurrence does.
-        let mut i = 0;
-        while i + 4 <= N - M {
-            let v: [u32; 4] = std::array::from_fn(|l| mix(mt[i + l], mt[i + l + 1], mt[i + l + M]));
-            mt[i..i + 4].copy_from_slice(&v);
-            i += 4;
-        }
-        while i < N - M {
-            mt[i] = mix(mt[i], mt[i + 1], mt[i + M]);
-            i += 1;
-        }
-        while i + 4 < N {
-            let v: [u32; 4] =
-                std::array::from_fn(|l| mix(mt[i + l], mt[i + l + 1], mt[i + l + M - N]));
-            mt[i..i + 4].copy_from_slice(&v);
-            i += 4;
-        }
-        while i < N - 1 {
-            mt[i] = mix(mt[i], mt[i + 1], mt[i + M - N]);
-            i += 1;
-        }
-        mt[N - 1] = mix(mt[N - 1], mt[0], mt[M - 1]);
-        for (out, &y) in self.block.iter_mut().zip(mt.iter()) {
-            let mut y = y;
-            y ^= y >> 11;
-            y ^= (y << 7) & 0x9d2c_5680;
-            y ^= (y << 15) & 0xefc6_0000;
-            y ^= y >> 18;
-            *out = y;
-        }
+        twist_and_temper(&mut self.state, &mut self.block);
         self.next = 0;
     }
 
@@ -160,6 +129,34 @@ impl NumpyLegacyRng {
             if v as u64 <= max {
                 return v as u64;
             }
+        }
+    }
+}
+
+wide_fn! {
+    /// The twist of the whole state, and its tempered outputs into `block`.
+    fn twist_and_temper(mt: &mut [u32; N], block: &mut [u32; N]) {
+        #[inline(always)]
+        fn mix(cur: u32, next: u32, far: u32) -> u32 {
+            let y = (cur & UPPER_MASK) | (next & LOWER_MASK);
+            far ^ (y >> 1) ^ ((y & 1).wrapping_neg() & MATRIX_A)
+        }
+        // Plain loops vectorise: the first reads words not yet rewritten (i + 1,
+        // i + M), the second words rewritten N − M = 227 steps before (i + M − N).
+        for i in 0..N - M {
+            mt[i] = mix(mt[i], mt[i + 1], mt[i + M]);
+        }
+        for i in N - M..N - 1 {
+            mt[i] = mix(mt[i], mt[i + 1], mt[i + M - N]);
+        }
+        mt[N - 1] = mix(mt[N - 1], mt[0], mt[M - 1]);
+        for (out, &y) in block.iter_mut().zip(mt.iter()) {
+            let mut y = y;
+            y ^= y >> 11;
+            y ^= (y << 7) & 0x9d2c_5680;
+            y ^= (y << 15) & 0xefc6_0000;
+            y ^= y >> 18;
+            *out = y;
         }
     }
 }

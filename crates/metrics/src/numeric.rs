@@ -5,6 +5,8 @@
 //! (`pairwise_sum` in `loops_utils.h`), round the way `np.round(x, 4)` rounds, and
 //! take min/max the way torch and NumPy do (a NaN anywhere makes the result NaN).
 
+use crate::lanes::{zip_lanes, MinMax8};
+
 /// NumPy's pairwise summation of a contiguous float64 array (`np.add.reduce`):
 /// plain below 8 items, 8 interleaved accumulators up to 128, halving above.
 pub fn pairwise_sum(a: &[f64]) -> f64 {
@@ -57,35 +59,9 @@ pub fn trapz(y: &[f64], x: &[f64]) -> f64 {
 
 /// Minimum and maximum of a map; NaN if any value is NaN (torch/NumPy semantics).
 pub fn min_max(values: &[f32]) -> (f32, f32) {
-    // Eight lanes of compare-and-select (what `minps`/`maxps` do), NaNs tracked apart.
-    const LANES: usize = 8;
-    let mut lo = [f32::INFINITY; LANES];
-    let mut hi = [f32::NEG_INFINITY; LANES];
-    let mut nan = [false; LANES];
-    let chunks = values.chunks_exact(LANES);
-    let tail = chunks.remainder();
-    for c in chunks {
-        for l in 0..LANES {
-            let v = c[l];
-            lo[l] = if v < lo[l] { v } else { lo[l] };
-            hi[l] = if v > hi[l] { v } else { hi[l] };
-            nan[l] |= v.is_nan();
-        }
-    }
-    let mut any_nan = nan.iter().any(|&n| n);
-    let (mut min, mut max) = (f32::INFINITY, f32::NEG_INFINITY);
-    for &v in lo.iter().chain(tail) {
-        min = min.min(v);
-    }
-    for &v in hi.iter().chain(tail) {
-        max = max.max(v);
-    }
-    any_nan |= tail.iter().any(|v| v.is_nan());
-    if any_nan || values.is_empty() {
-        (f32::NAN, f32::NAN)
-    } else {
-        (min, max)
-    }
+    let mut m = MinMax8::default();
+    zip_lanes(values, values, |l, v, _| m.add(l, v));
+    m.finish()
 }
 
 /// Min-max normalisation in float32 exactly as the reference: subtract, then divide,
@@ -96,6 +72,7 @@ pub fn min_max_normalise(values: &[f32]) -> Vec<f32> {
 }
 
 /// `(v − lo) / (hi − lo)` in float32, for a `(lo, hi)` already taken by [`min_max`].
+#[inline(always)]
 pub fn normalise_between(values: &[f32], lo: f32, hi: f32) -> Vec<f32> {
     let range = hi - lo;
     values.iter().map(|&v| (v - lo) / range).collect()
