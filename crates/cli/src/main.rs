@@ -68,6 +68,7 @@ fn init_logging(filter: Option<&str>) {
 }
 
 fn main() -> ExitCode {
+    focusdrive_model::allocator::keep_freed_memory();
     let cli = Cli::parse();
     init_logging(cli.log.as_deref());
     let result = match cli.command {

@@ -80,6 +80,7 @@ impl Scene {
 }
 
 fn main() {
+    focusdrive_model::allocator::keep_freed_memory();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let value = |flag: &str, default: usize| {
         args.iter()

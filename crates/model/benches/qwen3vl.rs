@@ -52,6 +52,7 @@ fn run(name: &str, cfg: &Config, (w, h): (usize, usize), n_text: usize) {
 }
 
 fn main() {
+    focusdrive_model::allocator::keep_freed_memory();
     let which: Vec<String> = std::env::args()
         .skip(1)
         .filter(|a| !a.starts_with('-'))

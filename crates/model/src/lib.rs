@@ -24,6 +24,9 @@
 //! Gaze readout ([`gaze`]): [`gaze::GazeAdapter`] decodes reference scores `z = P(I)·h` into
 //! a 256×256 gaze map (paper App. A.2.1); [`gaze::gaze_loss`] is its BCE + KL loss.
 //!
+//! [`allocator::keep_freed_memory`] keeps glibc from returning (and re-faulting) the buffers
+//! a forward pass frees; binaries call it once at start.
+//!
 //! # Example
 //! ```no_run
 //! use focusdrive_model::qwen3vl::{generate, Checkpoint, LoadOptions, SamplingParams};
@@ -42,6 +45,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod allocator;
 pub mod device;
 pub mod gaze;
 pub mod model;

@@ -104,6 +104,7 @@ fn parse_args() -> Result<Args, Error> {
 }
 
 fn main() -> Result<(), Error> {
+    focusdrive_model::allocator::keep_freed_memory();
     let a = parse_args()?;
     let source = GazeSource {
         root: a.data.clone(),

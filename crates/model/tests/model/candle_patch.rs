@@ -1,0 +1,193 @@
+//! The patched candle-core (`patches/candle-core`, PATCH.md), each change against an independent
+//! computation: the backward pass, which stores the first contribution to a gradient as it is
+//! instead of adding it to zeros (gradients through a shared input, a transposed view, a broadcast
+//! and both sides of a subtraction equal the analytic ones exactly, and are contiguous, as
+//! upstream's are); the blockwise sum over leading or middle dimensions (the same terms in the
+//! same order as a plain loop, so equal bit for bit); the matmul that does not zero-fill its
+//! output; the row-wise strided copy of transposed tensors.
+
+use candle_core::{Device, Tensor, Var};
+
+/// Deterministic values in steps of 1/64 between −15.6 and 15.7 (a linear congruential stream).
+fn values(n: usize, seed: u64) -> Vec<f32> {
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (0..n)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 40) % 2001) as f32 / 64.0 - 15.6
+        })
+        .collect()
+}
+
+#[test]
+fn gradients_through_shared_strided_broadcast_and_subtracted_inputs_are_exact() {
+    let dev = Device::Cpu;
+    let xs = [[1f32, 2., 3.], [4., 5., 6.]];
+    let ws = [[1f32, -2.], [3., 0.5], [-1., 2.]];
+    let cs = [[0.5f32, 1.], [2., -3.], [4., 0.25]];
+    let x = Var::new(&xs, &dev).unwrap();
+    let w = Var::new(&ws, &dev).unwrap();
+    let b = Var::new(&[10f32, 20., 30.], &dev).unwrap();
+    let c = Var::new(&cs, &dev).unwrap();
+    // L = Σ x·w + Σ x² − Σ xᵀ ⊙ c + Σ (x + b broadcast over rows)
+    let loss = (x.matmul(&w).unwrap().sum_all().unwrap() + x.sqr().unwrap().sum_all().unwrap()
+        - (x.t().unwrap() * c.as_tensor()).unwrap().sum_all().unwrap()
+        + x.broadcast_add(&b).unwrap().sum_all().unwrap())
+    .unwrap();
+    let grads = loss.backward().unwrap();
+    let grad = |v: &Var| {
+        let g = grads.get(v).expect("a gradient");
+        assert!(g.is_contiguous(), "a stored gradient is contiguous");
+        g.to_vec2::<f32>().unwrap()
+    };
+    let b_grad = grads.get(&b).unwrap().to_vec1::<f32>().unwrap();
+    // ∂L/∂x_ij = Σ_k w_jk + 2 x_ij − c_ji + 1; ∂L/∂w_jk = Σ_i x_ij; ∂L/∂b_j = rows; ∂L/∂c_ji = −x_ij.
+    let want_x: Vec<Vec<f32>> = (0..2)
+        .map(|i| {
+            (0..3)
+                .map(|j| ws[j][0] + ws[j][1] + 2. * xs[i][j] - cs[j][i] + 1.)
+                .collect()
+        })
+        .collect();
+    let want_w: Vec<Vec<f32>> = (0..3).map(|j| vec![xs[0][j] + xs[1][j]; 2]).collect();
+    let want_c: Vec<Vec<f32>> = (0..3)
+        .map(|j| (0..2).map(|i| -xs[i][j]).collect())
+        .collect();
+    assert_eq!(grad(&x), want_x);
+    assert_eq!(grad(&w), want_w);
+    assert_eq!(grad(&c), want_c);
+    assert_eq!(b_grad, vec![2f32; 3]);
+}
+
+#[test]
+fn a_gradient_shared_by_two_inputs_is_not_changed_by_later_contributions() {
+    // y = a + b hands both inputs the same incoming gradient; a then receives a second
+    // contribution (from a²), which must not leak into b's.
+    let dev = Device::Cpu;
+    let a = Var::new(&[1f32, 2., 3.], &dev).unwrap();
+    let b = Var::new(&[5f32, 6., 7.], &dev).unwrap();
+    let y = (a.as_tensor() + b.as_tensor()).unwrap();
+    let loss = (y.sum_all().unwrap() + a.sqr().unwrap().sum_all().unwrap()).unwrap();
+    let grads = loss.backward().unwrap();
+    assert_eq!(
+        grads.get(&a).unwrap().to_vec1::<f32>().unwrap(),
+        vec![3f32, 5., 7.]
+    );
+    assert_eq!(
+        grads.get(&b).unwrap().to_vec1::<f32>().unwrap(),
+        vec![1f32; 3]
+    );
+}
+
+#[test]
+fn a_sum_over_leading_or_middle_dimensions_equals_the_plain_loop_bit_for_bit() {
+    let dev = Device::Cpu;
+    let (a, b, c) = (7, 5, 9);
+    let xs = values(a * b * c, 1);
+    let x = Tensor::from_vec(xs.clone(), (a, b, c), &dev).unwrap();
+    let at = |i: usize, j: usize, k: usize| xs[(i * b + j) * c + k];
+    // Summed in increasing source order, as candle's reference loop adds them.
+    let mut over_0 = vec![0f32; b * c];
+    let mut over_1 = vec![0f32; a * c];
+    let mut over_01 = vec![0f32; c];
+    for i in 0..a {
+        for j in 0..b {
+            for k in 0..c {
+                over_0[j * c + k] += at(i, j, k);
+                over_1[i * c + k] += at(i, j, k);
+                over_01[k] += at(i, j, k);
+            }
+        }
+    }
+    let flat = |t: Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    assert_eq!(flat(x.sum_keepdim(0).unwrap()), over_0);
+    assert_eq!(flat(x.sum(1).unwrap()), over_1);
+    assert_eq!(flat(x.sum_keepdim((0, 1)).unwrap()), over_01);
+    // A reduced last dimension still takes upstream's paths.
+    let mut over_02 = vec![0f32; b];
+    for i in 0..a {
+        for (j, sum) in over_02.iter_mut().enumerate() {
+            for k in 0..c {
+                *sum += at(i, j, k);
+            }
+        }
+    }
+    assert_eq!(flat(x.sum((0, 2)).unwrap()), over_02);
+}
+
+#[test]
+fn matmuls_write_every_element_of_their_uninitialised_output() {
+    let dev = Device::Cpu;
+    // Integer-valued inputs: every product and sum is exact, whatever gemm's order.
+    let ints =
+        |n: usize, seed: u64| -> Vec<f32> { values(n, seed).iter().map(|v| v.round()).collect() };
+    for &(batch, m, k, n) in &[(1, 1, 1, 1), (1, 13, 7, 29), (3, 17, 33, 5), (2, 64, 1, 3)] {
+        let lhs = ints(batch * m * k, 2);
+        let rhs = ints(batch * k * n, 3);
+        let got = Tensor::from_vec(lhs.clone(), (batch, m, k), &dev)
+            .unwrap()
+            .matmul(&Tensor::from_vec(rhs.clone(), (batch, k, n), &dev).unwrap())
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
+        let mut want = vec![0f32; batch * m * n];
+        for s in 0..batch {
+            for i in 0..m {
+                for j in 0..n {
+                    want[(s * m + i) * n + j] = (0..k)
+                        .map(|l| lhs[(s * m + i) * k + l] * rhs[(s * k + l) * n + j])
+                        .sum();
+                }
+            }
+        }
+        assert_eq!(got, want, "({batch}, {m}, {k}) x ({batch}, {k}, {n})");
+    }
+    // A batch-invariant right-hand side (the rows of every batch stacked into one gemm).
+    let lhs = Tensor::from_vec(ints(2 * 3 * 4, 4), (2, 3, 4), &dev).unwrap();
+    let rhs = Tensor::from_vec(ints(4 * 5, 5), (4, 5), &dev).unwrap();
+    let got = lhs.broadcast_matmul(&rhs).unwrap();
+    let rows = lhs.reshape((6, 4)).unwrap().matmul(&rhs).unwrap();
+    assert_eq!(
+        got.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
+        rows.flatten_all().unwrap().to_vec1::<f32>().unwrap()
+    );
+}
+
+#[test]
+fn transposed_tensors_made_contiguous_hold_every_element_in_place() {
+    let dev = Device::Cpu;
+    let (a, b, c) = (4, 6, 5);
+    let xs = values(a * b * c, 6);
+    let x = Tensor::from_vec(xs.clone(), (a, b, c), &dev).unwrap();
+    // (a, b, c) → (c, b, a): every indexed dimension strided.
+    let t = x.permute((2, 1, 0)).unwrap().contiguous().unwrap();
+    let got = t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    for k in 0..c {
+        for j in 0..b {
+            for i in 0..a {
+                assert_eq!(got[(k * b + j) * a + i], xs[(i * b + j) * c + k]);
+            }
+        }
+    }
+    // A 2-D transpose with a trailing dimension of size 1 and an offset view.
+    let y = Tensor::from_vec(xs.clone(), (a * b, c, 1), &dev).unwrap();
+    let yt = y.narrow(0, 2, 7).unwrap().transpose(0, 1).unwrap();
+    let got = yt
+        .contiguous()
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1::<f32>()
+        .unwrap();
+    for k in 0..c {
+        for r in 0..7 {
+            assert_eq!(got[k * 7 + r], xs[(r + 2) * c + k]);
+        }
+    }
+}
