@@ -362,6 +362,21 @@ pub fn unary_map_vec<T: Copy, U: Copy, F: FnMut(T) -> U, FV: FnMut(&[T], &mut [U
     }
 }
 
+/// FocusDrive patch (patches/candle-core/PATCH.md): runs the work units of the element-wise maps
+/// on rayon's current pool, the one gemm's threads come from, instead of candle's separate barrier
+/// pool, whose workers spin for up to 25 000 pauses after each op and so took a core from gemm's
+/// threads on a 2-core machine. One thread runs them inline.
+fn for_each_unit<F: Fn(std::ops::Range<usize>) + Sync>(n_units: usize, f: F) {
+    use rayon::prelude::*;
+    if rayon::current_num_threads() <= 1 {
+        f(0..n_units);
+        return;
+    }
+    (0..n_units)
+        .into_par_iter()
+        .for_each(|unit| f(unit..unit + 1));
+}
+
 // Below this many logical elements the barrier-pool split costs more than it saves.
 const PAR_ELEMWISE_MIN: usize = 64 * 1024;
 // Per-unit span: big enough to amortize dispatch, small enough to balance.
@@ -384,7 +399,7 @@ pub fn unary_map_vec_par<
             let mut ys: Vec<U> = Vec::with_capacity(len);
             let ys_ptr = ys.as_mut_ptr() as usize;
             let n_units = len.div_ceil(PAR_ELEMWISE_CHUNK);
-            crate::utils::barrier_pool().execute_chunked(n_units, |range| {
+            for_each_unit(n_units, |range| {
                 let ys_ptr = ys_ptr as *mut U;
                 for unit in range {
                     let lo = unit * PAR_ELEMWISE_CHUNK;
@@ -429,7 +444,7 @@ pub fn binary_map_vec_par<
     let mut ys: Vec<T> = Vec::with_capacity(el_count);
     let ys_ptr = ys.as_mut_ptr() as usize;
     let n_units = el_count.div_ceil(PAR_ELEMWISE_CHUNK);
-    crate::utils::barrier_pool().execute_chunked(n_units, |range| {
+    for_each_unit(n_units, |range| {
         let ys_ptr = ys_ptr as *mut T;
         for unit in range {
             let mut dst_offset = unit * PAR_ELEMWISE_CHUNK;
