@@ -525,7 +525,6 @@ pub fn fit_distributed<T: Task>(
             loss: loss_sum,
             included,
             logged: mut sums,
-            ..
         } = if world > 1 {
             reduce_step(comm, &params, &mut grads, local)?
         } else {
@@ -602,13 +601,22 @@ pub fn fit_distributed<T: Task>(
 }
 
 /// What one rank's items added to a step: the loss and log sums (already divided by the
-/// global item count), how many items had a loss, and which parameters (indices into the
-/// optimiser's order) received a gradient.
-#[derive(Debug, Default, Serialize, Deserialize)]
+/// global item count) and how many items had a loss.
+#[derive(Debug, Default)]
 struct StepSums {
     loss: f64,
     included: usize,
     logged: BTreeMap<String, f64>,
+}
+
+/// [`StepSums`] as ranks exchange them, with which parameters (indices into the optimiser's
+/// order) received a gradient. The sums travel as their IEEE bits, so a NaN or infinite loss
+/// arrives as it left and every value is exact whatever JSON's float formatting.
+#[derive(Serialize, Deserialize)]
+struct WireSums {
+    loss: u64,
+    included: usize,
+    logged: BTreeMap<String, u64>,
     with_grad: Vec<usize>,
 }
 
@@ -619,26 +627,36 @@ fn reduce_step(
     comm: &dyn Collective,
     params: &[Param],
     grads: &mut Grads,
-    mut local: StepSums,
+    local: StepSums,
 ) -> Result<StepSums> {
-    local.with_grad = (0..params.len())
-        .filter(|&i| grads.get(&params[i]).is_some())
-        .collect();
-    let mine = serde_json::to_vec(&local).unwrap_or_default();
+    let wire = WireSums {
+        loss: local.loss.to_bits(),
+        included: local.included,
+        logged: local
+            .logged
+            .into_iter()
+            .map(|(k, v)| (k, v.to_bits()))
+            .collect(),
+        with_grad: (0..params.len())
+            .filter(|&i| grads.get(&params[i]).is_some())
+            .collect(),
+    };
+    // Integers, strings and a string-keyed map: serialising cannot fail.
+    let mine = serde_json::to_vec(&wire).unwrap_or_default();
     let mut sum = StepSums::default();
     let mut with_grad = vec![false; params.len()];
     for (peer, bytes) in comm.all_gather_bytes(&mine)?.iter().enumerate() {
-        let theirs: StepSums =
+        let theirs: WireSums =
             serde_json::from_slice(bytes).map_err(|e| crate::dist::DistError::Mismatch {
                 rank: comm.rank(),
                 op: "step sums",
                 peer,
                 detail: format!("sent sums that do not parse: {e}"),
             })?;
-        sum.loss += theirs.loss;
+        sum.loss += f64::from_bits(theirs.loss);
         sum.included += theirs.included;
         for (k, v) in theirs.logged {
-            *sum.logged.entry(k).or_default() += v;
+            *sum.logged.entry(k).or_default() += f64::from_bits(v);
         }
         for i in theirs.with_grad {
             if let Some(slot) = with_grad.get_mut(i) {

@@ -160,10 +160,7 @@ impl Collective for TcpGroup {
     }
 
     fn all_reduce_sum(&self, values: &Tensor) -> Result<Tensor, DistError> {
-        let mine = values
-            .to_dtype(DType::F32)?
-            .flatten_all()?
-            .to_vec1::<f32>()?;
+        let mine = flat_f32(values)?;
         let n = mine.len();
         let reply = self.exchange(Op::AllReduce, to_bytes(&mine), |all| {
             let mut sum = mine.clone();
@@ -180,10 +177,7 @@ impl Collective for TcpGroup {
     }
 
     fn broadcast(&self, values: &Tensor) -> Result<Tensor, DistError> {
-        let mine = values
-            .to_dtype(DType::F32)?
-            .flatten_all()?
-            .to_vec1::<f32>()?;
+        let mine = flat_f32(values)?;
         let n = mine.len();
         let reply = self.exchange(Op::Broadcast, to_bytes(&mine), |all| Ok(all[0].clone()))?;
         let root = self.floats(Op::Broadcast, 0, &reply, n)?;
@@ -239,6 +233,14 @@ impl TcpGroup {
             .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect())
     }
+}
+
+/// The values of `values` as one flat f32 list, the form every collective sends.
+fn flat_f32(values: &Tensor) -> Result<Vec<f32>, DistError> {
+    Ok(values
+        .to_dtype(DType::F32)?
+        .flatten_all()?
+        .to_vec1::<f32>()?)
 }
 
 fn to_bytes(values: &[f32]) -> Vec<u8> {
