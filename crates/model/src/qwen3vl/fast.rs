@@ -50,8 +50,8 @@ pub fn exp_f32(x: f32) -> f32 {
     }
 }
 
-/// Runs `f` compiled for AVX-512 when this CPU has it (else for the baseline target), so that
-/// the plain loops inside it vectorise to that width.
+/// Runs `f` compiled for AVX-512 when this CPU has it, else for AVX2 + FMA, else for the
+/// baseline target, so that the plain loops inside it vectorise to that width.
 #[inline(always)]
 fn simd<R>(f: impl FnOnce() -> R) -> R {
     pulp::Arch::new().dispatch(f)
