@@ -13,7 +13,10 @@
 //! from the item's fields, so a resumed run continues bit for bit — a checkpoint stores the
 //! step, the epoch and the position in it, the optimiser moments and every parameter. On the
 //! CPU the items of a micro-batch run in parallel (rayon) and their gradients are summed in
-//! item order, so the result does not depend on the number of threads.
+//! item order, so the result does not depend on the number of threads. With
+//! [`RunConfig::padded_batches`] a micro-batch is one right-padded forward and one backward
+//! instead (what a GPU wants; the same step within float rounding), for the tasks that have
+//! that form ([`Task::batch_contribution`]: warm-up, SFT, gaze).
 //!
 //! Identity: before any work the run's identity — the task's name and settings, the
 //! identity of its data ([`crate::identity`]), the base model directory's, the model's heads
@@ -114,6 +117,13 @@ pub struct RunConfig {
     pub max_grad_norm: f64,
     /// Seed of the shuffle and of every item's draws.
     pub seed: u64,
+    /// Run a micro-batch's items as one right-padded forward (the paper's micro-batch of 2 per
+    /// GPU) where the task has that form ([`Task::batch_contribution`]), instead of one forward
+    /// per item (on the CPU in parallel threads, bit-identical whatever their number). The same
+    /// step within float rounding; recorded in `run.json` only when on, so runs without it keep
+    /// their identity.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub padded_batches: bool,
 }
 
 impl Default for RunConfig {
@@ -128,6 +138,7 @@ impl Default for RunConfig {
             decay: Decay::Cosine,
             max_grad_norm: 1.0,
             seed: 0,
+            padded_batches: false,
         }
     }
 }
@@ -256,6 +267,16 @@ pub struct Contribution {
     pub logged: Vec<(&'static str, f64)>,
 }
 
+/// What a micro-batch contributes when its items run as one padded forward
+/// ([`RunConfig::padded_batches`]); every item counts (none is left out).
+#[derive(Debug, Clone)]
+pub struct BatchContribution {
+    /// The sum of the items' losses (a scalar carrying gradients).
+    pub loss: Tensor,
+    /// Values to log, summed over the items (`name`, value).
+    pub logged: Vec<(&'static str, f64)>,
+}
+
 /// An evaluation's log values and its full report.
 #[derive(Debug, Clone)]
 pub struct Evaluated<R> {
@@ -282,6 +303,33 @@ pub trait Task: Sync {
     fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup>;
     /// The loss of one item.
     fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution>;
+    /// The summed loss of a micro-batch's items as one right-padded forward (used with
+    /// [`RunConfig::padded_batches`]); `Ok(None)`, the default, when the task has no padded
+    /// form: the loop then runs the items one by one.
+    fn batch_contribution(
+        &self,
+        _model: &FocusDriveModel,
+        _items: &[Item],
+    ) -> Result<Option<BatchContribution>> {
+        Ok(None)
+    }
+    /// Whether the ranks of a data parallel run work on the same items, each computing its part
+    /// of every item ([`Task::contribution_part`]; GRPO: a share of a group's completions),
+    /// instead of each rank taking its own items. Default: no.
+    fn splits_items(&self) -> bool {
+        false
+    }
+    /// Rank `comm.rank()`'s part of `item` when [`Task::splits_items`]: over the ranks, the
+    /// parts' losses and logged values sum to what [`Task::contribution`] gives in one process
+    /// (the default, for tasks that do not split, is the whole item).
+    fn contribution_part(
+        &self,
+        model: &FocusDriveModel,
+        item: Item,
+        _comm: &dyn Collective,
+    ) -> Result<Contribution> {
+        self.contribution(model, item)
+    }
     /// An evaluation on held-out data (`limit` items, `None` = all); `Ok(None)` when the task
     /// has no evaluation set.
     fn evaluate(
@@ -409,7 +457,9 @@ pub fn fit<T: Task>(
 /// runs the same step on its own items — rank `r` takes items `r·batch_size..(r+1)·batch_size`
 /// of each micro-batch window of `batch_size × world_size` items of the shared epoch order —
 /// and the gradients, loss and log values are summed over ranks before the update, so `N`
-/// ranks of batch `b` take the steps one process of batch `N·b` takes. Rank 0's weights are
+/// ranks of batch `b` take the steps one process of batch `N·b` takes. A task that splits its
+/// items ([`Task::splits_items`], GRPO) instead gives every rank the same items and each rank
+/// computes its part of them, so `N` ranks take the steps of one process of the same batch. Rank 0's weights are
 /// broadcast before the first step; rank 0 alone writes `run.json`, the log, checkpoints and
 /// the exported model, and runs the evaluations; the others only read a checkpoint to resume.
 /// The world size is part of the run's identity: a resume with another one is refused.
@@ -430,8 +480,11 @@ pub fn fit_distributed<T: Task>(
     }
     let (world, rank) = (comm.world_size(), comm.rank());
     let lead = rank == 0;
-    let total = total_steps(run, task.len(), world)?;
-    let per_step = run.per_step() * world;
+    // Ranks that split every item share one window of items; otherwise each takes its own.
+    let splits = world > 1 && task.splits_items();
+    let windows = if splits { 1 } else { world };
+    let total = total_steps(run, task.len(), windows)?;
+    let per_step = run.per_step() * windows;
     let warmup_steps = match run.warmup {
         Warmup::Ratio(r) => (r * total as f64).ceil() as u64,
         Warmup::Steps(s) => s,
@@ -485,7 +538,8 @@ pub fn fit_distributed<T: Task>(
         let mut grads = Grads::new();
         let mut local = StepSums::default();
         for _ in 0..run.grad_accum {
-            let start = state.cursor as usize + rank * run.batch_size;
+            let shard = if splits { 0 } else { rank };
+            let start = state.cursor as usize + shard * run.batch_size;
             let items: Vec<Item> = order[start..start + run.batch_size]
                 .iter()
                 .map(|&index| Item {
@@ -495,31 +549,47 @@ pub fn fit_distributed<T: Task>(
                     seed: run.seed,
                 })
                 .collect();
-            let one = |item: &Item| -> Result<(Option<(GradStore, f64)>, Contribution)> {
-                let c = task.contribution(model, *item)?;
-                let grads = match &c.loss {
-                    Some(loss) => Some((loss.backward()?, f64::from(loss.to_scalar::<f32>()?))),
-                    None => None,
-                };
-                Ok((grads, c))
-            };
-            let results: Vec<_> = if parallel {
-                items.par_iter().map(one).collect()
+            let batched = if run.padded_batches && !splits {
+                task.batch_contribution(model, &items)?
             } else {
-                items.iter().map(one).collect()
+                None
             };
-            for result in results {
-                let (store, c) = result?;
-                if let Some((store, value)) = store {
-                    grads.add(&store, &param_refs, 1.0 / per_step as f64)?;
-                    local.loss += value / per_step as f64;
-                    local.included += 1;
-                }
-                for (k, v) in c.logged {
-                    *local.logged.entry(k.into()).or_default() += v / per_step as f64;
+            if let Some(batch) = batched {
+                let value = f64::from(batch.loss.to_scalar::<f32>()?);
+                grads.add(&batch.loss.backward()?, &param_refs, 1.0 / per_step as f64)?;
+                local.add(value, items.len(), batch.logged, per_step);
+            } else {
+                let one = |item: &Item| -> Result<(Option<(GradStore, f64)>, Contribution)> {
+                    let c = if splits {
+                        task.contribution_part(model, *item, comm)?
+                    } else {
+                        task.contribution(model, *item)?
+                    };
+                    let grads = match &c.loss {
+                        Some(loss) => Some((loss.backward()?, f64::from(loss.to_scalar::<f32>()?))),
+                        None => None,
+                    };
+                    Ok((grads, c))
+                };
+                // Ranks splitting an item exchange data inside it: their items run in order.
+                let results: Vec<_> = if parallel && !splits {
+                    items.par_iter().map(one).collect()
+                } else {
+                    items.iter().map(one).collect()
+                };
+                for result in results {
+                    let (store, c) = result?;
+                    let (value, included) = match store {
+                        Some((store, value)) => {
+                            grads.add(&store, &param_refs, 1.0 / per_step as f64)?;
+                            (value, 1)
+                        }
+                        None => (0.0, 0),
+                    };
+                    local.add(value, included, c.logged, per_step);
                 }
             }
-            state.cursor += (run.batch_size * world) as u64;
+            state.cursor += (run.batch_size * windows) as u64;
         }
         let StepSums {
             loss: loss_sum,
@@ -607,6 +677,26 @@ struct StepSums {
     loss: f64,
     included: usize,
     logged: BTreeMap<String, f64>,
+}
+
+impl StepSums {
+    /// Adds `included` items of loss `value` (summed) and their logged sums, each divided by
+    /// the step's item count.
+    fn add(
+        &mut self,
+        value: f64,
+        included: usize,
+        logged: Vec<(&'static str, f64)>,
+        per_step: usize,
+    ) {
+        if included > 0 {
+            self.loss += value / per_step as f64;
+            self.included += included;
+        }
+        for (k, v) in logged {
+            *self.logged.entry(k.into()).or_default() += v / per_step as f64;
+        }
+    }
 }
 
 /// [`StepSums`] as ranks exchange them, with which parameters (indices into the optimiser's

@@ -42,6 +42,10 @@ pub struct RunArgs {
     /// Micro-batches per optimiser step.
     #[arg(long)]
     pub(crate) grad_accum: Option<usize>,
+    /// Run each micro-batch as one right-padded forward (what a GPU wants) instead of one
+    /// forward per item; GRPO, whose group is one batch already, runs its scenes one by one.
+    #[arg(long)]
+    pub(crate) padded_batches: bool,
     /// Learning-rate warm-up as a fraction of all steps.
     #[arg(long, conflicts_with = "warmup_steps")]
     pub(crate) warmup_ratio: Option<f64>,
@@ -83,6 +87,7 @@ impl Default for RunArgs {
             steps: None,
             batch_size: None,
             grad_accum: None,
+            padded_batches: false,
             warmup_ratio: None,
             warmup_steps: None,
             decay: None,
@@ -140,6 +145,7 @@ impl RunArgs {
         if let Some(g) = self.grad_accum {
             preset.grad_accum = g;
         }
+        preset.padded_batches |= self.padded_batches;
         if let Some(r) = self.warmup_ratio {
             preset.warmup = Warmup::Ratio(r);
         }

@@ -1,5 +1,6 @@
 //! `focusdrive plan warmup|sft|grpo|predict|eval` run as a user runs them, on a small synthetic world:
-//! the commands chain, resume and refuse another run in the same folder.
+//! the commands chain (the warm-up in padded micro-batches of 2), resume and refuse another run in
+//! the same folder.
 
 use crate::common::{focusdrive, ok, read_json, s};
 
@@ -34,7 +35,8 @@ fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
         "--steps",
         "3",
         "--batch-size",
-        "1",
+        "2",
+        "--padded-batches",
         "--grad-accum",
         "1",
         "--warmup-steps",
@@ -46,6 +48,13 @@ fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
     ]));
     assert!(out.contains("trained 3 steps"), "{out}");
     assert!(warm.join("model/focusdrive.json").is_file());
+    // The micro-batches of 2 ran padded, and the run's identity says so.
+    let run = read_json(&warm.join("run.json"));
+    assert_eq!(
+        run["run"]["padded_batches"],
+        serde_json::json!(true),
+        "{run}"
+    );
     let sft = tmp.path().join("sft");
     let out = ok(&focusdrive(&[
         "plan",

@@ -31,7 +31,7 @@ pub use description::{ModelDescription, DESCRIPTION_FILE, DESCRIPTION_VERSION};
 pub use error::{ModelError, Result};
 
 use crate::gaze::{GazeAdapter, GazeAdapterConfig};
-use crate::padt::{FocusInput, FocusModel, FocusOutput, Variant};
+use crate::padt::{encode_images, FocusInput, FocusModel, FocusOutput, FocusPrompt, Variant};
 use crate::qwen3vl::checkpoint::{
     load_config, load_preprocessor, safetensors_files, set_created_file_mode,
 };
@@ -269,16 +269,34 @@ impl FocusDriveModel {
 
     /// Prefill of one sequence with its image: final hidden states and the prototypes.
     pub fn forward_one(&self, ids: &[u32], image: &ImageInput) -> Result<FocusOutput> {
+        self.forward_batch(&[(ids, image)])
+    }
+
+    /// Prefill of a batch of sequences, each with its own image, as one right-padded forward
+    /// (the images in one vision call): hidden states `(B, L, D)` with L the longest sequence
+    /// (rows past a sample's length are padding) and each sample's prototypes. Equal to
+    /// [`FocusDriveModel::forward_one`] per sample within float rounding.
+    pub fn forward_batch(&self, samples: &[(&[u32], &ImageInput)]) -> Result<FocusOutput> {
         let vlm = self.focus.vlm();
-        let vision = vlm.encode_images(&image.pixel_values, &[image.grid])?;
-        let positions = [vlm.rope_index(ids, &[image.grid])?];
-        let batch = [ids.to_vec()];
-        let rows = 0..vision.embeds.dim(0)?;
+        let prompts: Vec<FocusPrompt<'_>> = samples
+            .iter()
+            .map(|&(ids, image)| FocusPrompt {
+                ids,
+                pixel_values: &image.pixel_values,
+                grid: image.grid,
+            })
+            .collect();
+        let (vision, images) = encode_images(&self.focus, &prompts)?;
+        let positions = samples
+            .iter()
+            .map(|(ids, image)| vlm.rope_index(ids, &[image.grid]))
+            .collect::<std::result::Result<Vec<_>, _>>()?;
+        let batch: Vec<Vec<u32>> = samples.iter().map(|(ids, _)| ids.to_vec()).collect();
         Ok(self.focus.forward(
             &FocusInput {
                 input_ids: &batch,
                 vision: Some(&vision),
-                images: std::slice::from_ref(&rows),
+                images: &images,
                 positions: Some(&positions),
                 ..Default::default()
             },
@@ -286,17 +304,21 @@ impl FocusDriveModel {
         )?)
     }
 
-    /// Gaze logits `(1, H_g, W_g)` from the hidden state at `position` of a one-sample output
-    /// (paper eq. gaze-readout: `f_φ(P(I)·h_{t*})`).
+    /// Gaze logits `(1, H_g, W_g)` of sample `sample` of a forward output, from its hidden state
+    /// at `position` (paper eq. gaze-readout: `f_φ(P(I)·h_{t*})`).
     pub fn gaze_logits(
         &self,
         out: &FocusOutput,
+        sample: usize,
         position: usize,
         image: &ImageInput,
     ) -> Result<Tensor> {
         let adapter = self.gaze.as_ref().ok_or(ModelError::NoGazeAdapter)?;
-        let protos = out.prototypes.first().ok_or(ModelError::NoGazeAdapter)?;
-        let h = out.hidden.get(0)?.narrow(0, position, 1)?; // (1, D)
+        let protos = out
+            .prototypes
+            .get(sample)
+            .ok_or(ModelError::NoGazeAdapter)?;
+        let h = out.hidden.get(sample)?.narrow(0, position, 1)?; // (1, D)
         let z = self.focus.reference_scores(&h, protos)?; // (1, N)
         Ok(adapter.forward(&z, image.shape())?)
     }

@@ -129,7 +129,7 @@ pub(super) struct Prefilled {
 }
 
 /// The images of `prompts` through one vision call, and each prompt's rows of its embeddings.
-pub(super) fn encode_images(
+pub(crate) fn encode_images(
     model: &FocusModel,
     prompts: &[FocusPrompt<'_>],
 ) -> Result<(VisionOutput, Vec<Range<usize>>)> {

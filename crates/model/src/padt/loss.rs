@@ -57,8 +57,19 @@ impl LmTargets {
 }
 
 /// The PaDT SFT language-model loss (a scalar) of a forward output and its targets, one
-/// [`LmTargets`] per sample of the batch.
+/// [`LmTargets`] per sample of the batch: the mean of [`lm_losses`].
 pub fn lm_loss(model: &FocusModel, out: &FocusOutput, targets: &[LmTargets]) -> Result<Tensor> {
+    let b = targets.len();
+    Ok((Tensor::stack(&lm_losses(model, out, targets)?, 0)?.sum_all()? / b as f64)?)
+}
+
+/// Each sample's PaDT completion loss (a scalar per sample of the batch, in order), one
+/// [`LmTargets`] per sample.
+pub fn lm_losses(
+    model: &FocusModel,
+    out: &FocusOutput,
+    targets: &[LmTargets],
+) -> Result<Vec<Tensor>> {
     let (b, l, _) = out.hidden.dims3()?;
     if targets.len() != b {
         return Err(Qwen3VlError::Input(format!(
@@ -127,6 +138,5 @@ pub fn lm_loss(model: &FocusModel, out: &FocusOutput, targets: &[LmTargets]) -> 
         let picked = logp.gather(&Tensor::from_slice(&ids, (count, 1), dev)?, 1)?;
         per_sample.push((picked.sum_all()?.neg()? / (count as f64 + 1e-4))?);
     }
-    // 4. Mean over the batch.
-    Ok((Tensor::stack(&per_sample, 0)?.sum_all()? / b as f64)?)
+    Ok(per_sample)
 }

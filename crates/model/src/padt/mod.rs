@@ -31,9 +31,10 @@ mod model;
 mod projector;
 mod tokenizer;
 
+pub(crate) use decode::encode_images;
 pub use decode::{generate_mixed, generate_mixed_batch, FocusPrompt, MixedGeneration};
 pub use logprobs::{completion_logprobs, CompletionLogprobs, LogprobOptions};
-pub use loss::{lm_loss, LmTarget, LmTargets};
+pub use loss::{lm_loss, lm_losses, LmTarget, LmTargets};
 pub use model::{FocusInput, FocusModel, FocusOutput};
 pub use projector::VisualProjector;
 pub use tokenizer::ReferenceTokenizer;

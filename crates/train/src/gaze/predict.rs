@@ -23,7 +23,7 @@ pub fn predict(model: &FocusDriveModel, frame: &RgbImage, scene: &str) -> Result
     let mut ids = prompt_ids(model, &image, scene)?;
     ids.extend(scaffold_ids(model, &image)?);
     let out = model.forward_one(&ids, &image)?;
-    let logits = model.gaze_logits(&out, ids.len() - 1, &image)?;
+    let logits = model.gaze_logits(&out, 0, ids.len() - 1, &image)?;
     Ok(sigmoid(&logits.get(0)?)?.flatten_all()?.to_vec1::<f32>()?)
 }
 

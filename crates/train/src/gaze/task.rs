@@ -13,12 +13,12 @@ use super::data::{list_frames, load_example, GazeFrame, GazeSource};
 use super::eval::{evaluate, EvalReport};
 use super::example::encode_example;
 use crate::error::{Result, TrainError};
-use crate::fit::{Contribution, Evaluated, Item, Task};
+use crate::fit::{BatchContribution, Contribution, Evaluated, Item, Task};
 use crate::identity::files_identity;
 use crate::param::{decay_groups, Param, ParamGroup};
 use candle_core::Tensor;
 use focusdrive_model::gaze::{gaze_loss, KL_WEIGHT};
-use focusdrive_model::padt::lm_loss;
+use focusdrive_model::padt::{lm_loss, lm_losses};
 use focusdrive_model::FocusDriveModel;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -64,7 +64,39 @@ impl GazeSettings {
         let e = &enc.encoded;
         let out = model.forward_one(&e.ids, &e.image)?;
         let lm = lm_loss(&model.focus, &out, std::slice::from_ref(&e.targets))?;
-        let logits = model.gaze_logits(&out, enc.t_star, &e.image)?;
+        self.terms(model, &out, 0, enc, lm)
+    }
+
+    /// The losses of encoded frames run as one right-padded forward, in order.
+    pub fn batch_losses(
+        &self,
+        model: &FocusDriveModel,
+        encs: &[super::example::EncodedGaze],
+    ) -> Result<Vec<GazeLossTerms>> {
+        let samples: Vec<(&[u32], &focusdrive_model::model::ImageInput)> = encs
+            .iter()
+            .map(|g| (g.encoded.ids.as_slice(), &g.encoded.image))
+            .collect();
+        let out = model.forward_batch(&samples)?;
+        let targets: Vec<_> = encs.iter().map(|g| g.encoded.targets.clone()).collect();
+        let lms = lm_losses(&model.focus, &out, &targets)?;
+        encs.iter()
+            .zip(lms)
+            .enumerate()
+            .map(|(s, (enc, lm))| self.terms(model, &out, s, enc, lm))
+            .collect()
+    }
+
+    /// The loss terms of sample `sample` of a forward output whose completion loss is `lm`.
+    fn terms(
+        &self,
+        model: &FocusDriveModel,
+        out: &focusdrive_model::padt::FocusOutput,
+        sample: usize,
+        enc: &super::example::EncodedGaze,
+        lm: Tensor,
+    ) -> Result<GazeLossTerms> {
+        let logits = model.gaze_logits(out, sample, enc.t_star, &enc.encoded.image)?;
         let g = gaze_loss(&logits, &enc.gaze)?;
         let gaze = g.total(self.kl_weight)?;
         let total = (&lm + (gaze * self.gaze_weight)?)?;
@@ -142,6 +174,7 @@ impl GazeTask {
             decay: crate::Decay::Cosine,
             max_grad_norm: 1.0,
             seed: 0,
+            padded_batches: false,
         }
     }
 
@@ -177,6 +210,21 @@ impl GazeTask {
     pub fn frames(&self) -> &[GazeFrame] {
         &self.frames
     }
+
+    /// A training item loaded and encoded (its reference cell drawn from the item's stream).
+    fn encode_item(
+        &self,
+        model: &FocusDriveModel,
+        item: Item,
+    ) -> Result<super::example::EncodedGaze> {
+        let ex = load_example(
+            &self.frames[item.index],
+            &self.train,
+            self.frame_size,
+            self.gaze_size,
+        )?;
+        encode_example(model, &ex, &mut item.rng(), self.settings.robust_ce)
+    }
 }
 
 impl Task for GazeTask {
@@ -208,18 +256,33 @@ impl Task for GazeTask {
     }
 
     fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution> {
-        let ex = load_example(
-            &self.frames[item.index],
-            &self.train,
-            self.frame_size,
-            self.gaze_size,
-        )?;
-        let enc = encode_example(model, &ex, &mut item.rng(), self.settings.robust_ce)?;
-        let terms = self.settings.loss(model, &enc)?;
+        let terms = self.settings.loss(model, &self.encode_item(model, item)?)?;
         Ok(Contribution {
             loss: Some(terms.total),
             logged: vec![("lm", terms.lm), ("bce", terms.bce), ("kl", terms.kl)],
         })
+    }
+
+    fn batch_contribution(
+        &self,
+        model: &FocusDriveModel,
+        items: &[Item],
+    ) -> Result<Option<BatchContribution>> {
+        let encs = items
+            .iter()
+            .map(|&item| self.encode_item(model, item))
+            .collect::<Result<Vec<_>>>()?;
+        let terms = self.settings.batch_losses(model, &encs)?;
+        let totals: Vec<Tensor> = terms.iter().map(|t| t.total.clone()).collect();
+        let sum = |f: fn(&GazeLossTerms) -> f64| terms.iter().map(f).sum::<f64>();
+        Ok(Some(BatchContribution {
+            loss: Tensor::stack(&totals, 0)?.sum_all()?,
+            logged: vec![
+                ("lm", sum(|t| t.lm)),
+                ("bce", sum(|t| t.bce)),
+                ("kl", sum(|t| t.kl)),
+            ],
+        }))
     }
 
     fn evaluate(

@@ -20,6 +20,11 @@
 //!    computes them (`logits / temperature`); the gradient equals TRL's
 //!    `exp(logp − logp.detach())·A` form, whose value is `−A + β·k3` instead.
 //!
+//! Data parallel (the paper: one completion per GPU): every rank works on the same scene and
+//! samples, scores and trains on its share of the G rows ([`rank_rows`]); the rewards are gathered
+//! for the advantages, and the ranks' loss parts and gradients sum to the group's — the step of
+//! one process, up to float rounding.
+//!
 //! The reference policy is the SFT model loaded frozen (no gradients, no optimiser state).
 //! Optimiser (the command's defaults): AdamW lr 1e-5, no weight decay, clip 1.0, 4000 steps,
 //! no warm-up, linear decay (the Trainer's and TRL's default scheduler; the paper names none).
@@ -30,6 +35,7 @@ use super::encode::plan_prompt;
 use super::eval::{poses, scorers};
 use super::predict::{DecodeSettings, ParseOutcome, PlanPrediction};
 use super::task::PlanEvalSet;
+use crate::dist::{Collective, DistError, Solo};
 use crate::error::{Result, TrainError};
 use crate::fit::{Contribution, Evaluated, Item, Task};
 use crate::identity::files_identity;
@@ -217,28 +223,79 @@ pub fn group_logprobs(
     Ok(rows)
 }
 
-/// The GRPO loss of one group (module doc, step 4) and its mean k3 per token: `policy` and
-/// `reference` are per-token log-probability tensors `(|Y_i|,)`, `advantages` fixed.
+/// The GRPO loss (module doc, step 4) of rows of a group of `group` completions holding
+/// `group_tokens` tokens in all, and their part of the group's mean k3 per token: `policy` and
+/// `reference` are per-token log-probability tensors `(|Y_i|,)`, `advantages` fixed. Given every
+/// row of the group this is the group's loss and mean k3; given a rank's share of the rows
+/// (a group spread over ranks), the parts sum over the ranks to them.
 pub fn group_loss(
     policy: &[Tensor],
     reference: &[Tensor],
     advantages: &[f64],
     beta: f64,
+    group: usize,
+    group_tokens: usize,
 ) -> Result<(Tensor, f64)> {
-    let g = policy.len();
-    let mut per_seq = Vec::with_capacity(g);
-    let (mut kl_sum, mut tokens) = (0.0, 0usize);
+    let mut per_seq = Vec::with_capacity(policy.len());
+    let mut kl_sum = 0.0;
     for ((lp, lr), a) in policy.iter().zip(reference).zip(advantages) {
         let n = lp.dim(0)?;
         let delta = (lr.detach() - lp)?;
         let k3 = ((delta.exp()? - &delta)? - 1.0)?;
         kl_sum += f64::from(k3.sum_all()?.to_scalar::<f32>()?);
-        tokens += n;
         let per_token = ((lp * -*a)? + (k3 * beta)?)?;
         per_seq.push((per_token.sum_all()? / n as f64)?);
     }
-    let loss = (Tensor::stack(&per_seq, 0)?.sum_all()? / g as f64)?;
-    Ok((loss, kl_sum / tokens.max(1) as f64))
+    let loss = (Tensor::stack(&per_seq, 0)?.sum_all()? / group as f64)?;
+    Ok((loss, kl_sum / group_tokens.max(1) as f64))
+}
+
+/// The rows of a group of `group` completions that rank `rank` of `world` samples and scores:
+/// a contiguous share, sizes differing by at most one (the paper: one completion per GPU).
+pub fn rank_rows(group: usize, world: usize, rank: usize) -> std::ops::Range<usize> {
+    group * rank / world..group * (rank + 1) / world
+}
+
+/// What the ranks sharing a group tell each other of a sampled row.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+struct RowSummary {
+    /// The reward's IEEE bits (exact, NaN-safe).
+    reward: u64,
+    /// Generated tokens.
+    tokens: usize,
+    /// Whether it parsed.
+    parsed: bool,
+    /// Whether it has a focus.
+    focus: bool,
+}
+
+impl RowSummary {
+    fn of(sample: &Sample) -> Self {
+        Self {
+            reward: sample.reward.to_bits(),
+            tokens: sample.ids.len(),
+            parsed: !matches!(sample.prediction.outcome, ParseOutcome::Unparseable { .. }),
+            focus: sample.prediction.has_focus(),
+        }
+    }
+}
+
+/// Every row of the group from each rank's share, in row order (rank order).
+fn gather_rows(comm: &dyn Collective, mine: &[RowSummary]) -> Result<Vec<RowSummary>> {
+    // Plain integers and booleans: serialising cannot fail.
+    let bytes = serde_json::to_vec(mine).unwrap_or_default();
+    let mut rows = Vec::new();
+    for (peer, theirs) in comm.all_gather_bytes(&bytes)?.iter().enumerate() {
+        let part: Vec<RowSummary> =
+            serde_json::from_slice(theirs).map_err(|e| DistError::Mismatch {
+                rank: comm.rank(),
+                op: "grpo group",
+                peer,
+                detail: format!("sent rows that do not parse: {e}"),
+            })?;
+        rows.extend(part);
+    }
+    Ok(rows)
 }
 
 /// What a GRPO run evaluates: greedy PDMS on a fixed set of training scenes (before vs after is
@@ -292,6 +349,7 @@ impl GrpoTask {
             decay: crate::Decay::Linear,
             max_grad_norm: 1.0,
             seed: 0,
+            padded_batches: false,
         }
     }
 
@@ -329,13 +387,16 @@ impl GrpoTask {
         })
     }
 
-    /// Samples the group of scene `i` at step `step` of a run seeded `seed`, with rewards.
+    /// Samples rows `rows` of the group of scene `i` at step `step` of a run seeded `seed`
+    /// (`0..G` for the whole group), with rewards; a row samples the same whichever rows are
+    /// drawn with it, up to float rounding (it draws from its own stream).
     pub fn sample_group(
         &self,
         model: &FocusDriveModel,
         i: usize,
         step: u64,
         seed: u64,
+        rows: std::ops::Range<usize>,
     ) -> Result<(Vec<u32>, ImageInput, Vec<Sample>)> {
         let s = &self.settings;
         let image = self.train.image(model, i)?;
@@ -351,18 +412,22 @@ impl GrpoTask {
             max_new_tokens: s.max_new_tokens,
             stop_tokens: stops.clone(),
         };
-        let seeds: Vec<u64> = (0..s.group)
+        let seeds: Vec<u64> = rows
+            .clone()
             .map(|row| row_seed(seed, step, i as u64, row as u64))
             .collect();
+        if seeds.is_empty() {
+            return Ok((prompt, image, Vec::new()));
+        }
         let prompts = Prompts::Shared {
             prompt: FocusPrompt {
                 ids: &prompt,
                 pixel_values: &image.pixel_values,
                 grid: image.grid,
             },
-            rows: s.group,
+            rows: seeds.len(),
         };
-        let mut samples = Vec::with_capacity(s.group);
+        let mut samples = Vec::with_capacity(seeds.len());
         for out in generate_mixed_batch(&model.focus, &prompts, &params, &seeds)? {
             let generated: Vec<u32> = out.tokens.iter().map(|t| t.id).collect();
             let ids = up_to_stop(&generated, &stops).to_vec();
@@ -425,31 +490,59 @@ impl Task for GrpoTask {
     }
 
     fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution> {
+        self.contribution_part(model, item, &Solo)
+    }
+
+    /// The group is spread over the ranks of a data parallel run (the paper: one completion per
+    /// GPU): each samples and scores its rows ([`rank_rows`]), the rewards are gathered for the
+    /// advantages, and each computes its rows' part of the loss.
+    fn splits_items(&self) -> bool {
+        true
+    }
+
+    fn contribution_part(
+        &self,
+        model: &FocusDriveModel,
+        item: Item,
+        comm: &dyn Collective,
+    ) -> Result<Contribution> {
         let s = &self.settings;
+        let rows = rank_rows(s.group, comm.world_size(), comm.rank());
         let (prompt, image, samples) =
-            self.sample_group(model, item.index, item.step, item.seed)?;
-        let rewards: Vec<f64> = samples.iter().map(|x| x.reward).collect();
+            self.sample_group(model, item.index, item.step, item.seed, rows.clone())?;
+        let group = gather_rows(
+            comm,
+            &samples.iter().map(RowSummary::of).collect::<Vec<_>>(),
+        )?;
+        let rewards: Vec<f64> = group.iter().map(|r| f64::from_bits(r.reward)).collect();
         let (mean, std, adv) = advantages(&rewards, s.advantage_eps);
-        let g = samples.len() as f64;
-        let parsed = samples
-            .iter()
-            .filter(|x| !matches!(x.prediction.outcome, ParseOutcome::Unparseable { .. }))
-            .count() as f64;
-        let focus = samples.iter().filter(|x| x.prediction.has_focus()).count() as f64;
-        let length = samples.iter().map(|x| x.ids.len()).sum::<usize>() as f64 / g;
-        let mut logged = vec![
+        let g = group.len() as f64;
+        let count = |f: fn(&RowSummary) -> bool| group.iter().filter(|r| f(r)).count() as f64;
+        let group_tokens: usize = group.iter().map(|r| r.tokens).sum();
+        // The group's statistics are the same on every rank: rank 0 alone logs them, so that
+        // their sum over the ranks is the group's.
+        let share = if comm.rank() == 0 { 1.0 } else { 0.0 };
+        let skipped = std.is_nan() || std < s.min_reward_std;
+        let mut logged: Vec<(&'static str, f64)> = [
             ("reward", mean),
             ("reward_std", std),
-            ("parse_rate", parsed / g),
-            ("focus_rate", focus / g),
-            ("completion_tokens", length),
-        ];
-        if std.is_nan() || std < s.min_reward_std {
-            logged.push(("skipped", 1.0));
+            ("parse_rate", count(|r| r.parsed) / g),
+            ("focus_rate", count(|r| r.focus) / g),
+            ("completion_tokens", group_tokens as f64 / g),
+            ("skipped", if skipped { 1.0 } else { 0.0 }),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k, v * share))
+        .collect();
+        if skipped {
             return Ok(Contribution { loss: None, logged });
         }
-        logged.push(("skipped", 0.0));
         let completions: Vec<Vec<u32>> = samples.into_iter().map(|x| x.ids).collect();
+        if completions.is_empty() {
+            // More ranks than completions: this rank has no row of the group.
+            logged.push(("kl", 0.0));
+            return Ok(Contribution { loss: None, logged });
+        }
         let policy = group_logprobs(model, &prompt, &image, &completions, s.temperature, true)?;
         let reference = group_logprobs(
             &self.reference,
@@ -459,7 +552,14 @@ impl Task for GrpoTask {
             s.temperature,
             false,
         )?;
-        let (loss, kl) = group_loss(&policy, &reference, &adv, s.beta)?;
+        let (loss, kl) = group_loss(
+            &policy,
+            &reference,
+            &adv[rows],
+            s.beta,
+            group.len(),
+            group_tokens,
+        )?;
         logged.push(("kl", kl));
         Ok(Contribution {
             loss: Some(loss),
@@ -525,6 +625,16 @@ impl Task for GrpoTask {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_group_is_shared_out_in_contiguous_rows_differing_by_at_most_one() {
+        let shares = |g, w| (0..w).map(|r| rank_rows(g, w, r)).collect::<Vec<_>>();
+        assert_eq!(shares(16, 16)[5], 5..6);
+        assert_eq!(shares(4, 1), vec![0..4]);
+        assert_eq!(shares(4, 3), vec![0..1, 1..2, 2..4]);
+        // More ranks than rows: some ranks have none.
+        assert_eq!(shares(2, 4), vec![0..0, 0..1, 1..1, 1..2]);
+    }
 
     #[test]
     fn advantages_use_the_unbiased_std() {

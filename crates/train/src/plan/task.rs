@@ -18,12 +18,13 @@ use super::encode::{focus_cells, plan_completion, plan_prompt, warmup_texts};
 use super::eval::{evaluate_plans, PlanEval};
 use super::predict::DecodeSettings;
 use crate::error::{Result, TrainError};
-use crate::fit::{Contribution, Evaluated, Item, Task};
+use crate::fit::{BatchContribution, Contribution, Evaluated, Item, Task};
 use crate::identity::files_identity;
 use crate::param::{model_groups, ParamGroup};
+use candle_core::Tensor;
 use focusdrive_format::Variant;
-use focusdrive_model::model::Encoded;
-use focusdrive_model::padt::lm_loss;
+use focusdrive_model::model::{Encoded, ImageInput};
+use focusdrive_model::padt::{lm_loss, lm_losses, LmTargets};
 use focusdrive_model::FocusDriveModel;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -116,6 +117,7 @@ impl PlanTask {
             decay: crate::Decay::Cosine,
             max_grad_norm: 1.0,
             seed: 0,
+            padded_batches: false,
         }
     }
 
@@ -195,6 +197,13 @@ impl PlanTask {
         Ok(Some(enc))
     }
 
+    /// The encoded sample of a training item.
+    fn encode_item(&self, model: &FocusDriveModel, item: Item) -> Result<Encoded> {
+        let i = self.items[item.index];
+        self.encode(model, &self.train, i)?
+            .ok_or_else(|| TrainError::Data(format!("sample {i} is not a {} item", self.name())))
+    }
+
     /// The completion loss of one encoded sample.
     fn loss(&self, model: &FocusDriveModel, enc: &Encoded) -> Result<candle_core::Tensor> {
         let out = model.forward_one(&enc.ids, &enc.image)?;
@@ -225,15 +234,35 @@ impl Task for PlanTask {
     }
 
     fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution> {
-        let i = self.items[item.index];
-        let enc = self
-            .encode(model, &self.train, i)?
-            .ok_or_else(|| TrainError::Data(format!("sample {i} is not a {} item", self.name())))?;
+        let enc = self.encode_item(model, item)?;
         let loss = self.loss(model, &enc)?;
         Ok(Contribution {
             loss: Some(loss),
             logged: vec![("tokens", enc.targets.targets.len() as f64)],
         })
+    }
+
+    fn batch_contribution(
+        &self,
+        model: &FocusDriveModel,
+        items: &[Item],
+    ) -> Result<Option<BatchContribution>> {
+        let encoded = items
+            .iter()
+            .map(|&item| self.encode_item(model, item))
+            .collect::<Result<Vec<_>>>()?;
+        let samples: Vec<(&[u32], &ImageInput)> = encoded
+            .iter()
+            .map(|e| (e.ids.as_slice(), &e.image))
+            .collect();
+        let out = model.forward_batch(&samples)?;
+        let targets: Vec<LmTargets> = encoded.iter().map(|e| e.targets.clone()).collect();
+        let losses = lm_losses(&model.focus, &out, &targets)?;
+        let tokens: usize = targets.iter().map(|t| t.targets.len()).sum();
+        Ok(Some(BatchContribution {
+            loss: Tensor::stack(&losses, 0)?.sum_all()?,
+            logged: vec![("tokens", tokens as f64)],
+        }))
     }
 
     fn evaluate(

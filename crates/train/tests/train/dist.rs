@@ -17,7 +17,7 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-const TIMEOUT: Duration = Duration::from_secs(60);
+pub(crate) const TIMEOUT: Duration = Duration::from_secs(60);
 
 /// A free loopback port (bound, read, released).
 fn free_port() -> u16 {
@@ -40,7 +40,7 @@ fn env(rank: usize, world_size: usize, port: u16) -> LaunchEnv {
 
 /// Runs `work(rank, group)` on `world` threads joined in one TCP group; the results in rank
 /// order.
-fn on_ranks<R: Send>(
+pub(crate) fn on_ranks<R: Send>(
     world: usize,
     timeout: Duration,
     work: impl Fn(usize, TcpGroup) -> R + Sync,

@@ -6,11 +6,12 @@ use candle_core::Device;
 use focusdrive_format::Variant;
 use focusdrive_model::model::LoadOptions;
 use focusdrive_model::FocusDriveModel;
+use focusdrive_train::dist::{Collective, Solo};
 use focusdrive_train::plan::{
     evaluate_plans, DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind,
     LmSettings, PlanSet, PlanTask,
 };
-use focusdrive_train::{fit, Bookkeeping, FitSummary, RunConfig, Warmup};
+use focusdrive_train::{fit, fit_distributed, Bookkeeping, FitSummary, RunConfig, Warmup};
 use std::path::{Path, PathBuf};
 
 /// A FocusDrive SFT planner of `steps` steps on the world's training scenes: `out/model`.
@@ -43,6 +44,18 @@ fn grpo(
     steps: u64,
     settings: &GrpoSettings,
 ) -> FitSummary<GrpoReport> {
+    grpo_on(r, sft_dir, out, steps, settings, &Solo)
+}
+
+/// [`grpo`] on one rank of a data parallel group.
+fn grpo_on(
+    r: &Run,
+    sft_dir: &Path,
+    out: &Path,
+    steps: u64,
+    settings: &GrpoSettings,
+    comm: &dyn Collective,
+) -> FitSummary<GrpoReport> {
     let set = PlanSet::read(&r.root, "navtrain").unwrap();
     let policy = FocusDriveModel::load(
         sft_dir,
@@ -74,7 +87,78 @@ fn grpo(
         save_every: 2,
         ..Bookkeeping::new(out)
     };
-    fit(&policy, &task, &run, &book, |_| {}).unwrap()
+    fit_distributed(&policy, &task, &run, &book, comm, |_| {}).unwrap()
+}
+
+/// A group of G = 4 spread over 2 ranks (2 completions each, the paper's one-per-GPU
+/// arrangement in small) takes the steps of one process sampling the whole group: every row
+/// draws from its own stream, so the same completions and rewards (the group statistics equal
+/// exactly), and the ranks' loss parts and gradients sum to the group's (within float rounding:
+/// the rows are decoded and scored in batches of 2 instead of 4). The planner and temperature of
+/// [`grpo_raises_the_reward_of_its_scene`], so that completions parse and rewards vary.
+#[test]
+fn a_group_spread_over_two_ranks_takes_the_steps_of_one_process() {
+    let r = tiny_world(1);
+    let dir = r.root.parent().unwrap().to_path_buf();
+    let sft_dir = sft(&r, &dir.join("sft"), 120);
+    let settings = GrpoSettings {
+        group: 4,
+        temperature: 0.2,
+        max_new_tokens: 192,
+        lr: 1e-4,
+        min_reward_std: 0.0,
+        ..GrpoSettings::default()
+    };
+    let solo = grpo(&r, &sft_dir, &dir.join("solo"), 3, &settings);
+    let ranks = crate::dist::on_ranks(2, crate::dist::TIMEOUT, |_, group| {
+        grpo_on(&r, &sft_dir, &dir.join("dp"), 3, &settings, &group)
+    });
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1e-12);
+    let h = &solo.history;
+    assert!(
+        h.iter().any(|e| e.extra["reward_std"] > 0.0) && h.last().unwrap().extra["kl"] > 0.0,
+        "the rewards should vary and the policy move off the reference: {h:?}"
+    );
+    for rank in &ranks {
+        assert_eq!(rank.history.len(), solo.history.len());
+        for (x, y) in rank.history.iter().zip(&solo.history) {
+            for key in [
+                "reward",
+                "reward_std",
+                "parse_rate",
+                "focus_rate",
+                "completion_tokens",
+                "skipped",
+            ] {
+                assert_eq!(x.extra[key], y.extra[key], "step {}: {key}", x.step);
+            }
+            assert!(
+                rel(x.loss, y.loss) < 1e-5,
+                "step {}: loss {} vs {}",
+                x.step,
+                x.loss,
+                y.loss
+            );
+            assert!(
+                rel(x.extra["kl"], y.extra["kl"]) < 1e-4,
+                "step {}: kl",
+                x.step
+            );
+            assert!(
+                rel(x.grad_norm, y.grad_norm) < 1e-5,
+                "step {}: grad norm",
+                x.step
+            );
+        }
+    }
+    let load = |p: &Path| {
+        candle_core::safetensors::load(p.join("model/model.safetensors"), &Device::Cpu).unwrap()
+    };
+    let (a, b) = (load(&dir.join("solo")), load(&dir.join("dp")));
+    for (name, t) in &a {
+        let d = crate::common::max_abs_diff(t, &b[name]);
+        assert!(d < 1e-4, "{name}: weights differ by {d}");
+    }
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! Integration tests of focusdrive-train: golden AdamW, gradients, checkpoints and resume, the
-//! gaze task, data parallel training over the TCP group, the planning tasks and their losses against PyTorch.
+//! gaze task, padded micro-batches, data parallel training over the TCP group, the planning tasks and
+//! their losses against PyTorch.
 
+mod batches;
 mod checkpoint;
 mod common;
 mod dist;

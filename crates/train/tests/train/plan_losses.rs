@@ -249,7 +249,8 @@ fn grpo_loss_and_gradients_match_pytorch() {
         let off = max_abs_diff(r, want_r);
         assert!(off < 1e-4, "row {i} reference log-probs off by {off}");
     }
-    let (loss, kl) = group_loss(&lp, &lr, &adv, beta).unwrap();
+    let tokens = lp.iter().map(|t| t.dim(0).unwrap()).sum();
+    let (loss, kl) = group_loss(&lp, &lr, &adv, beta, lp.len(), tokens).unwrap();
     let value = f64::from(loss.to_scalar::<f32>().unwrap());
     let want = c["grpo"]["loss"].as_f64().unwrap();
     assert!(rel(value, want) < 1e-5, "grpo loss {value} vs torch {want}");
