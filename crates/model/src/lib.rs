@@ -19,7 +19,9 @@
 //!   and teacher-forced log-probabilities of completions ([`padt::FocusModel`]).
 //!
 //! The one model type of every task ([`model`]): [`FocusDriveModel`] = Qwen3-VL + references
-//! (+ gaze adapter) with its [`model::Codec`], loaded trainable or frozen, exported and described.
+//! (+ gaze adapter) with its [`model::Codec`], loaded trainable or frozen, exported and described;
+//! it computes in f32 or, over its f32 parameters, in bf16
+//! ([`FocusDriveModel::with_compute_dtype`]: mixed precision with f32 master weights).
 //!
 //! Gaze readout ([`gaze`]): [`gaze::GazeAdapter`] decodes reference scores `z = P(I)·h` into
 //! a 256×256 gaze map (paper App. A.2.1); [`gaze::gaze_loss`] is its BCE + KL loss.

@@ -6,14 +6,16 @@
 //! W3DA-layout root, and writes the example, the Rust loss terms and a few gradient norms to
 //! `DIR/step.safetensors` + `DIR/step.json`; then times `loss` + `backward` over N steps
 //! (median, ms). `tools/bench/gaze_step.py` recomputes the same step in transformers and
-//! compares. What it is not: a training run (no optimiser step; every step sees the same
-//! weights).
+//! compares. With `--bf16` the model computes in bf16 over its f32 weights
+//! (`FocusDriveModel::with_compute_dtype`; the dump is then that step's, to set beside the f32
+//! one). What it is not: a training run (no optimiser step; every step sees the same weights).
 //!
 //! Run (from the repository root):
 //! ```text
 //! target/release/focusdrive world generate --scenes 10 --out /tmp/world
 //! RAYON_NUM_THREADS=1 cargo run --release -p focusdrive-train --example gaze_step -- \
-//!     --data /tmp/world/w3da --out /tmp/gaze-step [--frame 512x288] [--steps 10] [--seed 0]
+//!     --data /tmp/world/w3da --out /tmp/gaze-step [--frame 512x288] [--steps 10] [--seed 0] \
+//!     [--bf16]
 //! ```
 
 use candle_core::{DType, Device, Tensor};
@@ -52,16 +54,22 @@ struct Args {
     frame: [u32; 2],
     steps: usize,
     seed: u64,
+    compute: DType,
 }
 
 const USAGE: &str =
-    "usage: gaze_step --data W3DA_ROOT --out DIR [--frame WxH] [--steps N] [--seed S]";
+    "usage: gaze_step --data W3DA_ROOT --out DIR [--frame WxH] [--steps N] [--seed S] [--bf16]";
 
 fn parse_args() -> Result<Args, Error> {
     let mut it = std::env::args().skip(1);
     let (mut data, mut out) = (None, None);
     let (mut frame, mut steps, mut seed) = ([512, 288], 10, 0);
+    let mut compute = DType::F32;
     while let Some(flag) = it.next() {
+        if flag == "--bf16" {
+            compute = DType::BF16;
+            continue;
+        }
         let value = it
             .next()
             .ok_or_else(|| format!("{flag}: missing value; {USAGE}"))?;
@@ -100,6 +108,7 @@ fn parse_args() -> Result<Args, Error> {
         frame,
         steps,
         seed,
+        compute,
     })
 }
 
@@ -148,6 +157,7 @@ fn main() -> Result<(), Error> {
         .ok_or("the gaze model has no `vis_norm.weight`")?;
     ln.set(&ln.ones_like()?)?;
     model.export(&a.out.join("gaze_model"))?;
+    let model = model.with_compute_dtype(a.compute)?;
     // 2. The first training frame, encoded.
     let [gh, gw] = GazeAdapterConfig::default().out_size;
     let ex = load_example(first, &source, Some((a.frame[0], a.frame[1])), (gw, gh))?;
@@ -182,9 +192,10 @@ fn main() -> Result<(), Error> {
     let median = sorted[sorted.len() / 2];
     let threads = candle_core::utils::get_num_threads();
     println!(
-        "rust: loss+backward median {median:.1} ms over {} steps ({threads} threads); \
-         lm {:.6} bce {:.6} kl {:.6} total {:.6}",
+        "rust: loss+backward median {median:.1} ms over {} steps ({threads} threads, {:?} \
+         compute); lm {:.6} bce {:.6} kl {:.6} total {:.6}",
         a.steps,
+        a.compute,
         terms.lm,
         terms.bce,
         terms.kl,
@@ -224,6 +235,7 @@ fn main() -> Result<(), Error> {
         },
         "grad_norms": grad_norms,
         "threads": threads,
+        "compute_dtype": format!("{:?}", a.compute),
         "step_ms": ms,
         "median_ms": median,
     });

@@ -4,6 +4,11 @@
 //! five-convolution readout of paper App. A.2.1 (design and shape table in the [module
 //! doc](super)). What it is not: the sigmoid or the loss ([`super::loss`]), nor the score
 //! computation `z = P(I)·h` (the caller matches the hidden state against the prototypes).
+//!
+//! Precision: the adapter computes in f32 whatever the model's compute dtype — its parameters
+//! are f32 and its input is cast to f32 first (a bf16 forward's scores arrive in bf16, and
+//! leave their gradient in bf16) — so under mixed precision it is an f32 island (candle's bf16
+//! conv2d does not run on CPU; the adapter is ~28 k parameters, so bf16 would save nothing).
 
 use super::im2col::im2col3;
 use super::interp::resize_bilinear;
@@ -136,8 +141,8 @@ pub struct GazeAdapter {
 }
 
 impl GazeAdapter {
-    /// Parameters under `vb` (the integrator roots it at `gaze_adapter`), always f32 (bf16
-    /// conv2d does not run on CPU). Errors on a zero channel count or output size.
+    /// Parameters under `vb` (the integrator roots it at `gaze_adapter`), always f32 (module
+    /// doc). Errors on a zero channel count or output size.
     pub fn new(cfg: &GazeAdapterConfig, vb: VarBuilder) -> Result<Self> {
         let [h, w] = cfg.out_size;
         if cfg.channels == 0 || h == 0 || w == 0 {
@@ -162,7 +167,7 @@ impl GazeAdapter {
         })
     }
 
-    /// z `(B, N)` raw reference scores (any float dtype; computed in f32), grid `(Hp, Wp)`
+    /// z `(B, N)` raw reference scores (any float dtype; cast to f32), grid `(Hp, Wp)`
     /// with `Hp·Wp = N` in row-major cell order → logits `(B, H, W)` (pre-sigmoid).
     pub fn forward(&self, z: &Tensor, grid: (usize, usize)) -> Result<Tensor> {
         let (hp, wp) = grid;

@@ -85,6 +85,15 @@ pub enum ModelError {
         /// What was attempted.
         what: &'static str,
     },
+    /// A compute dtype mixed-precision training does not support.
+    #[error(
+        "compute dtype {dtype:?} is not supported: use f32 or bf16 (f16 would need loss scaling, \
+         which bf16, with f32's exponent range, does not)"
+    )]
+    ComputeDtype {
+        /// The dtype asked for.
+        dtype: candle_core::DType,
+    },
     /// The model has no gaze adapter, but a gaze readout was asked for.
     #[error("the model has no gaze adapter (its focusdrive.json has no `gaze_adapter`); train one with `gaze train`")]
     NoGazeAdapter,

@@ -11,6 +11,8 @@
 //! reference policy of GRPO). It exports a directory that transformers loads as Qwen3-VL
 //! (unknown head tensors aside) and we load as FocusDrive, and describes itself
 //! ([`ModelSummary`]). Its [`Codec`] turns images and texts into ids, targets and cells.
+//! It computes in f32, or in bf16 over its f32 parameters
+//! ([`FocusDriveModel::with_compute_dtype`], mixed precision with f32 master weights).
 //! What it is not: a task — losses, data and evaluation live in `focusdrive-train`.
 //!
 //! A model directory:
@@ -69,7 +71,8 @@ pub struct LoadOptions {
     pub description: Option<ModelDescription>,
     /// Seed of the fresh heads' draws.
     pub seed: u64,
-    /// Where the parameters live (f32).
+    /// Where the parameters live (f32; [`FocusDriveModel::with_compute_dtype`] may make the
+    /// forward compute in bf16 over them).
     pub device: Device,
 }
 
@@ -251,6 +254,41 @@ impl FocusDriveModel {
     /// Where the model runs.
     pub fn device(&self) -> &Device {
         self.focus.vlm().device()
+    }
+
+    /// The dtype the forward computes in (f32 unless [`FocusDriveModel::with_compute_dtype`]
+    /// set bf16); the parameters are f32 either way.
+    pub fn compute_dtype(&self) -> DType {
+        self.focus.vlm().dtype()
+    }
+
+    /// The model computing in `dtype`: [`DType::F32`] (the default) or [`DType::BF16`]
+    /// (mixed precision as DeepSpeed's bf16 mode, the setting of PaDT's and the paper's runs:
+    /// `../shared/spec/qwen3vl-padt.md` §6.5).
+    ///
+    /// With bf16 the parameters stay the f32 [`Var`]s of [`FocusDriveModel::params`] — the
+    /// master weights, which the optimiser updates and [`FocusDriveModel::export`] writes as
+    /// today — and the forward casts each one to bf16 where it meets an activation, so
+    /// activations flow in bf16 and every gradient arrives back on its variable in f32. The f32
+    /// islands of a bf16 forward are transformers': the RMSNorm / LayerNorm statistics, the
+    /// attention softmax, the vision rope, the loss's logits and log-softmax; the gaze adapter
+    /// runs in f32 on its f32 weights (its input scores are cast up).
+    ///
+    /// No loss scaling is needed (nor done): bf16 has f32's 8-bit exponent, so a gradient f32
+    /// can hold (down to ~1e-38) does not underflow in bf16; only the mantissa is shorter
+    /// (8 bits, ~0.4 % relative rounding). f16's 5-bit exponent flushes gradients below
+    /// ~6e-8 to zero, which is why f16 training scales the loss — and why f16 is refused
+    /// here ([`ModelError::ComputeDtype`]).
+    ///
+    /// A run setting, not part of the model: it is not written to `focusdrive.json`. CPU
+    /// runs stay f32 (candle's bf16 CPU kernels are slower than its f32 ones); bf16 is meant
+    /// for GPUs. A frozen model (the GRPO reference) may compute in bf16 too.
+    pub fn with_compute_dtype(mut self, dtype: DType) -> Result<Self> {
+        if !matches!(dtype, DType::F32 | DType::BF16) {
+            return Err(ModelError::ComputeDtype { dtype });
+        }
+        self.focus = self.focus.with_compute_dtype(dtype)?;
+        Ok(self)
     }
 
     /// Every trainable parameter by its checkpoint name, sorted (empty when frozen).

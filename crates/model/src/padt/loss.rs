@@ -6,12 +6,14 @@
 //! in PaDT and contribute nothing, so each sample is scored on its local columns only), with
 //! the robust CE (`use_sft_vp_mask`): at a reference target, the object's other valid
 //! patches are set to −inf before the softmax.
+//! The logits, the log-softmax and the loss are f32 whatever the compute dtype (the logits of a
+//! bf16 forward are cast up first).
 //! What it is not: PaDT's box/score/mask decoder losses (spec §6.6 step 6).
 
 use super::model::{FocusModel, FocusOutput};
 use crate::qwen3vl::generate::log_softmax;
 use crate::qwen3vl::{Qwen3VlError, Result};
-use candle_core::Tensor;
+use candle_core::{DType, Tensor};
 
 /// One supervised completion token.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -109,7 +111,7 @@ pub fn lm_loss(model: &FocusModel, out: &FocusOutput, targets: &[LmTargets]) -> 
         let count = t.targets.len();
         if count == 0 {
             // Σ over nothing / (0 + 1e-4) = 0, as PaDT.
-            per_sample.push(out.hidden.zeros_like()?.sum_all()?);
+            per_sample.push(out.hidden.zeros_like()?.sum_all()?.to_dtype(DType::F32)?);
             continue;
         }
         let dev = out.hidden.device();
@@ -120,9 +122,10 @@ pub fn lm_loss(model: &FocusModel, out: &FocusOutput, targets: &[LmTargets]) -> 
             .hidden
             .get(s)?
             .index_select(&Tensor::from_slice(&pos, count, dev)?, 0)?;
-        let logits = model.local_logits(&h, protos)?;
-        let mask = Tensor::from_vec(mask, (count, width), dev)?.to_dtype(logits.dtype())?;
-        // 3. −log p(y_t), summed and normalised by Σ m_t + 1e-4.
+        //    In f32 whatever the compute dtype (transformers' loss upcasts: `logits.float()`).
+        let logits = model.local_logits(&h, protos)?.to_dtype(DType::F32)?;
+        let mask = Tensor::from_vec(mask, (count, width), dev)?;
+        // 3. −log p(y_t) in f32, summed and normalised by Σ m_t + 1e-4.
         let logp = log_softmax(&(logits + mask)?)?;
         let picked = logp.gather(&Tensor::from_slice(&ids, (count, 1), dev)?, 1)?;
         per_sample.push((picked.sum_all()?.neg()? / (count as f64 + 1e-4))?);

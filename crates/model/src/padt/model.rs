@@ -13,7 +13,7 @@ use crate::qwen3vl::{
     EmbedOverride, ForwardInput, KvCache, MropePositions, Qwen3Vl, Qwen3VlError, Result,
     VisionOutput,
 };
-use candle_core::Tensor;
+use candle_core::{DType, Tensor};
 use candle_nn::{Init, VarBuilder};
 use std::ops::Range;
 
@@ -94,6 +94,14 @@ impl FocusModel {
     /// The wrapped Qwen3-VL.
     pub fn vlm(&self) -> &Qwen3Vl {
         &self.vlm
+    }
+
+    /// The model computing in `dtype` ([`Qwen3Vl::with_compute_dtype`]): the projector's
+    /// parameters are cast at their use as the VLM's are, the learned-id table's rows where
+    /// they replace input embeddings.
+    pub fn with_compute_dtype(mut self, dtype: DType) -> Result<Self> {
+        self.vlm = self.vlm.with_compute_dtype(dtype)?;
+        Ok(self)
     }
 
     /// The reference configuration.

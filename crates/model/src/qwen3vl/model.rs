@@ -11,6 +11,12 @@
 //! What it is not: the sampling loop (`generate.rs`) or the PaDT prototype head
 //! (`padt::FocusModel` extends the head with `logits_with_extra`).
 //!
+//! Compute dtype: activations run in [`Qwen3Vl::dtype`], the builder's dtype unless
+//! [`Qwen3Vl::with_compute_dtype`] sets another. Each parameter is cast to it where it meets
+//! an activation (the embedding rows after the lookup, the patch embedding, every linear and
+//! norm weight, the head), so f32 trainable variables can run a bf16 forward whose gradients
+//! come back to them in f32 (mixed precision with f32 master weights; `ops` module doc).
+//!
 //! Dimension letters: B batch, L positions, D text width, V vocabulary rows, N image tokens.
 
 use super::cache::RowSpans;
@@ -124,9 +130,23 @@ impl Qwen3Vl {
         &self.cfg
     }
 
-    /// Activation dtype.
+    /// Activation (compute) dtype.
     pub fn dtype(&self) -> DType {
         self.dtype
+    }
+
+    /// The model computing in `dtype` (f32, bf16 or f16), whatever dtype its weights have:
+    /// each weight is cast at its use (module doc), the f32 islands stay f32. The same dtype as
+    /// before changes nothing. Errors on a dtype that is not a float of at most 32 bits.
+    pub fn with_compute_dtype(mut self, dtype: DType) -> Result<Self> {
+        if !matches!(dtype, DType::F32 | DType::BF16 | DType::F16) {
+            return Err(Qwen3VlError::Input(format!(
+                "compute dtype {dtype:?}: expected f32, bf16 or f16"
+            )));
+        }
+        self.dtype = dtype;
+        self.visual.set_dtype(dtype);
+        Ok(self)
     }
 
     /// Device.
@@ -155,7 +175,7 @@ impl Qwen3Vl {
     }
 
     /// Runs the vision tower: `pixel_values` `(N_p, C_in)` f32 → merged embeddings `(N, D)`
-    /// and deepstack features.
+    /// and deepstack features, in the compute dtype.
     pub fn encode_images(&self, pixel_values: &Tensor, grids: &[GridThw]) -> Result<VisionOutput> {
         self.visual.forward(pixel_values, grids)
     }
@@ -194,7 +214,11 @@ impl Qwen3Vl {
             flat.extend(std::iter::repeat_n(pad, l - seq.len()));
         }
         let ids = Tensor::from_slice(&flat, flat.len(), &self.device)?;
-        let mut x = self.embed_tokens.index_select(&ids, 0)?;
+        // The looked-up rows in the compute dtype (the table keeps its own).
+        let mut x = self
+            .embed_tokens
+            .index_select(&ids, 0)?
+            .to_dtype(self.dtype)?;
         let image_rows: Vec<u32> = flat
             .iter()
             .enumerate()
@@ -317,17 +341,20 @@ impl Qwen3Vl {
         Ok(ForwardOutput { hidden })
     }
 
-    /// Logits `(…, V)` = `hidden · Wᵀ` with W the tied embedding table or `lm_head`.
+    /// Logits `(…, V)` = `hidden · Wᵀ` with W the tied embedding table or `lm_head`, in the
+    /// dtype of `hidden` (a loss casts them to f32 before its log-softmax, as transformers'
+    /// `logits.float()`).
     pub fn logits(&self, hidden: &Tensor) -> Result<Tensor> {
         let w = self.lm_head.as_ref().unwrap_or(&self.embed_tokens);
-        Ok(hidden.broadcast_matmul(&w.t()?)?)
+        Ok(hidden.broadcast_matmul(&w.to_dtype(hidden.dtype())?.t()?)?)
     }
 
     /// Logits over the vocabulary followed by `extra` rows `(E, D)` (e.g. PaDT patch
-    /// prototypes, spec §6.4): `hidden · [W; extra]ᵀ` → `(…, V + E)`.
+    /// prototypes, spec §6.4): `hidden · [W; extra]ᵀ` → `(…, V + E)`, in the dtype of `hidden`.
     pub fn logits_with_extra(&self, hidden: &Tensor, extra: &Tensor) -> Result<Tensor> {
+        let dtype = hidden.dtype();
         let w = self.lm_head.as_ref().unwrap_or(&self.embed_tokens);
-        let w = Tensor::cat(&[w, &extra.to_dtype(w.dtype())?], 0)?;
+        let w = Tensor::cat(&[&w.to_dtype(dtype)?, &extra.to_dtype(dtype)?], 0)?;
         Ok(hidden.broadcast_matmul(&w.t()?)?)
     }
 }

@@ -6,6 +6,14 @@
 //! `layer_norm` and rope ops silently drop gradients (measured in this project), so they
 //! are never used here (the CPU fast paths in `fast.rs` carry their own backward).
 //! Numerics follow transformers: norms compute in f32 and cast back.
+//!
+//! Mixed precision: every layer computes in the dtype of its *input* (the activation dtype)
+//! and casts its parameters to it at their use — a no-op (the same tensor) when they already
+//! have it, so f32 weights with f32 activations run exactly the ops they always ran. With f32
+//! trainable weights and bf16 activations (`Qwen3Vl::with_compute_dtype`) the cast is
+//! differentiable: the gradient comes back through it in f32, onto the f32 variable. The
+//! f32 islands stay f32 whatever the activation dtype: the normalisation of RMSNorm and
+//! LayerNorm (and LayerNorm's affine part, with the f32 weights as they are), the softmax.
 
 use candle_core::{DType, Module, Result, Tensor, D};
 use candle_nn::{Init, VarBuilder};
@@ -42,20 +50,27 @@ impl Linear {
 }
 
 impl Module for Linear {
+    /// `x · Wᵀ + b` in the dtype of `x`, W and b cast to it at their use (module doc).
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let dtype = x.dtype();
         let Some(wt) = &self.weight_t else {
-            return self.inner.forward(x);
+            if self.inner.weight().dtype() == dtype {
+                return self.inner.forward(x);
+            }
+            let bias = self.inner.bias().map(|b| b.to_dtype(dtype)).transpose()?;
+            return candle_nn::Linear::new(self.inner.weight().to_dtype(dtype)?, bias).forward(x);
         };
+        let wt = wt.to_dtype(dtype)?;
         let dims = x.dims();
         let k = x.dim(D::Minus1)?;
-        let y = x.reshape(((), k))?.matmul(wt)?;
+        let y = x.reshape(((), k))?.matmul(&wt)?;
         let mut out = dims.to_vec();
         if let Some(last) = out.last_mut() {
             *last = wt.dim(1)?;
         }
         let y = y.reshape(out)?;
         match self.inner.bias() {
-            Some(b) => y.broadcast_add(b),
+            Some(b) => y.broadcast_add(&b.to_dtype(dtype)?),
             None => Ok(y),
         }
     }
@@ -79,7 +94,8 @@ fn normalize(xf: &Tensor, centre: bool, eps: f64) -> Result<Tensor> {
     xc.broadcast_div(&(var + eps)?.sqrt()?)
 }
 
-/// RMSNorm as `Qwen3VLTextRMSNorm`: `w * (x_f32 * rsqrt(mean(x_f32²) + eps)).to(dtype)`.
+/// RMSNorm as `Qwen3VLTextRMSNorm`: `w * (x_f32 * rsqrt(mean(x_f32²) + eps)).to(dtype)`, with
+/// `w` cast to the input dtype (as a bf16 checkpoint's weight is).
 #[derive(Debug, Clone)]
 pub struct RmsNorm {
     weight: Tensor,
@@ -98,11 +114,14 @@ impl Module for RmsNorm {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let dtype = x.dtype();
         let normed = normalize(&x.to_dtype(DType::F32)?, false, self.eps)?;
-        normed.to_dtype(dtype)?.broadcast_mul(&self.weight)
+        normed
+            .to_dtype(dtype)?
+            .broadcast_mul(&self.weight.to_dtype(dtype)?)
     }
 }
 
-/// LayerNorm with affine weight and bias, as `nn.LayerNorm` (biased variance).
+/// LayerNorm with affine weight and bias, as `nn.LayerNorm` (biased variance): normalised and
+/// scaled in f32, cast to the input dtype once at the end.
 #[derive(Debug, Clone)]
 pub struct LayerNorm {
     weight: Tensor,

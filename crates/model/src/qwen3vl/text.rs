@@ -6,8 +6,10 @@
 //! hidden states, for right-padded batches: row b has `spans.new[b]` real positions of the
 //! padded L, after `spans.past[b]` cached ones. The attention mask is transformers' causal
 //! mask plus key padding (`create_causal_mask` with an attention mask): query i of row b sees
-//! the keys `j ≤ past_b + i` with `j < past_b + new_b`. Masked scores get `f32::MIN` (as
-//! transformers' `torch.finfo(dtype).min`), so even a row with nothing to see stays finite.
+//! the keys `j ≤ past_b + i` with `j < past_b + new_b`. Masked scores get the most negative
+//! finite value of the activation dtype (transformers' `torch.finfo(dtype).min`: `f32::MIN`,
+//! or bf16's, which `f32::MIN` would round to −∞), so even a row with nothing to see stays
+//! finite.
 //! Embedding lookup, image scatter and the tied head live in `model.rs`, the cache in
 //! `cache.rs`.
 //! What it is not: sliding windows, or flash attention.
@@ -270,9 +272,9 @@ impl TextModel {
 }
 
 /// The additive attention mask of a forward laid out as `spans`: 0 where query i of row b may
-/// see key j (`j ≤ past_b + i` and `j < past_b + new_b`), `f32::MIN` elsewhere. Shape
-/// `(1, 1, 1, L, S)` when all rows are alike, else `(B, 1, 1, L, S)`; `None` for a single new
-/// position of alike rows (every cached key is visible).
+/// see key j (`j ≤ past_b + i` and `j < past_b + new_b`), [`finfo_min`] of `dtype` elsewhere.
+/// Shape `(1, 1, 1, L, S)` when all rows are alike, else `(B, 1, 1, L, S)`; `None` for a single
+/// new position of alike rows (every cached key is visible).
 fn attention_mask(spans: &RowSpans, dtype: DType, device: &Device) -> Result<Option<Tensor>> {
     let (l, s) = (spans.width, spans.attended());
     let uniform = spans.is_uniform();
@@ -280,13 +282,14 @@ fn attention_mask(spans: &RowSpans, dtype: DType, device: &Device) -> Result<Opt
         return Ok(None);
     }
     let rows = if uniform { 1 } else { spans.past.len() };
+    let min = finfo_min(dtype);
     let mut m = vec![0f32; rows * l * s];
     for (row, block) in m.chunks_mut(l * s).enumerate() {
         let (past, new) = (spans.past[row], spans.new[row]);
         for (i, line) in block.chunks_mut(s).enumerate() {
             for (j, v) in line.iter_mut().enumerate() {
                 if j > past + i || j >= past + new {
-                    *v = f32::MIN;
+                    *v = min;
                 }
             }
         }
@@ -294,6 +297,17 @@ fn attention_mask(spans: &RowSpans, dtype: DType, device: &Device) -> Result<Opt
     Ok(Some(
         Tensor::from_vec(m, (rows, 1, 1, l, s), device)?.to_dtype(dtype)?,
     ))
+}
+
+/// `torch.finfo(dtype).min` as an f32 that converts to `dtype` exactly: bf16's
+/// `−(2 − 2⁻⁷)·2¹²⁷` and f16's −65504 (`f32::MIN` itself rounds to −∞ in both), `f32::MIN`
+/// for f32 (and f64, whose masks transformers would fill with f64's own minimum).
+fn finfo_min(dtype: DType) -> f32 {
+    match dtype {
+        DType::BF16 => f32::from_bits(0xFF7F_0000),
+        DType::F16 => -65504.0,
+        _ => f32::MIN,
+    }
 }
 
 #[cfg(test)]
@@ -339,5 +353,32 @@ mod tests {
         assert!(attention_mask(&decode, DType::F32, &Device::Cpu)
             .unwrap()
             .is_none());
+    }
+
+    #[test]
+    fn the_mask_is_finite_in_every_float_dtype() {
+        let spans = RowSpans {
+            past: vec![0],
+            new: vec![3],
+            width: 3,
+        };
+        for (dtype, want) in [
+            (DType::F32, f32::MIN),
+            (DType::BF16, -(2.0 - 2f32.powi(-7)) * 2f32.powi(127)),
+            (DType::F16, -65504.0),
+        ] {
+            let m = attention_mask(&spans, dtype, &Device::Cpu)
+                .unwrap()
+                .unwrap()
+                .to_dtype(DType::F32)
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap();
+            let lowest = m.iter().copied().fold(0f32, f32::min);
+            assert_eq!(lowest, want, "{dtype:?}");
+            assert!(m.iter().all(|v| v.is_finite()), "{dtype:?}: {m:?}");
+        }
     }
 }

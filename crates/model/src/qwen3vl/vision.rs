@@ -209,6 +209,8 @@ pub struct VisionModel {
     merger: PatchMerger,
     deepstack_mergers: Vec<PatchMerger>,
     deepstack_indexes: Vec<usize>,
+    /// The compute dtype the patch embedding casts to (the builder's unless set).
+    dtype: DType,
     side: usize,
     merge: usize,
     head_dim: usize,
@@ -252,12 +254,18 @@ impl VisionModel {
             merger,
             deepstack_mergers,
             deepstack_indexes: v.deepstack_visual_indexes.clone(),
+            dtype: vb.dtype(),
             side: (v.num_position_embeddings as f64).sqrt() as usize,
             merge: v.spatial_merge_size,
             head_dim: d / v.num_heads,
             rope_theta: cfg.vision_rope_theta(),
             in_dim,
         })
+    }
+
+    /// Sets the compute dtype (`Qwen3Vl::with_compute_dtype`).
+    pub(crate) fn set_dtype(&mut self, dtype: DType) {
+        self.dtype = dtype;
     }
 
     /// Bilinear (align_corners = True) resampling of the square position table to each grid,
@@ -330,12 +338,13 @@ impl VisionModel {
                 self.merge
             )));
         }
-        let dtype = self.patch_weight.dtype();
-        // 1. Patch embedding (N_p, D_v) plus the resampled absolute position table.
+        let dtype = self.dtype;
+        // 1. Patch embedding (N_p, D_v) in the compute dtype plus the resampled absolute
+        //    position table (resampled in f32, then cast).
         let x = pixel_values
             .to_dtype(dtype)?
-            .matmul(&self.patch_weight.t()?)?
-            .broadcast_add(&self.patch_bias)?;
+            .matmul(&self.patch_weight.to_dtype(dtype)?.t()?)?
+            .broadcast_add(&self.patch_bias.to_dtype(dtype)?)?;
         let x = (x + self.pos_embeds(grids)?.to_dtype(dtype)?)?;
         // 2. Rope tables (N_p, d) in f32; attention segments = one per image frame.
         let (cos, sin) = vision_cos_sin(

@@ -19,15 +19,15 @@ use focusdrive_model::qwen3vl::{
 
 const DEV: &Device = &Device::Cpu;
 /// The tiny checkpoint's embedding rows (V) and `<|image_pad|>` id.
-const V: u32 = 448;
+pub(crate) const V: u32 = 448;
 const IMAGE: u32 = 412;
 /// 1×4×6 patches → a 2×3 merged grid of 6 cells.
-const GRID: GridThw = GridThw { t: 1, h: 4, w: 6 };
+pub(crate) const GRID: GridThw = GridThw { t: 1, h: 4, w: 6 };
 const CELLS: usize = 6;
-const EOS: u32 = 402;
+pub(crate) const EOS: u32 = 402;
 
 /// `<|vision_start|>` + 6 image pads + `<|vision_end|>` between text tokens.
-fn prompt() -> Vec<u32> {
+pub(crate) fn prompt() -> Vec<u32> {
     let mut ids = vec![3, 17, 409];
     ids.extend([IMAGE; CELLS]);
     ids.extend([410, 25, 61, 8]);
@@ -35,14 +35,14 @@ fn prompt() -> Vec<u32> {
 }
 
 /// Deterministic pixel rows `(24, 1536)`; `freq` tells images apart.
-fn pixels(freq: f32) -> Tensor {
+pub(crate) fn pixels(freq: f32) -> Tensor {
     let n = GRID.patches() * 1536;
     let v: Vec<f32> = (0..n).map(|i| (i as f32 * freq).sin()).collect();
     Tensor::from_vec(v, (GRID.patches(), 1536), DEV).unwrap()
 }
 
 /// A trainable model: the tiny checkpoint's Qwen3-VL weights, a fresh PaDT head.
-fn model(padt: &PadtConfig) -> (FocusModel, VarMap) {
+pub(crate) fn model(padt: &PadtConfig) -> (FocusModel, VarMap) {
     let dir = common::tiny().model_dir();
     let cfg = checkpoint::load_config(&dir).unwrap();
     let mut varmap = VarMap::new();
@@ -62,7 +62,7 @@ fn set(varmap: &mut VarMap, name: &str, value: &Tensor) {
 }
 
 /// Moves the zero-initialised LayerNorm off zero (weight ≈ 1, bias small, both varied).
-fn perturb_norm(varmap: &mut VarMap) {
+pub(crate) fn perturb_norm(varmap: &mut VarMap) {
     let w: Vec<f32> = (0..64)
         .map(|i| 1.0 + 0.3 * (i as f32 * 0.7).cos())
         .collect();
@@ -79,7 +79,7 @@ fn perturb_norm(varmap: &mut VarMap) {
     );
 }
 
-fn vision(model: &FocusModel, images: &[Tensor]) -> VisionOutput {
+pub(crate) fn vision(model: &FocusModel, images: &[Tensor]) -> VisionOutput {
     let pv = Tensor::cat(images, 0).unwrap();
     let grids = vec![GRID; images.len()];
     model.vlm().encode_images(&pv, &grids).unwrap()
@@ -109,7 +109,7 @@ fn try_forward(
     )
 }
 
-fn forward(
+pub(crate) fn forward(
     model: &FocusModel,
     vis: &VisionOutput,
     ids: &[Vec<u32>],
@@ -275,7 +275,7 @@ fn a_saved_head_loads_back_from_a_checkpoint_builder() {
 
 /// `prompt ++ [20, V+2, V+4, 30, EOS]`, with the robust CE on both references of one object
 /// of patches {2, 4, 5}.
-fn reference_sequence() -> (Vec<u32>, LmTargets) {
+pub(crate) fn reference_sequence() -> (Vec<u32>, LmTargets) {
     let p = prompt();
     let completion = [20, V + 2, V + 4, 30, EOS];
     let mut targets = LmTargets::completion(p.len(), &completion).unwrap();
@@ -299,16 +299,22 @@ fn gradient_norms(varmap: &VarMap, loss: &Tensor) -> Vec<(String, f32)> {
         .collect()
 }
 
-#[test]
-fn every_parameter_receives_a_nonzero_gradient_from_lm_loss() {
-    // Every position is supervised: the tiny model adds its last deepstack feature after its
-    // last (third) layer, so that merger reaches only the image rows' own hidden states.
+/// [`reference_sequence`] with every position supervised: the tiny model adds its last
+/// deepstack feature after its last (third) layer, so that merger reaches only the image rows'
+/// own hidden states.
+pub(crate) fn every_position_supervised() -> (Vec<u32>, LmTargets) {
     let (ids, completion) = reference_sequence();
     let mut targets = LmTargets::completion(1, &ids[1..]).unwrap();
     let p = prompt().len();
     for (i, t) in completion.targets.into_iter().enumerate() {
         targets.targets[p - 1 + i] = t;
     }
+    (ids, targets)
+}
+
+#[test]
+fn every_parameter_receives_a_nonzero_gradient_from_lm_loss() {
+    let (ids, targets) = every_position_supervised();
     for reference in [Variant::FocusDrive, Variant::LearnedId] {
         let cfg = PadtConfig {
             variant: reference,

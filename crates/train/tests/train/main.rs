@@ -1,5 +1,6 @@
 //! Integration tests of focusdrive-train: golden AdamW, gradients, checkpoints and resume, the
-//! gaze task, data parallel training over the TCP group, the planning tasks and their losses against PyTorch.
+//! gaze task, data parallel training over the TCP group, the planning tasks and their losses against PyTorch,
+//! bf16 compute over f32 weights (`mixed_precision`).
 
 mod checkpoint;
 mod common;
@@ -8,6 +9,7 @@ mod gaze;
 mod golden;
 mod grads;
 mod grpo;
+mod mixed_precision;
 mod plan;
 mod plan_losses;
 mod world;
