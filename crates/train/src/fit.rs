@@ -376,7 +376,8 @@ fn epoch_order(n: usize, seed: u64, epoch: u64) -> Vec<usize> {
 }
 
 /// The identity of a run of `task` on `model` with `run` on `world_size` ranks (what `run.json`
-/// records; the world size only when it is not 1, so one-process runs keep their identity).
+/// records; the world size only when it is not 1 and the model's compute dtype only when it is
+/// not f32, so one-process f32 runs keep their identity).
 pub fn run_identity<T: Task>(
     model: &FocusDriveModel,
     task: &T,
@@ -392,6 +393,9 @@ pub fn run_identity<T: Task>(
     });
     if world_size > 1 {
         identity["world_size"] = json!(world_size);
+    }
+    if model.compute_dtype() != candle_core::DType::F32 {
+        identity["compute_dtype"] = json!(model.compute_dtype().as_str());
     }
     Ok(identity)
 }

@@ -290,6 +290,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
         },
     )
     .with_context(|| format!("loading {}", model_dir.display()))?;
+    let model = prepared.computing(model)?;
     let task = GazeTask::new(
         &model,
         settings,

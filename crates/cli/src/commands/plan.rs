@@ -301,6 +301,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
         },
     )
     .with_context(|| format!("loading {}", base.display()))?;
+    let model = prepared.computing(model)?;
     let eval = eval_set.map(|set| PlanEvalSet {
         set,
         decode: DecodeSettings {
@@ -356,7 +357,7 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
             ..DecodeSettings::default()
         },
     });
-    let reference = load_planner(&a.model, &a.run.device)?;
+    let reference = prepared.computing(load_planner(&a.model, &a.run.device)?)?;
     let policy = FocusDriveModel::load(
         &a.model,
         &LoadOptions {
@@ -366,6 +367,7 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
         },
     )
     .with_context(|| format!("loading {}", a.model.display()))?;
+    let policy = prepared.computing(policy)?;
     let task = GrpoTask::new(
         &policy,
         reference,

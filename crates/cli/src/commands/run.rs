@@ -9,8 +9,8 @@ use super::gaze::parse_device;
 use crate::output::{check_output_dir, counted, write_image, Progress};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinyOrigin, TinySpec};
+use focusdrive_model::qwen3vl::{DType, Device};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::dist::{self, Collective, LaunchEnv};
 use focusdrive_train::fit::StepReport;
@@ -46,6 +46,10 @@ pub struct RunArgs {
     /// forward per item; GRPO, whose group is one batch already, runs its scenes one by one.
     #[arg(long)]
     pub(crate) padded_batches: bool,
+    /// Compute in bf16 over the f32 weights (mixed precision, the paper's setting on GPUs; on
+    /// the CPU it runs, slower than f32).
+    #[arg(long)]
+    pub(crate) bf16: bool,
     /// Learning-rate warm-up as a fraction of all steps.
     #[arg(long, conflicts_with = "warmup_steps")]
     pub(crate) warmup_ratio: Option<f64>,
@@ -88,6 +92,7 @@ impl Default for RunArgs {
             batch_size: None,
             grad_accum: None,
             padded_batches: false,
+            bf16: false,
             warmup_ratio: None,
             warmup_steps: None,
             decay: None,
@@ -184,6 +189,7 @@ impl RunArgs {
             run,
             book,
             device,
+            compute_dtype: if self.bf16 { DType::BF16 } else { DType::F32 },
             comm,
         })
     }
@@ -214,11 +220,18 @@ pub(crate) struct Prepared {
     pub(crate) book: Bookkeeping,
     /// The device.
     pub(crate) device: Device,
+    /// The dtype the models compute in (`--bf16`).
+    pub(crate) compute_dtype: DType,
     /// This process's group: `Solo`, or its rank of a launched run.
     pub(crate) comm: Box<dyn Collective>,
 }
 
 impl Prepared {
+    /// `model` computing in the run's dtype (`--bf16`).
+    pub(crate) fn computing(&self, model: FocusDriveModel) -> Result<FocusDriveModel> {
+        Ok(model.with_compute_dtype(self.compute_dtype)?)
+    }
+
     /// Whether this process reports (rank 0; the only one without a launch).
     pub(crate) fn lead(&self) -> bool {
         self.comm.rank() == 0

@@ -1,6 +1,6 @@
 //! `focusdrive plan warmup|sft|grpo|predict|eval` run as a user runs them, on a small synthetic world:
-//! the commands chain (the warm-up in padded micro-batches of 2), resume and refuse another run in
-//! the same folder.
+//! the commands chain (the warm-up in padded micro-batches of 2, GRPO in bf16 compute), resume and
+//! refuse another run in the same folder.
 
 use crate::common::{focusdrive, ok, read_json, s};
 
@@ -137,8 +137,8 @@ fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
     );
 
     let model = sft.join("model");
-    // GRPO on the SFT planner: two steps of G = 4, greedy decoding of 2 training scenes before
-    // and after, the log and the curves.
+    // GRPO on the SFT planner in bf16 compute (policy and reference): two steps of G = 4, greedy
+    // decoding of 2 training scenes before and after, the log and the curves.
     let grpo = tmp.path().join("grpo");
     let out = ok(&focusdrive(&[
         "plan",
@@ -159,11 +159,13 @@ fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
         "2",
         "--eval-split",
         "none",
+        "--bf16",
     ]));
     assert!(
         out.contains("trained 2 steps") && out.contains("greedy PDMS on 2 training scenes"),
         "{out}"
     );
+    assert_eq!(read_json(&grpo.join("run.json"))["compute_dtype"], "bf16");
     assert!(grpo.join("curves.png").is_file() && grpo.join("model/focusdrive.json").is_file());
     let log = std::fs::read_to_string(grpo.join("log.jsonl")).expect("GRPO log");
     assert_eq!(log.lines().count(), 2);

@@ -13,7 +13,9 @@ use crate::gaze::{book, description, load, run_config, settings, setup, source};
 use candle_core::{DType, Device, Tensor};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::gaze::{encode_example, list_frames, load_example, GazeTask};
-use focusdrive_train::{clip_grad_norm, decay_groups, fit, AdamW, AdamWConfig, Grads, Param};
+use focusdrive_train::{
+    clip_grad_norm, decay_groups, fit, AdamW, AdamWConfig, Grads, Param, TrainError,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
@@ -147,4 +149,17 @@ fn fit_trains_a_bf16_model_and_exports_f32_weights() {
         assert_eq!(var.dtype(), DType::F32, "{name}");
     }
     assert_eq!(model.compute_dtype(), DType::BF16);
+    // The compute dtype is part of the run: resuming it in f32 is refused, naming it.
+    assert_eq!(
+        std::fs::read_to_string(out.join("run.json"))
+            .map(|t| serde_json::from_str::<serde_json::Value>(&t).unwrap())
+            .unwrap()["compute_dtype"],
+        "bf16"
+    );
+    let f32_model = gaze_model(&s.model_dir, DType::F32);
+    let err = fit(&f32_model, &task, &run_config(3), &book(&out), |_| {}).unwrap_err();
+    assert!(
+        matches!(&err, TrainError::OtherRun { diff, .. } if diff.field == "compute_dtype"),
+        "{err}"
+    );
 }
