@@ -9,11 +9,13 @@
 #              scripts/cuda-toolchain.sh unless CUDA_HOME is set; CUDA_COMPUTE_CAP from nvidia-smi)
 #   golden     the Qwen3-VL golden tests (processor, vision tower, prefill logits, greedy decoding against the
 #              transformers fixtures) with the model on the device, tolerance 1e-3 there
-#   gaze       3 gaze training steps of a tiny model at the paper's 1920×1088 frame, 2 × 2 examples a step (f32)
-#   sft        3 planning SFT steps of a tiny planner, 2 × 2 examples a step (f32)
-#   grpo       one GRPO step: a G = 16 sampling round and its update (f32)
+#   gaze       3 gaze training steps of a tiny model at the paper's 1920×1088 frame, 2 × 2 examples a step in
+#              padded micro-batches, bf16 compute over f32 weights on the GPU (f32 on the CPU)
+#   sft        3 planning SFT steps of a tiny planner, 2 × 2 examples a step, padded, bf16 on the GPU
+#   grpo       one GRPO step: a G = 16 sampling round and its update (bf16 on the GPU)
 #   prefill    a Qwen3-VL-2B-shaped model (random weights) on one 1920×1088 frame: prefill and 32 decode steps
 #   launch     2+ GPUs only: the gaze steps data parallel over every GPU (`focusdrive launch`, NCCL)
+#   launch-grpo 2+ GPUs only: the GRPO step with its G = 16 completions spread over every GPU
 # Logs of every step are in target/gpu-check/<step>.log.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -71,19 +73,25 @@ FOCUSDRIVE_TEST_DEVICE="$device" step golden cargo test --release --workspace "$
 "$bin" world generate --scenes 24 --seed 3 --out "$out/world" >"$out/world.log" 2>&1
 frame=1920x1088
 [ "$device" = cpu ] && frame=384x192
-# The paper's per-GPU setting (App. A.3.3): 2 examples per micro-batch, 2 accumulation steps.
-per_gpu=(--batch-size 2 --grad-accum 2)
-gaze=(gaze train --data "$out/world/w3da" --model tiny --device "$device" --max-steps 3 --frame "$frame"
+# The paper's per-GPU setting (App. A.3.3): 2 examples per micro-batch (one padded forward), 2 accumulation steps,
+# bf16 compute with f32 master weights on a GPU.
+precision=()
+[ "$device" != cpu ] && precision=(--bf16)
+per_gpu=(--batch-size 2 --grad-accum 2 --padded-batches "${precision[@]}")
+# (no --device in the arrays: a launched rank says cuda:0, its one visible GPU, and clap refuses a repeated flag)
+gaze=(gaze train --data "$out/world/w3da" --model tiny --max-steps 3 --frame "$frame"
     "${per_gpu[@]}" --eval-split none --save-every 1000)
-step gaze "$bin" "${gaze[@]}" --out "$out/gaze"
+step gaze "$bin" "${gaze[@]}" --device "$device" --out "$out/gaze"
 step sft "$bin" plan sft --data "$out/world" --model tiny --device "$device" --steps 3 "${per_gpu[@]}" \
     --eval-split none --out "$out/sft"
-step grpo "$bin" plan grpo --data "$out/world" --model "$out/sft/model" --device "$device" --steps 1 \
-    --batch-size 1 --grad-accum 1 --group 16 --eval-split none --train-eval-scenes 0 --out "$out/grpo"
+grpo=(plan grpo --data "$out/world" --model "$out/sft/model" --steps 1 --batch-size 1
+    --grad-accum 1 --group 16 --eval-split none --train-eval-scenes 0 "${precision[@]}")
+step grpo "$bin" "${grpo[@]}" --device "$device" --out "$out/grpo"
 if [ "$device" != cpu ]; then
     FOCUSDRIVE_BENCH_DEVICE="$device" step prefill cargo bench --workspace "${features[@]}" --bench qwen3vl -- 2b
     if [ "$gpus" -ge 2 ]; then
         step launch "$bin" launch --gpus "$gpus" -- "$bin" "${gaze[@]}" --device cuda:0 --out "$out/launch"
+        step launch-grpo "$bin" launch --gpus "$gpus" -- "$bin" "${grpo[@]}" --device cuda:0 --out "$out/launch-grpo"
     fi
 fi
 
