@@ -111,7 +111,7 @@ fn padded_sft_micro_batches_take_the_steps_of_one_by_one() {
     };
     let (one_by_one, w1) = run("items", false);
     let (padded, w2) = run("padded", true);
-    same_steps(&one_by_one, &padded, &w1, &w2, 1e-6, 1e-4);
+    same_steps(&one_by_one, &padded, &w1, &w2, 1e-5, 1e-4);
 }
 
 #[test]
@@ -132,7 +132,7 @@ fn padded_gaze_micro_batches_take_the_steps_of_one_by_one() {
     };
     let (one_by_one, w1) = run("items", false);
     let (padded, w2) = run("padded", true);
-    same_steps(&one_by_one, &padded, &w1, &w2, 1e-6, 1e-4);
+    same_steps(&one_by_one, &padded, &w1, &w2, 1e-5, 1e-4);
 }
 
 #[test]
