@@ -12,8 +12,8 @@
 use crate::distribution::{PairSummary, FIXATION_THRESHOLD};
 use crate::lanes::{zip_lanes, Sum8, LANES};
 use crate::numeric::{normalise_between, round4, trapz};
-use crate::simd::wide_fn;
 use crate::GazeMap;
+use focusdrive_simd::wide_fn;
 
 /// A prediction prepared for both AUCs: `S = mm(P)` and the fixation mask of the GT.
 #[derive(Debug, Clone)]

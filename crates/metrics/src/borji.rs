@@ -13,7 +13,7 @@
 use crate::auc::{tp_sorted_trapz, AucInputs};
 use crate::mt19937::NumpyLegacyRng;
 use crate::numeric::{pairwise_sum, round4, trapz};
-use crate::simd::wide_fn;
+use focusdrive_simd::wide_fn;
 
 /// How AUC-Borji orders and compares its ROC points.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -13,7 +13,7 @@
 
 use crate::lanes::{sum, zip_lanes, MinMax8, Sum8};
 use crate::ln::{is_normal_positive, ln_normal};
-use crate::simd::wide_fn;
+use focusdrive_simd::wide_fn;
 
 /// Fixation threshold of the reference, `float32(0.7 − 1e-6)`, compared in float32.
 pub const FIXATION_THRESHOLD: f32 = (0.7f64 - 1e-6) as f32;

@@ -45,7 +45,6 @@ mod map;
 mod mt19937;
 mod numeric;
 pub mod resize;
-mod simd;
 pub mod table;
 
 pub use aggregate::{DatasetMeans, MeanReport, Skipped, METRICS};

@@ -10,7 +10,7 @@
 //! 32-bit draw masked to the smallest all-ones mask covering `n − 1`, rejected when
 //! above `n − 1`. This is not a general-purpose RNG API; it serves the metrics only.
 
-use crate::simd::wide_fn;
+use focusdrive_simd::wide_fn;
 
 const N: usize = 624;
 const M: usize = 397;

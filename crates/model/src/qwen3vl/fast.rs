@@ -17,6 +17,7 @@
 //! interleaved partial sums, so sums differ from candle's serial ones in the last bits.
 
 use candle_core::{CpuStorage, CustomOp1, CustomOp3, Layout, Result, Shape, Tensor, D};
+use focusdrive_simd::wide_fn;
 use rayon::prelude::*;
 
 const SQRT_2_OVER_PI: f32 = 0.797_884_6;
@@ -48,13 +49,6 @@ pub fn exp_f32(x: f32) -> f32 {
     } else {
         y * scale
     }
-}
-
-/// Runs `f` compiled for AVX-512 when this CPU has it, else for AVX2 + FMA, else for the
-/// baseline target, so that the plain loops inside it vectorise to that width.
-#[inline(always)]
-fn simd<R>(f: impl FnOnce() -> R) -> R {
-    pulp::Arch::new().dispatch(f)
 }
 
 /// Maximum of a row, eight lanes at a time (NaNs are skipped, as `f32::max` does).
@@ -100,10 +94,10 @@ pub(crate) fn contiguous_f32<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Res
     }
 }
 
-/// `ln Σ eˣ` over a slice (`−∞` when empty): max-shifted, `exp` as [`exp_f32`], the sum in
-/// f64 over eight interleaved partial sums.
-pub fn log_sum_exp(x: &[f32]) -> f32 {
-    simd(|| {
+wide_fn! {
+    /// `ln Σ eˣ` over a slice (`−∞` when empty): max-shifted, `exp` as [`exp_f32`], the sum in
+    /// f64 over eight interleaved partial sums.
+    pub fn log_sum_exp(x: &[f32]) -> f32 {
         let max = row_max(x);
         let mut lanes = [0f64; 8];
         let chunks = x.chunks_exact(8);
@@ -118,7 +112,18 @@ pub fn log_sum_exp(x: &[f32]) -> f32 {
             }
         }
         ((lanes.iter().sum::<f64>() + rest).ln() as f32) + max
-    })
+    }
+}
+
+wide_fn! {
+    /// [`GeluTanh`] over a chunk.
+    fn gelu_tanh_chunk(o: &mut [f32], x: &[f32]) {
+        for (o, &v) in o.iter_mut().zip(x) {
+            let u = SQRT_2_OVER_PI * (v + 0.044715 * v * v * v);
+            let t = 1.0 - 2.0 / (exp_f32(2.0 * u) + 1.0);
+            *o = 0.5 * v * (1.0 + t);
+        }
+    }
 }
 
 /// `gelu_pytorch_tanh`: `0.5x(1 + tanh(√(2/π)(x + 0.044715x³)))`.
@@ -135,13 +140,7 @@ impl CustomOp1 for GeluTanh {
         out.par_chunks_mut(4096)
             .zip(x.par_chunks(4096))
             .for_each(|(o, x)| {
-                simd(|| {
-                    for (o, &v) in o.iter_mut().zip(x) {
-                        let u = SQRT_2_OVER_PI * (v + 0.044715 * v * v * v);
-                        let t = 1.0 - 2.0 / (exp_f32(2.0 * u) + 1.0);
-                        *o = 0.5 * v * (1.0 + t);
-                    }
-                })
+                gelu_tanh_chunk(o, x);
             });
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
@@ -168,31 +167,11 @@ impl CustomOp1 for GeluErf {
     }
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        const P: f32 = 0.327_591_1;
-        const A: [f32; 5] = [
-            0.254_829_6,
-            -0.284_496_72,
-            1.421_413_8,
-            -1.453_152_1,
-            1.061_405_4,
-        ];
         let x = contiguous_f32(s, l, self.name())?;
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(4096)
             .zip(x.par_chunks(4096))
-            .for_each(|(o, x)| {
-                simd(|| {
-                    for (o, &v) in o.iter_mut().zip(x) {
-                        let z = v * std::f32::consts::FRAC_1_SQRT_2;
-                        let a = z.abs();
-                        let t = 1.0 / (1.0 + P * a);
-                        let poly = ((((A[4] * t + A[3]) * t + A[2]) * t + A[1]) * t + A[0]) * t;
-                        let erf_abs = 1.0 - poly * exp_f32(-a * a);
-                        let erf = if z < 0.0 { -erf_abs } else { erf_abs };
-                        *o = 0.5 * v * (1.0 + erf);
-                    }
-                })
-            });
+            .for_each(|(o, x)| gelu_erf_chunk(o, x));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
 
@@ -206,6 +185,29 @@ impl CustomOp1 for GeluErf {
             * (0.5 * std::f64::consts::FRAC_2_SQRT_PI * std::f64::consts::FRAC_1_SQRT_2);
         let d = (cdf + x.mul(&pdf?)?)?;
         Ok(Some(g.mul(&d)?))
+    }
+}
+
+wide_fn! {
+    /// [`GeluErf`] over a chunk.
+    fn gelu_erf_chunk(o: &mut [f32], x: &[f32]) {
+        const P: f32 = 0.327_591_1;
+        const A: [f32; 5] = [
+            0.254_829_6,
+            -0.284_496_72,
+            1.421_413_8,
+            -1.453_152_1,
+            1.061_405_4,
+        ];
+        for (o, &v) in o.iter_mut().zip(x) {
+            let z = v * std::f32::consts::FRAC_1_SQRT_2;
+            let a = z.abs();
+            let t = 1.0 / (1.0 + P * a);
+            let poly = ((((A[4] * t + A[3]) * t + A[2]) * t + A[1]) * t + A[0]) * t;
+            let erf_abs = 1.0 - poly * exp_f32(-a * a);
+            let erf = if z < 0.0 { -erf_abs } else { erf_abs };
+            *o = 0.5 * v * (1.0 + erf);
+        }
     }
 }
 
@@ -232,27 +234,7 @@ impl CustomOp1 for Normalize {
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(n)
             .zip(x.par_chunks(n))
-            .for_each(|(o, x)| {
-                simd(|| {
-                    let mean = if centre { row_sum(x) * inv_n } else { 0.0 };
-                    for (o, &v) in o.iter_mut().zip(x) {
-                        *o = v - mean;
-                    }
-                    let mut sq = [0f32; 8];
-                    let chunks = o.chunks_exact(8);
-                    let rest: f32 = chunks.remainder().iter().map(|v| v * v).sum();
-                    for c in chunks {
-                        for (s, &v) in sq.iter_mut().zip(c) {
-                            *s += v * v;
-                        }
-                    }
-                    let var = (sq.iter().sum::<f32>() + rest) * inv_n;
-                    let den = (var + eps).sqrt();
-                    for o in o.iter_mut() {
-                        *o /= den;
-                    }
-                })
-            });
+            .for_each(|(o, x)| normalize_row(o, x, centre, inv_n, eps));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
 
@@ -275,6 +257,29 @@ impl CustomOp1 for Normalize {
     }
 }
 
+wide_fn! {
+    /// [`Normalize`] of one row: centred on its mean or not, divided by `√(var + ε)`.
+    fn normalize_row(o: &mut [f32], x: &[f32], centre: bool, inv_n: f32, eps: f32) {
+        let mean = if centre { row_sum(x) * inv_n } else { 0.0 };
+        for (o, &v) in o.iter_mut().zip(x) {
+            *o = v - mean;
+        }
+        let mut sq = [0f32; 8];
+        let chunks = o.chunks_exact(8);
+        let rest: f32 = chunks.remainder().iter().map(|v| v * v).sum();
+        for c in chunks {
+            for (s, &v) in sq.iter_mut().zip(c) {
+                *s += v * v;
+            }
+        }
+        let var = (sq.iter().sum::<f32>() + rest) * inv_n;
+        let den = (var + eps).sqrt();
+        for o in o.iter_mut() {
+            *o /= den;
+        }
+    }
+}
+
 /// SiLU `x / (1 + e^{−x})`, f32.
 pub struct Silu;
 
@@ -288,13 +293,7 @@ impl CustomOp1 for Silu {
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(4096)
             .zip(x.par_chunks(4096))
-            .for_each(|(o, x)| {
-                simd(|| {
-                    for (o, &v) in o.iter_mut().zip(x) {
-                        *o = v / (1.0 + exp_f32(-v));
-                    }
-                })
-            });
+            .for_each(|(o, x)| silu_chunk(o, x));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
 
@@ -303,6 +302,15 @@ impl CustomOp1 for Silu {
         let sig = candle_nn::ops::sigmoid(x)?;
         let d = sig.mul(&(x * sig.affine(-1.0, 1.0)?)?.affine(1.0, 1.0)?)?;
         Ok(Some(g.mul(&d)?))
+    }
+}
+
+wide_fn! {
+    /// [`Silu`] over a chunk.
+    fn silu_chunk(o: &mut [f32], x: &[f32]) {
+        for (o, &v) in o.iter_mut().zip(x) {
+            *o = v / (1.0 + exp_f32(-v));
+        }
     }
 }
 
@@ -329,18 +337,7 @@ impl CustomOp1 for SoftmaxLast {
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(n)
             .zip(x.par_chunks(n))
-            .for_each(|(o, x)| {
-                simd(|| {
-                    let max = row_max(x) * scale;
-                    for (o, &v) in o.iter_mut().zip(x) {
-                        *o = exp_f32(v * scale - max);
-                    }
-                    let sum = row_sum(o);
-                    for o in o.iter_mut() {
-                        *o /= sum;
-                    }
-                })
-            });
+            .for_each(|(o, x)| softmax_row(o, x, scale));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
 
@@ -353,10 +350,41 @@ impl CustomOp1 for SoftmaxLast {
     }
 }
 
+wide_fn! {
+    /// [`SoftmaxLast`] of one row.
+    fn softmax_row(o: &mut [f32], x: &[f32], scale: f32) {
+        let max = row_max(x) * scale;
+        for (o, &v) in o.iter_mut().zip(x) {
+            *o = exp_f32(v * scale - max);
+        }
+        let sum = row_sum(o);
+        for o in o.iter_mut() {
+            *o /= sum;
+        }
+    }
+}
+
 /// Rotary embedding of `x` `(R, H, d)` with per-row tables `cos`, `sin` `(R, d)`, all
 /// contiguous f32: `x·cos + rotate_half(x)·sin`, the same products and sum, element by
 /// element, as the elementary form in `ops.rs` (so the result is bit-identical).
 pub struct RopeRows;
+
+wide_fn! {
+    /// [`RopeRows`] of one row's heads `x` `(H·d)` with its tables `c`, `s` `(d)`.
+    fn rope_row(o: &mut [f32], x: &[f32], c: &[f32], s: &[f32], d: usize) {
+        let half = d / 2;
+        for (o, x) in o.chunks_exact_mut(d).zip(x.chunks_exact(d)) {
+            let (x1, x2) = x.split_at(half);
+            let (o1, o2) = o.split_at_mut(half);
+            let (c1, c2) = c.split_at(half);
+            let (s1, s2) = s.split_at(half);
+            for i in 0..half {
+                o1[i] = x1[i] * c1[i] + (-x2[i]) * s1[i];
+                o2[i] = x2[i] * c2[i] + x1[i] * s2[i];
+            }
+        }
+    }
+}
 
 impl CustomOp3 for RopeRows {
     fn name(&self) -> &'static str {
@@ -385,25 +413,11 @@ impl CustomOp3 for RopeRows {
                 l3.shape()
             );
         }
-        let half = d / 2;
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(h * d)
             .zip(x.par_chunks(h * d))
             .zip(cos.par_chunks(d).zip(sin.par_chunks(d)))
-            .for_each(|((o, x), (c, s))| {
-                simd(|| {
-                    for (o, x) in o.chunks_exact_mut(d).zip(x.chunks_exact(d)) {
-                        let (x1, x2) = x.split_at(half);
-                        let (o1, o2) = o.split_at_mut(half);
-                        let (c1, c2) = c.split_at(half);
-                        let (s1, s2) = s.split_at(half);
-                        for i in 0..half {
-                            o1[i] = x1[i] * c1[i] + (-x2[i]) * s1[i];
-                            o2[i] = x2[i] * c2[i] + x1[i] * s2[i];
-                        }
-                    }
-                })
-            });
+            .for_each(|((o, x), (c, s))| rope_row(o, x, c, s, d));
         Ok((CpuStorage::F32(out), l1.shape().clone()))
     }
 

@@ -145,6 +145,27 @@ fn argmax(logits: &[f32]) -> usize {
 /// Positions per block of the inverse-CDF scan.
 const BLOCK: usize = 512;
 
+focusdrive_simd::wide_fn! {
+    /// `Σ exp(v / t − max)` over a block in f64, eight interleaved partial sums (so that the
+    /// loop vectorises).
+    fn block_mass(c: &[f32], t: f32, max: f32) -> f64 {
+        use super::fast::exp_f32;
+        let mut lanes = [0f64; 8];
+        let eights = c.chunks_exact(8);
+        let rest: f64 = eights
+            .remainder()
+            .iter()
+            .map(|&v| f64::from(exp_f32(v / t - max)))
+            .sum();
+        for e in eights {
+            for (s, &v) in lanes.iter_mut().zip(e) {
+                *s += f64::from(exp_f32(v / t - max));
+            }
+        }
+        lanes.iter().sum::<f64>() + rest
+    }
+}
+
 /// The token at mass `u ∈ [0, 1)` of `softmax(logits / t)` in index order: weights
 /// `exp(logits_i / t − max / t)` (f32, as the sorted path), summed in f64 per block of
 /// [`BLOCK`]; the scan walks block sums, then the block's tokens. Rounding can leave the
@@ -152,23 +173,10 @@ const BLOCK: usize = 512;
 fn inverse_cdf(logits: &[f32], t: f32, u: f64) -> usize {
     let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max) / t;
     let weight = |v: f32| f64::from(super::fast::exp_f32(v / t - max));
-    let blocks: Vec<f64> = pulp::Arch::new().dispatch(|| {
-        logits
-            .chunks(BLOCK)
-            .map(|c| {
-                // Eight interleaved partial sums, so that the loop vectorises.
-                let mut lanes = [0f64; 8];
-                let eights = c.chunks_exact(8);
-                let rest: f64 = eights.remainder().iter().map(|&v| weight(v)).sum();
-                for e in eights {
-                    for (s, &v) in lanes.iter_mut().zip(e) {
-                        *s += weight(v);
-                    }
-                }
-                lanes.iter().sum::<f64>() + rest
-            })
-            .collect()
-    });
+    let blocks: Vec<f64> = logits
+        .chunks(BLOCK)
+        .map(|c| block_mass(c, t, max))
+        .collect();
     let target = u * blocks.iter().sum::<f64>();
     let mut acc = 0.0;
     let mut last_positive = argmax(logits);
