@@ -14,6 +14,10 @@
 //! - [`qwen3vl::generate`] runs prefill and incremental decode, greedy or sampled, through
 //!   an in-place [`qwen3vl::KvCache`]; [`qwen3vl::generate_batch`] decodes a group (one
 //!   prompt, G rows) or a batch of prompts of different lengths in lockstep.
+//! - [`qwen3vl::attention`] holds both attention paths: the full score matrix for small shapes
+//!   and, for long sequences (a real frame's vision patches, a 2.8k-token prompt), a blockwise
+//!   path whose forward and recompute backward keep memory bounded
+//!   ([`qwen3vl::AttentionOptions`], set with `Qwen3Vl::set_attention`).
 //! - [`padt`] adds PaDT visual-reference tokens (`<|VRT_n|>`): the prototype projector, the
 //!   extended head, the SFT loss, mixed text ∪ reference decoding (single, grouped, batched)
 //!   and teacher-forced log-probabilities of completions ([`padt::FocusModel`]).

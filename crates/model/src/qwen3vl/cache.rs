@@ -61,13 +61,6 @@ impl RowSpans {
         }
     }
 
-    /// Whether every row has the same past and a full block (no padding): a plain causal mask
-    /// (or none, for a single new position) is then exact.
-    pub fn is_uniform(&self) -> bool {
-        let p0 = self.past.first().copied().unwrap_or(0);
-        self.past.iter().all(|&p| p == p0) && self.new.iter().all(|&n| n == self.width)
-    }
-
     /// Attended positions S = max_b(past_b + new_b) (the padding of the longest row included
     /// when all rows share their past).
     pub fn attended(&self) -> usize {

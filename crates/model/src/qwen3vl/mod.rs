@@ -5,14 +5,15 @@
 //! summarised in `../shared/spec/qwen3vl-padt.md` §1–5.
 //!
 //! Read bottom-up: [`config`] → [`processor`] (with [`resize`]) → [`ops`] → [`rope`] →
-//! [`vision`] → [`cache`] → [`text`] → [`model`] → [`sampler`] → `decode` (the one decoding
-//! loop) → [`generate`]; [`checkpoint`] and [`chat`] load a checkpoint directory and render
-//! the prompt.
+//! [`attention`] → [`vision`] → [`cache`] → [`text`] → [`model`] → [`sampler`] → `decode`
+//! (the one decoding loop) → [`generate`]; [`checkpoint`] and [`chat`] load a checkpoint
+//! directory and render the prompt.
 //!
 //! Dimension letters used in shape comments across the module: B batch, L positions,
 //! S cached + new positions, D text width, H/K query/key-value heads, d head width,
 //! N_p image patches, N merged image tokens (N_p / merge²), D_v vision width, V vocabulary rows.
 
+pub mod attention;
 pub mod cache;
 pub mod chat;
 pub mod checkpoint;
@@ -31,6 +32,7 @@ pub mod text;
 pub mod tiny;
 pub mod vision;
 
+pub use attention::AttentionOptions;
 /// candle types that appear in this module's API.
 pub use candle_core::{DType, Device, Tensor};
 pub use chat::ChatTokenizer;

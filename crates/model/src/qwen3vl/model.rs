@@ -13,6 +13,7 @@
 //!
 //! Dimension letters: B batch, L positions, D text width, V vocabulary rows, N image tokens.
 
+use super::attention::AttentionOptions;
 use super::cache::RowSpans;
 use super::config::Config;
 use super::error::{Qwen3VlError, Result};
@@ -117,6 +118,13 @@ impl Qwen3Vl {
             dtype: vb.dtype(),
             device: vb.device().clone(),
         })
+    }
+
+    /// Sets when the vision tower's and the decoder's attention take the memory-bounded path
+    /// (default [`AttentionOptions::default`]).
+    pub fn set_attention(&mut self, opts: AttentionOptions) {
+        self.visual.set_attention(opts);
+        self.text.set_attention(opts);
     }
 
     /// The config.

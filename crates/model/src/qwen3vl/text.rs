@@ -10,18 +10,31 @@
 //! transformers' `torch.finfo(dtype).min`), so even a row with nothing to see stays finite.
 //! Embedding lookup, image scatter and the tied head live in `model.rs`, the cache in
 //! `cache.rs`.
-//! What it is not: sliding windows, or flash attention.
+//! Attention runs one of the two paths of `attention.rs`, chosen once per forward from its
+//! shape: the full score matrix for small shapes (the golden-tested path) and the memory-bounded
+//! blockwise path from [`AttentionOptions::bounded_from`] score elements per head on.
+//! What it is not: sliding windows, or a fused (flash) kernel.
 //!
 //! Dimension letters: B batch, L new positions, S cached + new positions, D width,
 //! H query heads, K key/value heads, d head width, R = H / K query heads per key head.
 
+use super::attention::{attend, attend_full, AttentionOptions, KeyMask};
 pub use super::cache::KvCache;
 use super::cache::RowSpans;
 use super::config::TextConfig;
 use super::error::{Qwen3VlError, Result};
-use super::ops::{add_rows, rope_rows, scaled_softmax_last, silu, softmax_last, Linear, RmsNorm};
-use candle_core::{DType, Device, Module, Tensor};
+use super::ops::{add_rows, rope_rows, silu, Linear, RmsNorm};
+use candle_core::{Module, Tensor};
 use candle_nn::VarBuilder;
+
+/// How the layers of one forward attend, chosen from its shape.
+#[derive(Debug, Clone)]
+enum Scores {
+    /// The full path with its additive mask `(B or 1, 1, 1, L, S)` (`None`: unmasked).
+    Full(Option<Tensor>),
+    /// The bounded path with its mask description and options (the block size).
+    Bounded(KeyMask, AttentionOptions),
+}
 
 #[derive(Debug, Clone)]
 struct TextAttention {
@@ -58,14 +71,14 @@ impl TextAttention {
         })
     }
 
-    /// `x` `(B, L, D)`, cos/sin `(B·L, d)`, `mask` `(B or 1, 1, 1, L, S)` additive, `cache`
+    /// `x` `(B, L, D)`, cos/sin `(B·L, d)`, `scores` the forward's attention path, `cache`
     /// the cache with this layer's index and the forward's row spans.
     fn forward(
         &self,
         x: &Tensor,
         cos: &Tensor,
         sin: &Tensor,
-        mask: Option<&Tensor>,
+        scores: &Scores,
         cache: Option<(&mut KvCache, usize, &RowSpans)>,
     ) -> Result<Tensor> {
         let (b, l, _) = x.dims3()?;
@@ -97,24 +110,18 @@ impl TextAttention {
             Some((c, layer, spans)) => c.append(layer, &k, &v, spans)?,
             None => (k, v),
         };
-        let s = k.dim(2)?;
         // 4. GQA: query head i = kv·R + r reads kv head ⌊i / R⌋, so the R query heads of a
         //    key head are its rows: q (B, H, L, d) = (B, K, R·L, d), no copy of the keys.
         let rep = self.heads / self.kv_heads;
         let q = q.reshape((b, self.kv_heads, rep * l, self.head_dim))?;
-        // 5. Scaled dot product, mask, f32 softmax.
+        // 5. Scaled dot product, mask, f32 softmax: (B, K, R·L, d) = (B, H, L, d).
         let scale = (self.head_dim as f64).powf(-0.5);
-        let att = q.matmul(&k.t()?)?; // (B, K, R·L, S)
-        let att = match mask {
-            Some(m) => softmax_last(
-                &(att * scale)?
-                    .reshape((b, self.kv_heads, rep, l, s))?
-                    .broadcast_add(m)?,
-            )?
-            .reshape((b, self.kv_heads, rep * l, s))?,
-            None => scaled_softmax_last(&att, scale)?,
+        let o = match scores {
+            Scores::Full(mask) => attend_full(&q, &k, &v, scale, mask.as_ref())?,
+            Scores::Bounded(mask, opts) => {
+                attend(&q, &k, &v, scale, mask, opts.block_rows(k.dim(2)?))?
+            }
         };
-        let o = att.matmul(&v)?; // (B, K, R·L, d) = (B, H, L, d)
         let o = o
             .reshape((b, self.heads, l, self.head_dim))?
             .transpose(1, 2)?
@@ -188,6 +195,7 @@ pub struct Deepstack<'a> {
 pub struct TextModel {
     layers: Vec<TextDecoderLayer>,
     norm: RmsNorm,
+    attention: AttentionOptions,
 }
 
 impl TextModel {
@@ -197,7 +205,16 @@ impl TextModel {
             .map(|i| TextDecoderLayer::new(cfg, vb.pp(format!("layers.{i}"))))
             .collect::<Result<Vec<_>>>()?;
         let norm = RmsNorm::new(cfg.hidden_size, cfg.rms_norm_eps, vb.pp("norm"))?;
-        Ok(Self { layers, norm })
+        Ok(Self {
+            layers,
+            norm,
+            attention: AttentionOptions::default(),
+        })
+    }
+
+    /// Sets when attention takes the memory-bounded path.
+    pub(crate) fn set_attention(&mut self, opts: AttentionOptions) {
+        self.attention = opts;
     }
 
     /// Number of layers.
@@ -218,8 +235,19 @@ impl TextModel {
         detach: bool,
     ) -> Result<Tensor> {
         let (b, l, d) = embeds.dims3()?;
-        // 1. Additive mask (B or 1, 1, 1, L, S); none for one new position of equal rows.
-        let mask = attention_mask(spans, embeds.dtype(), embeds.device())?;
+        // 1. The attention path: the full one with its additive mask (B or 1, 1, 1, L, S) — none
+        //    for one new position of equal rows — or the bounded one from the same description.
+        let keys = spans.attended();
+        let mask = KeyMask::Causal {
+            past: spans.past.clone(),
+            new: spans.new.clone(),
+            width: spans.width,
+        };
+        let scores = if self.attention.bounded(l, keys) {
+            Scores::Bounded(mask, self.attention)
+        } else {
+            Scores::Full(mask.additive(keys, embeds.dtype(), embeds.device())?)
+        };
         let cos = cos.reshape((b * l, ()))?;
         let sin = sin.reshape((b * l, ()))?;
         if let Some(ds) = deepstack {
@@ -243,7 +271,7 @@ impl TextModel {
                 &layer.input_layernorm.forward(&x)?,
                 &cos,
                 &sin,
-                mask.as_ref(),
+                &scores,
                 slot,
             )?;
             let h = (x + a)?;
@@ -266,78 +294,5 @@ impl TextModel {
         }
         // 3. Final norm.
         Ok(self.norm.forward(&x)?)
-    }
-}
-
-/// The additive attention mask of a forward laid out as `spans`: 0 where query i of row b may
-/// see key j (`j ≤ past_b + i` and `j < past_b + new_b`), `f32::MIN` elsewhere. Shape
-/// `(1, 1, 1, L, S)` when all rows are alike, else `(B, 1, 1, L, S)`; `None` for a single new
-/// position of alike rows (every cached key is visible).
-fn attention_mask(spans: &RowSpans, dtype: DType, device: &Device) -> Result<Option<Tensor>> {
-    let (l, s) = (spans.width, spans.attended());
-    let uniform = spans.is_uniform();
-    if uniform && l == 1 {
-        return Ok(None);
-    }
-    let rows = if uniform { 1 } else { spans.past.len() };
-    let mut m = vec![0f32; rows * l * s];
-    for (row, block) in m.chunks_mut(l * s).enumerate() {
-        let (past, new) = (spans.past[row], spans.new[row]);
-        for (i, line) in block.chunks_mut(s).enumerate() {
-            for (j, v) in line.iter_mut().enumerate() {
-                if j > past + i || j >= past + new {
-                    *v = f32::MIN;
-                }
-            }
-        }
-    }
-    Ok(Some(
-        Tensor::from_vec(m, (rows, 1, 1, l, s), device)?.to_dtype(dtype)?,
-    ))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_mask_is_causal_plus_key_padding() {
-        // Row 0: 2 cached + 2 new; row 1: 1 cached + 1 new (one pad).
-        let spans = RowSpans {
-            past: vec![2, 1],
-            new: vec![2, 1],
-            width: 2,
-        };
-        let m = attention_mask(&spans, DType::F32, &Device::Cpu)
-            .unwrap()
-            .unwrap();
-        assert_eq!(m.dims(), &[2, 1, 1, 2, 4]);
-        let seen: Vec<Vec<bool>> = m
-            .flatten_to(2)
-            .unwrap()
-            .reshape((4, 4))
-            .unwrap()
-            .to_vec2::<f32>()
-            .unwrap()
-            .iter()
-            .map(|r| r.iter().map(|&v| v == 0.0).collect())
-            .collect();
-        let (t, f) = (true, false);
-        assert_eq!(seen[0], [t, t, t, f]);
-        assert_eq!(seen[1], [t, t, t, t]);
-        assert_eq!(seen[2], [t, t, f, f]);
-        assert_eq!(
-            seen[3],
-            [t, t, f, f],
-            "the pad query sees its row's keys only"
-        );
-        let decode = RowSpans {
-            past: vec![5, 5],
-            new: vec![1, 1],
-            width: 1,
-        };
-        assert!(attention_mask(&decode, DType::F32, &Device::Cpu)
-            .unwrap()
-            .is_none());
     }
 }

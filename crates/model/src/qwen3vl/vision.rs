@@ -4,14 +4,17 @@
 //!
 //! What it is: `VisionModel::forward(pixel_values, grids)` → merged image embeddings and one
 //! deepstack feature per configured block, all in merged-token (row-major) order.
+//! Attention within an image takes the memory-bounded path of `attention.rs` from
+//! [`AttentionOptions::bounded_from`] score elements per head on (a real frame's ~8 160 patches).
 //! What it is not: windowed attention (Qwen2.5-VL) or video timestamps.
 //!
 //! Dimension letters: N_p patches (all images packed), N merged tokens (N_p / 4),
 //! C_in = 3·T·P·P pixel columns, D_v vision width, H_v heads, d head width, D text width.
 
+use super::attention::{attend, attend_full, AttentionOptions, KeyMask};
 use super::config::{Config, VisionConfig};
 use super::error::{Qwen3VlError, Result};
-use super::ops::{rope_rows, scaled_softmax_last, Gelu, LayerNorm, Linear};
+use super::ops::{rope_rows, Gelu, LayerNorm, Linear};
 use super::processor::GridThw;
 use super::rope::vision_cos_sin;
 use candle_core::{DType, Module, Tensor};
@@ -54,6 +57,7 @@ impl VisionAttention {
         cos: &Tensor,
         sin: &Tensor,
         segments: &[usize],
+        opts: &AttentionOptions,
     ) -> Result<Tensor> {
         let (n, _) = x.dims2()?;
         // 1. qkv → (N_p, 3, H_v, d); q/k/v (N_p, H_v, d), head-major within each third.
@@ -79,8 +83,11 @@ impl VisionAttention {
             let qs = q.narrow(1, start, len)?;
             let ks = k.narrow(1, start, len)?;
             let vs = v.narrow(1, start, len)?;
-            let att = scaled_softmax_last(&qs.matmul(&ks.t()?)?, scale)?;
-            outs.push(att.matmul(&vs)?);
+            outs.push(if opts.bounded(len, len) {
+                attend(&qs, &ks, &vs, scale, &KeyMask::Full, opts.block_rows(len))?
+            } else {
+                attend_full(&qs, &ks, &vs, scale, None)?
+            });
             start += len;
         }
         let o = Tensor::cat(&outs, 1)?; // (H_v, N_p, d)
@@ -151,10 +158,11 @@ impl VisionBlock {
         cos: &Tensor,
         sin: &Tensor,
         segments: &[usize],
+        opts: &AttentionOptions,
     ) -> Result<Tensor> {
         let h = (x + self
             .attn
-            .forward(&self.norm1.forward(x)?, cos, sin, segments)?)?;
+            .forward(&self.norm1.forward(x)?, cos, sin, segments, opts)?)?;
         Ok((&h + self.mlp.forward(&self.norm2.forward(&h)?)?)?)
     }
 }
@@ -214,6 +222,7 @@ pub struct VisionModel {
     head_dim: usize,
     rope_theta: f64,
     in_dim: usize,
+    attention: AttentionOptions,
 }
 
 impl VisionModel {
@@ -257,7 +266,13 @@ impl VisionModel {
             head_dim: d / v.num_heads,
             rope_theta: cfg.vision_rope_theta(),
             in_dim,
+            attention: AttentionOptions::default(),
         })
+    }
+
+    /// Sets when attention takes the memory-bounded path.
+    pub(crate) fn set_attention(&mut self, opts: AttentionOptions) {
+        self.attention = opts;
     }
 
     /// Bilinear (align_corners = True) resampling of the square position table to each grid,
@@ -353,7 +368,7 @@ impl VisionModel {
         let mut x = x;
         let mut deepstack = Vec::with_capacity(self.deepstack_mergers.len());
         for (i, block) in self.blocks.iter().enumerate() {
-            x = block.forward(&x, &cos, &sin, &segments)?;
+            x = block.forward(&x, &cos, &sin, &segments, &self.attention)?;
             if let Some(j) = self.deepstack_indexes.iter().position(|&k| k == i) {
                 deepstack.push(self.deepstack_mergers[j].forward(&x)?);
             }
