@@ -161,15 +161,19 @@ fn a_group_spread_over_two_ranks_takes_the_steps_of_one_process() {
     }
 }
 
+/// The planner and temperature of [`grpo_raises_the_reward_of_its_scene`], so that completions
+/// parse, rewards vary and the steps really move the weights (asserted) — a resume of steps that
+/// change nothing would be bit-exact trivially.
 #[test]
 fn grpo_resume_is_bit_exact() {
-    let r = tiny_world(2);
+    let r = tiny_world(1);
     let dir = r.root.parent().unwrap().to_path_buf();
-    let sft_dir = sft(&r, &dir.join("sft"), 6);
+    let sft_dir = sft(&r, &dir.join("sft"), 120);
     let settings = GrpoSettings {
         group: 4,
-        max_new_tokens: 48,
-        lr: 3e-4,
+        temperature: 0.2,
+        max_new_tokens: 192,
+        lr: 1e-4,
         // Every group takes part, whatever its spread.
         min_reward_std: 0.0,
         ..GrpoSettings::default()
@@ -182,6 +186,7 @@ fn grpo_resume_is_bit_exact() {
     let resumed = grpo(&r, &sft_dir, &b, 4, &settings);
     assert_eq!(resumed.resumed_from, 2);
     let weights = |p: &Path| std::fs::read(p.join("model/model.safetensors")).unwrap();
+    let weights_of = |p: &Path| std::fs::read(p.join("model.safetensors")).unwrap();
     assert!(weights(&a) == weights(&b), "resumed GRPO weights differ");
     let bits = |s: &FitSummary<GrpoReport>| {
         s.history
@@ -193,6 +198,11 @@ fn grpo_resume_is_bit_exact() {
     };
     assert_eq!(bits(&straight), bits(&resumed));
     assert!(straight.history.iter().all(|e| e.extra.contains_key("kl")));
+    assert!(
+        straight.history.iter().any(|e| e.grad_norm > 0.0) && weights(&a) != weights_of(&sft_dir),
+        "the steps should move the policy: {:?}",
+        straight.history
+    );
 }
 
 /// One scene, an SFT planner of 120 steps, then 20 GRPO steps of G = 8 (lr 1e-4, β 0.04, at
