@@ -463,8 +463,8 @@ pub fn fit<T: Task>(
 /// and the gradients, loss and log values are summed over ranks before the update, so `N`
 /// ranks of batch `b` take the steps one process of batch `N·b` takes. A task that splits its
 /// items ([`Task::splits_items`], GRPO) instead gives every rank the same items and each rank
-/// computes its part of them, so `N` ranks take the steps of one process of the same batch. Rank 0's weights are
-/// broadcast before the first step; rank 0 alone writes `run.json`, the log, checkpoints and
+/// computes its part of them, so `N` ranks take the steps of one process of the same batch.
+/// Rank 0's weights are broadcast before the first step; rank 0 alone writes `run.json`, the log, checkpoints and
 /// the exported model, and runs the evaluations; the others only read a checkpoint to resume.
 /// The world size is part of the run's identity: a resume with another one is refused.
 pub fn fit_distributed<T: Task>(

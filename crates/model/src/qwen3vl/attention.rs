@@ -117,9 +117,9 @@ impl KeyMask {
     }
 
     /// The full path's additive mask over `keys` keys: 0 where a query sees a key,
-    /// [`finfo_min`] of `dtype` elsewhere, `(1, 1, 1, L, S)` when all rows are alike, else `(B, 1, 1, L, S)`, in
-    /// `dtype`. `None` for [`KeyMask::Full`] and for a single new position of alike rows
-    /// (every cached key is visible).
+    /// `dtype`'s finite minimum elsewhere, `(1, 1, 1, L, S)` when all rows are alike, else
+    /// `(B, 1, 1, L, S)`, in `dtype`. `None` for [`KeyMask::Full`] and for a single new
+    /// position of alike rows (every cached key is visible).
     pub fn additive(&self, keys: usize, dtype: DType, device: &Device) -> Result<Option<Tensor>> {
         let KeyMask::Causal { past, new, width } = self else {
             return Ok(None);

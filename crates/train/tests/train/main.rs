@@ -1,6 +1,6 @@
 //! Integration tests of focusdrive-train: golden AdamW, gradients, checkpoints and resume, the
-//! gaze task, padded micro-batches, data parallel training over the TCP group, the planning tasks and
-//! their losses against PyTorch, bf16 compute over f32 weights (`mixed_precision`).
+//! gaze task, padded micro-batches, data parallel training over the TCP group, the planning
+//! tasks and their losses against PyTorch, bf16 compute over f32 weights (`mixed_precision`).
 
 mod batches;
 mod checkpoint;
