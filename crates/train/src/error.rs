@@ -32,9 +32,65 @@ pub enum TrainError {
     /// A collective of data parallel training failed (a rank failed, left or timed out).
     #[error(transparent)]
     Dist(#[from] crate::dist::DistError),
-    /// A dataset that cannot be used, with the file and what is wrong.
-    #[error("{0}")]
-    Data(String),
+    /// A planning split or W3DA folder the data crate cannot read (the error names the file,
+    /// line and field).
+    #[error(transparent)]
+    Dataset(#[from] focusdrive_data::DataError),
+    /// A data folder that is missing, empty or inconsistent with what it must hold.
+    #[error("{}: {message}", path.display())]
+    Layout {
+        /// The folder or file.
+        path: PathBuf,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// A field of a planning sample that cannot be used.
+    #[error("sample `{token}`: {field}: {message}")]
+    Sample {
+        /// The sample's token.
+        token: String,
+        /// The field (`driving_command`, `future`, …).
+        field: &'static str,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A ground-truth gaze map that cannot be read (with the chain of causes).
+    #[error("{}", chain(.0))]
+    GazeMap(#[from] focusdrive_metrics::MapReadError),
+    /// A gaze map that a metric refuses.
+    #[error("{key}: {source}")]
+    Metric {
+        /// The frame's key.
+        key: String,
+        /// The metric's error.
+        source: focusdrive_metrics::MetricError,
+    },
+    /// A PDM scene that does not validate.
+    #[error("PDM scene `{token}`: {source}")]
+    Scene {
+        /// The scene's token.
+        token: String,
+        /// What does not validate.
+        source: focusdrive_pdm::scene::FieldError,
+    },
+    /// Fewer training items than one optimiser step takes.
+    #[error("{items} training items, fewer than one step's {per_step} (batch_size × grad_accum × ranks)")]
+    TooFewItems {
+        /// Items of the task.
+        items: usize,
+        /// Items one step takes.
+        per_step: usize,
+    },
+    /// An item that is not what the task took it for when it was built (its data changed).
+    #[error("{task} item {index}: {message}")]
+    Item {
+        /// The task.
+        task: &'static str,
+        /// The item (a sample index or a frame key).
+        index: String,
+        /// What does not hold.
+        message: String,
+    },
     /// Reading or writing a file or directory failed.
     #[error("{}: {source}", path.display())]
     Io {
@@ -160,3 +216,15 @@ impl TrainError {
 
 /// The crate's result type.
 pub type Result<T> = std::result::Result<T, TrainError>;
+
+/// An error's message followed by those of its causes, `: `-separated.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cur = c.source();
+    }
+    s
+}

@@ -431,9 +431,7 @@ pub fn check_run_identity(out: &Path, identity: &Value) -> Result<()> {
 pub fn total_steps(run: &RunConfig, items: usize, world_size: usize) -> Result<u64> {
     let per_step = run.per_step() * world_size;
     if items < per_step {
-        return Err(TrainError::Data(format!(
-            "{items} training items, fewer than one step's {per_step} (batch_size × grad_accum × ranks)"
-        )));
+        return Err(TrainError::TooFewItems { items, per_step });
     }
     let per_epoch = (items / per_step) as u64;
     Ok(match (run.epochs, run.steps) {

@@ -111,14 +111,12 @@ pub fn scan_frames(source: &GazeSource) -> Result<FrameScan, TrainError> {
     for dataset in datasets {
         let dir = source.root.join(&dataset).join(&source.split);
         if !dir.is_dir() {
-            return Err(TrainError::Data(format!(
-                "{}: no `{}` split for dataset `{dataset}`",
-                dir.display(),
-                source.split
-            )));
+            return Err(TrainError::Layout {
+                path: dir,
+                message: format!("no `{}` split for dataset `{dataset}`", source.split),
+            });
         }
-        let split = read_w3da(&source.root, &dataset, &source.split)
-            .map_err(|e| TrainError::Data(e.to_string()))?;
+        let split = read_w3da(&source.root, &dataset, &source.split)?;
         out.dropped.extend(split.dropped);
         for frame in split.frames {
             let key = Path::new(&frame.record.gazemap_frames)
@@ -134,24 +132,29 @@ pub fn scan_frames(source: &GazeSource) -> Result<FrameScan, TrainError> {
     }
     let cut = |f: &GazeFrame| f.frame.record.questions.contains(&source.template_start);
     if !source.template_start.is_empty() && !out.frames.is_empty() && !out.frames.iter().any(cut) {
-        return Err(TrainError::Data(format!(
-            "{}: the template start `{}` occurs in none of the {} questions of split `{}`, so every scene description would be the whole question; pass the opening words of the question template (--template-start)",
-            source.root.display(),
-            source.template_start,
-            out.frames.len(),
-            source.split
-        )));
+        return Err(TrainError::Layout {
+            path: source.root.clone(),
+            message: format!(
+                "the template start `{}` occurs in none of the {} questions of split `{}`, so every \
+                 scene description would be the whole question; pass the opening words of the \
+                 question template (--template-start)",
+                source.template_start,
+                out.frames.len(),
+                source.split
+            ),
+        });
     }
     if out.frames.is_empty() {
         let dropped = out
             .dropped_note()
             .map_or(String::new(), |note| format!("; {note}"));
-        return Err(TrainError::Data(format!(
-            "{}: no W3DA frames in split `{}` (expected <dataset>/{}/<video>/raw_frames/…){dropped}",
-            source.root.display(),
-            source.split,
-            source.split
-        )));
+        return Err(TrainError::Layout {
+            path: source.root.clone(),
+            message: format!(
+                "no W3DA frames in split `{}` (expected <dataset>/{}/<video>/raw_frames/…){dropped}",
+                source.split, source.split
+            ),
+        });
     }
     Ok(out)
 }
@@ -172,8 +175,7 @@ pub fn load_example(
         frame_size.1 as f64 / img.height() as f64,
     );
     let image = resize_rgb(&img, frame_size);
-    let (map, _) =
-        read_map(&f.gaze_map, Some(gaze_size)).map_err(|e| TrainError::Data(error_chain(&e)))?;
+    let (map, _) = read_map(&f.gaze_map, Some(gaze_size))?;
     let boxes = f
         .record
         .boxes
@@ -189,16 +191,4 @@ pub fn load_example(
         gaze: map.values().to_vec(),
         gaze_size,
     })
-}
-
-/// An error with its source chain, one line.
-fn error_chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut cur = e.source();
-    while let Some(c) = cur {
-        s.push_str(": ");
-        s.push_str(&c.to_string());
-        cur = c.source();
-    }
-    s
 }

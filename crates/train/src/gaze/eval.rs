@@ -82,7 +82,10 @@ pub fn evaluate_with(
     let mut scored: Vec<Vec<FrameScores>> = predictors.iter().map(|_| Vec::new()).collect();
     for (i, f) in frames.iter().enumerate() {
         let ex = load_example(f, source, frame_size, gaze_size)?;
-        let bad = |e: focusdrive_metrics::MetricError| TrainError::Data(format!("{}: {e}", f.key));
+        let bad = |source| TrainError::Metric {
+            key: f.key.clone(),
+            source,
+        };
         let g = GazeMap::new(w, h, ex.gaze.clone()).map_err(bad)?;
         for (predict, out) in predictors.iter_mut().zip(&mut scored) {
             let p = GazeMap::new(w, h, predict(&ex)?).map_err(bad)?;

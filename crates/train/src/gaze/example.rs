@@ -126,11 +126,12 @@ pub fn encode_example(
         .completion()
         .iter()
         .position(|&t| t == vrt)
-        .ok_or_else(|| {
-            TrainError::Data(format!(
-                "the gaze completion of {} lost its reference <|VRT_{reference}|> in encoding",
-                ex.frame.key
-            ))
+        .ok_or_else(|| TrainError::Item {
+            task: "gaze",
+            index: ex.frame.key.clone(),
+            message: format!(
+                "the gaze completion lost its reference <|VRT_{reference}|> in encoding"
+            ),
         })?;
     if robust_ce {
         if let Some(t) = encoded.targets.targets.iter_mut().find(|t| t.id == vrt) {

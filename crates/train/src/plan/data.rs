@@ -26,17 +26,19 @@ impl PlanSet {
     pub fn read(root: &Path, split: &str) -> Result<Self> {
         let dir = root.join(split);
         if !dir.is_dir() {
-            return Err(TrainError::Data(format!(
-                "{}: no split folder `{split}` (expected {SAMPLES_FILE}, {SCENES_FILE} and images/)",
-                dir.display()
-            )));
+            return Err(TrainError::Layout {
+                path: dir,
+                message: format!(
+                    "no split folder `{split}` (expected {SAMPLES_FILE}, {SCENES_FILE} and images/)"
+                ),
+            });
         }
-        let split = read_split(&dir).map_err(|e| TrainError::Data(e.to_string()))?;
+        let split = read_split(&dir)?;
         if split.samples.is_empty() {
-            return Err(TrainError::Data(format!(
-                "{}: {SAMPLES_FILE} holds no samples",
-                dir.display()
-            )));
+            return Err(TrainError::Layout {
+                path: dir.join(SAMPLES_FILE),
+                message: "holds no samples".into(),
+            });
         }
         Ok(Self { split })
     }
@@ -66,15 +68,18 @@ impl PlanSet {
         let sample = self.sample(i);
         let img = read_rgb(&self.split.image_path(sample))?;
         if img.dimensions() != (sample.image_width, sample.image_height) {
-            return Err(TrainError::Data(format!(
-                "{}: sample `{}`: the image is {}×{} but image_width × image_height say {}×{}",
-                self.split.dir.join(SAMPLES_FILE).display(),
-                sample.token,
-                img.width(),
-                img.height(),
-                sample.image_width,
-                sample.image_height
-            )));
+            return Err(TrainError::Sample {
+                token: sample.token.clone(),
+                field: "image_width × image_height",
+                message: format!(
+                    "{} says {}×{} but the image is {}×{}",
+                    self.split.dir.join(SAMPLES_FILE).display(),
+                    sample.image_width,
+                    sample.image_height,
+                    img.width(),
+                    img.height()
+                ),
+            });
         }
         Ok(model.codec.image(&fit_frame(model, img), model.device())?)
     }

@@ -30,8 +30,10 @@ pub fn ego_of(sample: &PlanningSample) -> EgoDynamics {
 
 /// The planning prompt of `sample` for `variant`.
 pub fn plan_prompt(sample: &PlanningSample, variant: Variant) -> Result<String> {
-    let command = sample.command().map_err(|e| {
-        TrainError::Data(format!("sample `{}`: driving_command: {e}", sample.token))
+    let command = sample.command().map_err(|e| TrainError::Sample {
+        token: sample.token.clone(),
+        field: "driving_command",
+        message: e.to_string(),
     })?;
     Ok(planning_prompt(command, &ego_of(sample), variant))
 }
@@ -39,7 +41,11 @@ pub fn plan_prompt(sample: &PlanningSample, variant: Variant) -> Result<String> 
 /// The cell of a normalised location on `grid`.
 fn cell_at(grid: &PatchGrid, location: [f64; 2], token: &str) -> Result<u32> {
     grid.cell_of_normalised(location[0], location[1])
-        .map_err(|e| TrainError::Data(format!("sample `{token}`: location {location:?}: {e}")))
+        .map_err(|e| TrainError::Sample {
+            token: token.to_string(),
+            field: "location",
+            message: format!("{location:?}: {e}"),
+        })
 }
 
 /// The focus span of `sample` for `variant` (`None` without a focus label, and for text-CoT).
@@ -98,8 +104,11 @@ pub fn focus_cells(sample: &PlanningSample, grid: &PatchGrid) -> Vec<u32> {
 pub fn plan_of(sample: &PlanningSample) -> Result<String> {
     let action = match sample.meta_action {
         Some(a) => a,
-        None => MetaAction::from_future(&sample.future)
-            .map_err(|e| TrainError::Data(format!("sample `{}`: future: {e}", sample.token)))?,
+        None => MetaAction::from_future(&sample.future).map_err(|e| TrainError::Sample {
+            token: sample.token.clone(),
+            field: "future",
+            message: e.to_string(),
+        })?,
     };
     Ok(action.plan_text())
 }
@@ -147,8 +156,13 @@ pub fn warmup_texts(sample: &PlanningSample, grid: &PatchGrid) -> Result<Option<
 pub fn tokenizer_corpus(samples: &[PlanningSample]) -> Result<Vec<String>> {
     let mut texts = vec!["user\nassistant\n".to_string()];
     for s in samples {
-        let grid = PatchGrid::for_image(s.image_width, s.image_height)
-            .map_err(|e| TrainError::Data(format!("sample `{}`: image size: {e}", s.token)))?;
+        let grid = PatchGrid::for_image(s.image_width, s.image_height).map_err(|e| {
+            TrainError::Sample {
+                token: s.token.clone(),
+                field: "image_width × image_height",
+                message: e.to_string(),
+            }
+        })?;
         for v in Variant::ALL {
             texts.push(focusdrive_model::model::user_text(&plan_prompt(s, v)?).to_string());
             texts.push(plan_completion(s, &grid, v)?.text());

@@ -133,7 +133,10 @@ pub fn scorers(set: &PlanSet, n: usize) -> Result<Vec<Scorer>> {
         .map(|s| {
             PreparedScene::new(s.clone())
                 .map(Scorer::new)
-                .map_err(|e| TrainError::Data(format!("PDM scene `{}`: {e}", s.token)))
+                .map_err(|source| TrainError::Scene {
+                    token: s.token.clone(),
+                    source,
+                })
         })
         .collect()
 }

@@ -150,10 +150,12 @@ impl PlanTask {
             .filter(|&i| is_item(kind, &train, i))
             .collect();
         if items.is_empty() {
-            return Err(TrainError::Data(format!(
-                "{}: no sample has warm-up objects (`objects`), so there is nothing to warm up on",
-                train.dir().display()
-            )));
+            return Err(TrainError::Layout {
+                path: train.dir().to_path_buf(),
+                message:
+                    "no sample has warm-up objects (`objects`), so there is nothing to warm up on"
+                        .into(),
+            });
         }
         Ok(Self {
             kind,
@@ -201,7 +203,11 @@ impl PlanTask {
     fn encode_item(&self, model: &FocusDriveModel, item: Item) -> Result<Encoded> {
         let i = self.items[item.index];
         self.encode(model, &self.train, i)?
-            .ok_or_else(|| TrainError::Data(format!("sample {i} is not a {} item", self.name())))
+            .ok_or_else(|| TrainError::Item {
+                task: self.name(),
+                index: i.to_string(),
+                message: "the sample has no warm-up objects (the split changed?)".into(),
+            })
     }
 
     /// The completion loss of one encoded sample.

@@ -85,7 +85,11 @@ impl Task for Watched {
     ) -> Result<Contribution, TrainError> {
         self.seen.lock().unwrap().push((item.step, item.index));
         if self.fail_at_step == Some(item.step) {
-            return Err(TrainError::Data("injected failure".into()));
+            return Err(TrainError::Item {
+                task: "gaze",
+                index: item.index.to_string(),
+                message: "injected failure".into(),
+            });
         }
         self.inner.contribution(model, item)
     }
@@ -242,7 +246,7 @@ fn a_failing_rank_stops_the_others_with_an_error_naming_it() {
         started.elapsed()
     );
     match &ranks[1].0 {
-        Err(TrainError::Data(m)) => assert_eq!(m, "injected failure"),
+        Err(TrainError::Item { message, .. }) => assert_eq!(message, "injected failure"),
         other => panic!("rank 1: {other:?}"),
     }
     match &ranks[0].0 {
