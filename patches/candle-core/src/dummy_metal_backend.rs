@@ -3,10 +3,14 @@ use crate::op::{BinaryOpT, CmpOp, ReduceOp, UnaryOpT};
 use crate::{CpuStorage, DType, Error, Layout, Result, Shape};
 
 #[derive(Debug, Clone)]
-pub struct MetalDevice;
+/// Uninhabited: without the `metal` feature no device value can exist (every constructor
+/// returns `NotCompiledWithMetalSupport`), so the methods below that must return a value are
+/// statically unreachable.
+pub enum MetalDevice {}
 
 #[derive(Debug)]
-pub struct MetalStorage;
+/// Uninhabited, as [`MetalDevice`].
+pub enum MetalStorage {}
 
 #[derive(thiserror::Error, Debug)]
 pub enum MetalError {
@@ -20,11 +24,6 @@ impl From<String> for MetalError {
     }
 }
 
-macro_rules! fail {
-    () => {
-        unimplemented!("metal support has not been enabled, add `metal` feature to enable.")
-    };
-}
 
 impl crate::backend::BackendStorage for MetalStorage {
     type Device = MetalDevice;
@@ -34,11 +33,11 @@ impl crate::backend::BackendStorage for MetalStorage {
     }
 
     fn dtype(&self) -> DType {
-        fail!()
+        match *self {}
     }
 
     fn device(&self) -> &Self::Device {
-        fail!()
+        match *self {}
     }
 
     fn const_set(&mut self, _: crate::scalar::Scalar, _: &Layout) -> Result<()> {
@@ -239,11 +238,11 @@ impl crate::backend::BackendDevice for MetalDevice {
     }
 
     fn location(&self) -> crate::DeviceLocation {
-        fail!()
+        match *self {}
     }
 
     fn same_device(&self, _: &Self) -> bool {
-        fail!()
+        match *self {}
     }
 
     fn zeros_impl(&self, _shape: &Shape, _dtype: DType) -> Result<Self::Storage> {

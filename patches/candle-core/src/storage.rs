@@ -33,6 +33,8 @@ impl Storage {
         }
     }
 
+    // Without the cuda / metal features their storages are uninhabited (dummy backends).
+    #[allow(unreachable_code)]
     pub fn device(&self) -> Device {
         match self {
             Self::Cpu(_) => Device::Cpu,
@@ -324,6 +326,9 @@ impl Storage {
     }
 
     pub(crate) fn unary_impl<B: op::UnaryOpT>(&self, layout: &Layout) -> Result<Self> {
+        if B::FLOAT_ONLY && !self.dtype().is_float() {
+            return Err(Error::UnsupportedDTypeForOp(self.dtype(), B::NAME).bt());
+        }
         match self {
             Storage::Cpu(storage) => {
                 let storage = storage.unary_impl::<B>(layout)?;

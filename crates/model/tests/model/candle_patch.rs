@@ -4,7 +4,8 @@
 //! and both sides of a subtraction equal the analytic ones exactly, and are contiguous, as
 //! upstream's are); the blockwise sum over leading or middle dimensions (the same terms in the
 //! same order as a plain loop, so equal bit for bit); the matmul that does not zero-fill its
-//! output; the row-wise strided copy of transposed tensors.
+//! output; the row-wise strided copy of transposed tensors; float-only unary ops refusing integer
+//! tensors with an error.
 
 use candle_core::{Device, Tensor, Var};
 
@@ -190,4 +191,41 @@ fn transposed_tensors_made_contiguous_hold_every_element_in_place() {
             assert_eq!(got[k * 7 + r], xs[(r + 2) * c + k]);
         }
     }
+}
+
+/// `e` without the backtrace wrapper that `RUST_BACKTRACE` adds.
+fn without_backtrace(e: candle_core::Error) -> candle_core::Error {
+    match e {
+        candle_core::Error::WithBacktrace { inner, .. } => *inner,
+        e => e,
+    }
+}
+
+/// A float-only unary op on an integer tensor is refused with `UnsupportedDTypeForOp` (upstream
+/// reached a `todo!` and panicked); integer-capable ops still run, and float tensors are unchanged.
+#[test]
+fn float_only_unary_ops_refuse_integer_tensors_instead_of_panicking() {
+    let dev = &Device::Cpu;
+    let ints = Tensor::new(&[1u32, 4, 9], dev).unwrap();
+    for (name, result) in [
+        ("exp", ints.exp()),
+        ("sqrt", ints.sqrt()),
+        ("neg", ints.neg()),
+        ("sqr", ints.sqr()),
+    ] {
+        match result.map_err(without_backtrace) {
+            Err(candle_core::Error::UnsupportedDTypeForOp(candle_core::DType::U32, op)) => {
+                assert_eq!(op, name)
+            }
+            Err(other) => panic!("{name} on u32: another error: {other}"),
+            Ok(t) => panic!("{name} on u32 gave {t}"),
+        }
+    }
+    let i64s = Tensor::new(&[-2i64, 3], dev).unwrap();
+    assert_eq!(i64s.abs().unwrap().to_vec1::<i64>().unwrap(), [2, 3]);
+    let floats = Tensor::new(&[1f32, 4.0, 9.0], dev).unwrap();
+    assert_eq!(
+        floats.sqrt().unwrap().to_vec1::<f32>().unwrap(),
+        [1.0, 2.0, 3.0]
+    );
 }

@@ -152,6 +152,8 @@ impl QStorage {
         }
     }
 
+    // Without the cuda / metal features their storages are uninhabited (dummy backends).
+    #[allow(unreachable_code)]
     fn device(&self) -> Device {
         match self {
             QStorage::Cpu(_storage) => Device::Cpu,
