@@ -37,7 +37,7 @@ use crate::adamw::{AdamW, AdamWConfig};
 use crate::checkpoint::{
     latest_checkpoint, load_checkpoint, save_checkpoint, LogEntry, TrainState,
 };
-use crate::dist::{all_reduce_buckets, broadcast_buckets, Collective, Solo};
+use crate::dist::{all_gather_json, all_reduce_buckets, broadcast_buckets, Collective, Solo};
 use crate::error::{Result, TrainError};
 use crate::grads::{clip_grad_norm, Grads};
 use crate::identity::{dir_identity, first_difference};
@@ -733,18 +733,9 @@ fn reduce_step(
             .filter(|&i| grads.get(&params[i]).is_some())
             .collect(),
     };
-    // Integers, strings and a string-keyed map: serialising cannot fail.
-    let mine = serde_json::to_vec(&wire).unwrap_or_default();
     let mut sum = StepSums::default();
     let mut with_grad = vec![false; params.len()];
-    for (peer, bytes) in comm.all_gather_bytes(&mine)?.iter().enumerate() {
-        let theirs: WireSums =
-            serde_json::from_slice(bytes).map_err(|e| crate::dist::DistError::Mismatch {
-                rank: comm.rank(),
-                op: "step sums",
-                peer,
-                detail: format!("sent sums that do not parse: {e}"),
-            })?;
+    for theirs in all_gather_json(comm, "step sums", &wire)? {
         sum.loss += f64::from_bits(theirs.loss);
         sum.included += theirs.included;
         for (k, v) in theirs.logged {
@@ -779,10 +770,8 @@ fn reduce_step(
 /// Refuses to start when another rank's run identity differs from this rank's (other data,
 /// settings or model on one machine of the group), naming the field.
 fn same_identity_on_every_rank(comm: &dyn Collective, identity: &Value) -> Result<()> {
-    let mine = serde_json::to_vec(identity).unwrap_or_default();
-    let all = comm.all_gather_bytes(&mine)?;
-    let rank0: Value = serde_json::from_slice(&all[0]).unwrap_or(Value::Null);
-    match first_difference(&rank0, identity) {
+    let all: Vec<Value> = all_gather_json(comm, "start", identity)?;
+    match first_difference(&all[0], identity) {
         Some(diff) => Err(TrainError::Dist(crate::dist::DistError::Mismatch {
             rank: comm.rank(),
             op: "start",

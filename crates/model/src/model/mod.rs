@@ -33,7 +33,9 @@ pub use description::{ModelDescription, DESCRIPTION_FILE, DESCRIPTION_VERSION};
 pub use error::{ModelError, Result};
 
 use crate::gaze::{GazeAdapter, GazeAdapterConfig};
-use crate::padt::{encode_images, FocusInput, FocusModel, FocusOutput, FocusPrompt, Variant};
+use crate::padt::{
+    encode_images, lm_losses, FocusInput, FocusModel, FocusOutput, FocusPrompt, LmTargets, Variant,
+};
 use crate::qwen3vl::checkpoint::{
     load_config, load_preprocessor, safetensors_files, set_created_file_mode,
 };
@@ -340,6 +342,18 @@ impl FocusDriveModel {
             },
             None,
         )?)
+    }
+
+    /// Teacher-forced forward of encoded examples as one right-padded batch
+    /// ([`FocusDriveModel::forward_batch`]): the output and each example's PaDT completion loss
+    /// ([`lm_losses`]), in order.
+    pub fn completion_losses(&self, encs: &[&Encoded]) -> Result<(FocusOutput, Vec<Tensor>)> {
+        let samples: Vec<(&[u32], &ImageInput)> =
+            encs.iter().map(|e| (e.ids.as_slice(), &e.image)).collect();
+        let out = self.forward_batch(&samples)?;
+        let targets: Vec<LmTargets> = encs.iter().map(|e| e.targets.clone()).collect();
+        let losses = lm_losses(&self.focus, &out, &targets)?;
+        Ok((out, losses))
     }
 
     /// Gaze logits `(1, H_g, W_g)` of sample `sample` of a forward output, from its hidden state

@@ -218,16 +218,25 @@ pub fn attend_full(
                      mask's {l} positions"
                 )));
             }
-            softmax_last(
-                &(att * scale)?
-                    .reshape((b, heads, rows / l, l, s))?
-                    .broadcast_add(m)?,
-            )?
-            .reshape((b, heads, rows, s))?
+            masked_softmax(&att.reshape((b, heads, rows / l, l, s))?, scale, Some(m))?
+                .reshape((b, heads, rows, s))?
         }
-        None => scaled_softmax_last(&att, scale)?,
+        None => masked_softmax(&att, scale, None)?,
     };
     Ok(att.matmul(v)?)
+}
+
+/// `softmax(scores·scale + mask)` over the last dimension (`mask` broadcast onto `scores`), or
+/// the fused scaled softmax without a mask: the ops both paths run on their scores.
+fn masked_softmax(
+    scores: &Tensor,
+    scale: f64,
+    mask: Option<&Tensor>,
+) -> candle_core::Result<Tensor> {
+    match mask {
+        Some(m) => softmax_last(&(scores * scale)?.broadcast_add(m)?),
+        None => scaled_softmax_last(scores, scale),
+    }
 }
 
 /// The bounded path: the result of [`attend_full`] (with `mask` as [`KeyMask::additive`] builds
@@ -335,11 +344,8 @@ impl BoundedAttention {
     ) -> candle_core::Result<Tensor> {
         let rd = q.rank() - 2;
         let qb = q.narrow(rd, rows.start, rows.len())?.contiguous()?;
-        let scores = qb.matmul(kt)?;
-        match self.mask.block(rows, keys, q.dtype(), q.device())? {
-            Some(m) => softmax_last(&(scores * self.scale)?.broadcast_add(&m)?),
-            None => scaled_softmax_last(&scores, self.scale),
-        }
+        let mask = self.mask.block(rows, keys, q.dtype(), q.device())?;
+        masked_softmax(&qb.matmul(kt)?, self.scale, mask.as_ref())
     }
 
     /// Query blocks of `block` rows, ending at `rows`.

@@ -24,6 +24,7 @@ pub use nccl::NcclGroup;
 pub use tcp::TcpGroup;
 
 use candle_core::{Device, Tensor};
+use serde::{de::DeserializeOwned, Serialize};
 use std::time::Duration;
 
 /// Errors of the collectives and of the launch environment.
@@ -265,6 +266,35 @@ pub fn join(
             expected: "1 on this device (data parallel runs on the CPU, or on CUDA with the `cuda` feature)",
         }),
     }
+}
+
+/// Every rank's `value` in rank order, exchanged as JSON (small records: step sums, a GRPO
+/// group's rewards, run identities); a peer's bytes that do not read back as a `T` are a
+/// [`DistError::Mismatch`] naming `op` and the peer.
+pub fn all_gather_json<T: Serialize + DeserializeOwned>(
+    comm: &dyn Collective,
+    op: &'static str,
+    value: &T,
+) -> Result<Vec<T>, DistError> {
+    let rank = comm.rank();
+    let mine = serde_json::to_vec(value).map_err(|e| DistError::Mismatch {
+        rank,
+        op,
+        peer: rank,
+        detail: format!("cannot be sent as JSON: {e}"),
+    })?;
+    comm.all_gather_bytes(&mine)?
+        .iter()
+        .enumerate()
+        .map(|(peer, bytes)| {
+            serde_json::from_slice(bytes).map_err(|e| DistError::Mismatch {
+                rank,
+                op,
+                peer,
+                detail: format!("sent data that do not parse: {e}"),
+            })
+        })
+        .collect()
 }
 
 /// Elements per all-reduce bucket (PyTorch DDP's 25 MB of f32).

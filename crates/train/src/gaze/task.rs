@@ -18,7 +18,6 @@ use crate::identity::files_identity;
 use crate::param::{decay_groups, Param, ParamGroup};
 use candle_core::Tensor;
 use focusdrive_model::gaze::{gaze_loss, KL_WEIGHT};
-use focusdrive_model::padt::{lm_loss, lm_losses};
 use focusdrive_model::FocusDriveModel;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -55,16 +54,14 @@ impl Default for GazeSettings {
 }
 
 impl GazeSettings {
-    /// The loss of one encoded frame.
+    /// The loss of one encoded frame (a batch of one: [`GazeSettings::batch_losses`]).
     pub fn loss(
         &self,
         model: &FocusDriveModel,
         enc: &super::example::EncodedGaze,
     ) -> Result<GazeLossTerms> {
-        let e = &enc.encoded;
-        let out = model.forward_one(&e.ids, &e.image)?;
-        let lm = lm_loss(&model.focus, &out, std::slice::from_ref(&e.targets))?;
-        self.terms(model, &out, 0, enc, lm)
+        let mut terms = self.batch_losses(model, std::slice::from_ref(enc))?;
+        Ok(terms.remove(0))
     }
 
     /// The losses of encoded frames run as one right-padded forward, in order.
@@ -73,13 +70,8 @@ impl GazeSettings {
         model: &FocusDriveModel,
         encs: &[super::example::EncodedGaze],
     ) -> Result<Vec<GazeLossTerms>> {
-        let samples: Vec<(&[u32], &focusdrive_model::model::ImageInput)> = encs
-            .iter()
-            .map(|g| (g.encoded.ids.as_slice(), &g.encoded.image))
-            .collect();
-        let out = model.forward_batch(&samples)?;
-        let targets: Vec<_> = encs.iter().map(|g| g.encoded.targets.clone()).collect();
-        let lms = lm_losses(&model.focus, &out, &targets)?;
+        let (out, lms) =
+            model.completion_losses(&encs.iter().map(|g| &g.encoded).collect::<Vec<_>>())?;
         encs.iter()
             .zip(lms)
             .enumerate()

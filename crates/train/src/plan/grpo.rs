@@ -35,7 +35,7 @@ use super::encode::plan_prompt;
 use super::eval::{poses, scorers};
 use super::predict::{DecodeSettings, ParseOutcome, PlanPrediction};
 use super::task::PlanEvalSet;
-use crate::dist::{Collective, DistError, Solo};
+use crate::dist::{all_gather_json, Collective, Solo};
 use crate::error::{Result, TrainError};
 use crate::fit::{Contribution, Evaluated, Item, Task};
 use crate::identity::files_identity;
@@ -280,24 +280,6 @@ impl RowSummary {
     }
 }
 
-/// Every row of the group from each rank's share, in row order (rank order).
-fn gather_rows(comm: &dyn Collective, mine: &[RowSummary]) -> Result<Vec<RowSummary>> {
-    // Plain integers and booleans: serialising cannot fail.
-    let bytes = serde_json::to_vec(mine).unwrap_or_default();
-    let mut rows = Vec::new();
-    for (peer, theirs) in comm.all_gather_bytes(&bytes)?.iter().enumerate() {
-        let part: Vec<RowSummary> =
-            serde_json::from_slice(theirs).map_err(|e| DistError::Mismatch {
-                rank: comm.rank(),
-                op: "grpo group",
-                peer,
-                detail: format!("sent rows that do not parse: {e}"),
-            })?;
-        rows.extend(part);
-    }
-    Ok(rows)
-}
-
 /// What a GRPO run evaluates: greedy PDMS on a fixed set of training scenes (before vs after is
 /// the paper's "it should rise"), and the held-out split.
 #[derive(Debug, Clone)]
@@ -510,10 +492,12 @@ impl Task for GrpoTask {
         let rows = rank_rows(s.group, comm.world_size(), comm.rank());
         let (prompt, image, samples) =
             self.sample_group(model, item.index, item.step, item.seed, rows.clone())?;
-        let group = gather_rows(
-            comm,
-            &samples.iter().map(RowSummary::of).collect::<Vec<_>>(),
-        )?;
+        let mine: Vec<RowSummary> = samples.iter().map(RowSummary::of).collect();
+        // Every row of the group, in row order (the ranks' shares in rank order).
+        let group: Vec<RowSummary> = all_gather_json(comm, "grpo group", &mine)?
+            .into_iter()
+            .flatten()
+            .collect();
         let rewards: Vec<f64> = group.iter().map(|r| f64::from_bits(r.reward)).collect();
         let (mean, std, adv) = advantages(&rewards, s.advantage_eps);
         let g = group.len() as f64;

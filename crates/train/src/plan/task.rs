@@ -23,8 +23,7 @@ use crate::identity::files_identity;
 use crate::param::{model_groups, ParamGroup};
 use candle_core::Tensor;
 use focusdrive_format::Variant;
-use focusdrive_model::model::{Encoded, ImageInput};
-use focusdrive_model::padt::{lm_loss, lm_losses, LmTargets};
+use focusdrive_model::model::Encoded;
 use focusdrive_model::FocusDriveModel;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -211,13 +210,8 @@ impl PlanTask {
     }
 
     /// The completion loss of one encoded sample.
-    fn loss(&self, model: &FocusDriveModel, enc: &Encoded) -> Result<candle_core::Tensor> {
-        let out = model.forward_one(&enc.ids, &enc.image)?;
-        Ok(lm_loss(
-            &model.focus,
-            &out,
-            std::slice::from_ref(&enc.targets),
-        )?)
+    fn loss(&self, model: &FocusDriveModel, enc: &Encoded) -> Result<Tensor> {
+        Ok(model.completion_losses(&[enc])?.1.remove(0))
     }
 }
 
@@ -257,14 +251,8 @@ impl Task for PlanTask {
             .iter()
             .map(|&item| self.encode_item(model, item))
             .collect::<Result<Vec<_>>>()?;
-        let samples: Vec<(&[u32], &ImageInput)> = encoded
-            .iter()
-            .map(|e| (e.ids.as_slice(), &e.image))
-            .collect();
-        let out = model.forward_batch(&samples)?;
-        let targets: Vec<LmTargets> = encoded.iter().map(|e| e.targets.clone()).collect();
-        let losses = lm_losses(&model.focus, &out, &targets)?;
-        let tokens: usize = targets.iter().map(|t| t.targets.len()).sum();
+        let (_, losses) = model.completion_losses(&encoded.iter().collect::<Vec<_>>())?;
+        let tokens: usize = encoded.iter().map(|e| e.targets.targets.len()).sum();
         Ok(Some(BatchContribution {
             loss: Tensor::stack(&losses, 0)?.sum_all()?,
             logged: vec![("tokens", tokens as f64)],
