@@ -43,9 +43,14 @@ enum Command {
     /// The FocusDrive planner: reference warm-up, SFT, predict, evaluate on NAVSIM metrics.
     #[command(subcommand)]
     Plan(commands::plan::PlanCommand),
-    /// End to end on the synthetic world: data, a tiny gaze model trained on CPU, evaluation
-    /// against a centre-bias baseline, heatmap overlays and a report.
+    /// End to end on the synthetic world, one seed: a tiny gaze model and the FocusDrive and
+    /// text-CoT planners (warm-up, SFT, GRPO) trained on CPU, evaluated beside their baselines;
+    /// the report with the paper's claims, tables and pictures.
     Demo(commands::demo::DemoArgs),
+    /// The paper's tables as an experiment: every seed's world, gaze model and planners
+    /// (Tables 1–5), means with 95 % intervals over seeds, paired differences and a verdict on
+    /// each of the paper's claims.
+    Reproduce(commands::demo::ReproduceArgs),
     /// Data parallel training on this machine: one process per GPU, each running `<command>`
     /// with torchrun's environment (RANK, WORLD_SIZE, LOCAL_RANK, MASTER_ADDR, MASTER_PORT).
     Launch(commands::launch::LaunchArgs),
@@ -79,6 +84,7 @@ fn main() -> ExitCode {
         Command::Gaze(cmd) => commands::gaze::run(cmd),
         Command::Plan(cmd) => commands::plan::run(cmd),
         Command::Demo(args) => commands::demo::run(args),
+        Command::Reproduce(args) => commands::demo::reproduce(args),
         Command::Annotate(cmd) => commands::annotate::run(cmd),
         Command::Launch(args) => commands::launch::run(args),
     };

@@ -68,6 +68,12 @@ pub enum FolderError {
         /// Their prediction files.
         files: Vec<PathBuf>,
     },
+    /// Every pair failed to read or pair, so there are no means (even with `allow_missing`).
+    #[error("no pair could be scored, so there are no means to report ({} unreadable or unpairable):{}", failures.len(), failures.iter().take(10).map(|e| format!("\n  {e}")).collect::<String>())]
+    NothingScored {
+        /// One message per pair (file and reason).
+        failures: Vec<String>,
+    },
     /// Pairs that could not be read or paired (and `allow_missing` is off).
     #[error("{} pair(s) could not be scored (pass --allow-missing to skip them):{}", failures.len(), failures.iter().take(10).map(|e| format!("\n  {e}")).collect::<String>())]
     Unscored {
@@ -167,6 +173,18 @@ pub fn evaluate_folders(
     groups: &Groups,
     options: &FolderOptions,
 ) -> Result<FolderReport, FolderError> {
+    evaluate_folders_with_progress(pred_root, gt_root, groups, options, &|_, _| {})
+}
+
+/// [`evaluate_folders`], calling `on_pair(done, total)` from the worker threads as each pair is
+/// scored (for progress; `total` is the number of pairs found).
+pub fn evaluate_folders_with_progress(
+    pred_root: &Path,
+    gt_root: &Path,
+    groups: &Groups,
+    options: &FolderOptions,
+    on_pair: &(dyn Fn(usize, usize) + Sync),
+) -> Result<FolderReport, FolderError> {
     let pairing = pair_folders(pred_root, gt_root)?;
     let unmatched = !pairing.pred_only.is_empty() || !pairing.gt_only.is_empty();
     if unmatched && !options.allow_missing {
@@ -192,16 +210,28 @@ pub fn evaluate_folders(
     if !ungrouped.is_empty() {
         return Err(FolderError::Ungrouped { files: ungrouped });
     }
+    let total = pairing.pairs.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let outcomes: Vec<Result<Scores, String>> = pairing
         .pairs
         .par_iter()
         .enumerate()
-        .map(|(i, (_, pred, gt))| score_pair(pred, gt, options, pair_seed(options.seed, i)))
+        .map(|(i, (_, pred, gt))| {
+            let out = score_pair(pred, gt, options, pair_seed(options.seed, i));
+            on_pair(
+                done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
+                total,
+            );
+            out
+        })
         .collect();
     let failures: Vec<String> = outcomes
         .iter()
         .filter_map(|o| o.as_ref().err().cloned())
         .collect();
+    if failures.len() == outcomes.len() {
+        return Err(FolderError::NothingScored { failures });
+    }
     if !failures.is_empty() && !options.allow_missing {
         return Err(FolderError::Unscored { failures });
     }

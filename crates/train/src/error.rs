@@ -73,6 +73,16 @@ pub enum TrainError {
         /// What does not validate.
         source: focusdrive_pdm::scene::FieldError,
     },
+    /// `OUT/base` holds a tiny model made from other texts, spec or seed than this run's.
+    #[error("{}: made for another run (seed {}, {} corpus texts, corpus hash {}; this run: seed {}, {} texts, hash {}); use another --out", path.display(), have.seed, have.corpus_texts, have.corpus_fnv1a, want.seed, want.corpus_texts, want.corpus_fnv1a)]
+    OtherBase {
+        /// The base folder.
+        path: PathBuf,
+        /// What it was made from.
+        have: Box<focusdrive_model::qwen3vl::TinyOrigin>,
+        /// What this run would make it from.
+        want: Box<focusdrive_model::qwen3vl::TinyOrigin>,
+    },
     /// Fewer training items than one optimiser step takes.
     #[error("{items} training items, fewer than one step's {per_step} (batch_size × grad_accum × ranks)")]
     TooFewItems {

@@ -23,6 +23,8 @@
 //!   evaluation.
 //! - [`dist`]: data parallel training — the [`dist::Collective`] trait, its TCP (CPU) and NCCL
 //!   (GPU) groups and torchrun's launch environment; [`fit_distributed`] runs the loop on one rank.
+//! - [`runs`]: a training run from its description to a finished run folder (base model,
+//!   heads, task, loop), shared by the CLI and the experiment runner.
 //! - [`gaze`]: the gaze task (paper Sec. 3.4, App. A.2) and its Table-1 evaluation.
 //!
 //! ```
@@ -56,6 +58,7 @@ mod grads;
 pub mod identity;
 mod param;
 pub mod plan;
+pub mod runs;
 mod schedule;
 
 pub use adamw::{AdamW, AdamWConfig, STEP_COUNT_KEY};

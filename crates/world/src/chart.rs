@@ -5,7 +5,10 @@
 //! printed at the axis ends, and (for lines) a legend, drawn with [`crate::raster`]'s kernels
 //! and bitmap font. Non-finite values are left out (a line breaks there); an empty series
 //! leaves its panel with only its frame and title.
-//! What it is not: a plotting library (no ticks, no anti-aliasing, no log scales).
+//! Line panels label their axes, put ticks at 1-2-5 steps (whole numbers for steps), can draw
+//! a moving average over the raw line and a dashed reference level; bar panels draw values
+//! with interval whiskers from a zero line.
+//! What it is not: a plotting library (no anti-aliasing, no log scales).
 
 use crate::raster::{draw_polyline, draw_rect, draw_text, fill_polygon, GLYPH};
 use image::{Rgb, RgbImage};
@@ -39,11 +42,117 @@ pub struct Series {
     pub colour: [u8; 3],
 }
 
+/// A line panel: series over a shared x axis, with axis labels, optionally each series'
+/// moving average drawn over its raw line (the raw line then in a lighter shade) and a
+/// horizontal reference level (e.g. the SFT model's score under a GRPO curve).
+#[derive(Debug, Clone, Default)]
+pub struct LinePlot {
+    /// The lines.
+    pub series: Vec<Series>,
+    /// What x is (printed under the axis), e.g. `step`.
+    pub x_label: String,
+    /// What y is (printed above the plot area).
+    pub y_label: String,
+    /// Whether x takes whole numbers only (steps): the ticks are then integers.
+    pub integer_x: bool,
+    /// Window of the centred moving average drawn over each line (≤ 1: none).
+    pub smooth: usize,
+    /// A horizontal reference level `(label, y)`, dashed.
+    pub reference: Option<(String, f64)>,
+}
+
+impl LinePlot {
+    /// Lines over integer steps, smoothed over about a tenth of their length (at least 3
+    /// points) when they are long enough to need it.
+    pub fn steps(series: Vec<Series>, y_label: &str) -> Self {
+        let n = series.iter().map(|s| s.points.len()).max().unwrap_or(0);
+        Self {
+            series,
+            x_label: "step".into(),
+            y_label: y_label.into(),
+            integer_x: true,
+            smooth: if n >= 10 { (n / 10).max(3) } else { 0 },
+            reference: None,
+        }
+    }
+}
+
+/// The centred moving average of `points`' y over `window` points (NaNs left out of each
+/// window; a window without a finite value gives NaN).
+pub fn moving_average(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
+    let half = window / 2;
+    (0..points.len())
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(half), (i + half + 1).min(points.len()));
+            let finite: Vec<f64> = points[a..b]
+                .iter()
+                .map(|p| p.1)
+                .filter(|v| v.is_finite())
+                .collect();
+            let y = if finite.is_empty() {
+                f64::NAN
+            } else {
+                finite.iter().sum::<f64>() / finite.len() as f64
+            };
+            (points[i].0, y)
+        })
+        .collect()
+}
+
+/// Tick positions over `[lo, hi]`: about five at a 1-2-5 step (whole numbers when `integer`).
+fn ticks(lo: f64, hi: f64, integer: bool) -> Vec<f64> {
+    let span = (hi - lo).max(1e-12);
+    let raw = span / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let mut step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    if integer {
+        step = step.max(1.0).round();
+    }
+    let first = (lo / step).ceil() * step;
+    (0..)
+        .map(|k| first + k as f64 * step)
+        .take_while(|t| *t <= hi + 1e-9 * span)
+        .take(12)
+        .collect()
+}
+
+/// `colour` mixed half-way with the background (a raw line under its average).
+fn lighter(colour: [u8; 3]) -> [u8; 3] {
+    let mix = |c: u8, b: u8| ((u16::from(c) + u16::from(b)) / 2) as u8;
+    [
+        mix(colour[0], BACKGROUND[0]),
+        mix(colour[1], BACKGROUND[1]),
+        mix(colour[2], BACKGROUND[2]),
+    ]
+}
+
+/// One bar of a bar panel: a value with its interval (NaN ends: no whisker).
+#[derive(Debug, Clone)]
+pub struct Bar {
+    /// The label under the bar (short: it is printed at the bar's width).
+    pub label: String,
+    /// The bar's height.
+    pub value: f64,
+    /// The interval's lower end.
+    pub lo: f64,
+    /// The interval's upper end.
+    pub hi: f64,
+    /// Bar colour.
+    pub colour: [u8; 3],
+}
+
 /// What a panel draws.
 #[derive(Debug, Clone)]
 pub enum PanelKind {
+    /// Bars from a zero line, each with its interval as a whisker (differences with their
+    /// 95 % intervals); the value range spans every bar, whisker and 0.
+    Bars(Vec<Bar>),
     /// Lines over a shared x axis.
-    Lines(Vec<Series>),
+    Lines(LinePlot),
     /// A histogram of `values` in `bins` equal bins over `[lo, hi]` (values outside are clamped
     /// into the end bins).
     Histogram {
@@ -120,62 +229,8 @@ fn draw_panel(img: &mut RgbImage, x: u32, y: u32, panel: &Panel) {
     draw_rect(img, x0, y0, x1, y1, 1.0, FRAME);
     let text_y = y1 as u32 + 4;
     match &panel.kind {
-        PanelKind::Lines(series) => {
-            let xs = finite_range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
-            let ys = finite_range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
-            let (Some((xa, xb)), Some((ya, yb))) = (xs, ys) else {
-                return;
-            };
-            let to_px = |(px, py): (f64, f64)| {
-                (
-                    x0 + (px - xa) / (xb - xa) * (x1 - x0),
-                    y1 - (py - ya) / (yb - ya) * (y1 - y0),
-                )
-            };
-            for s in series {
-                // Lines break at non-finite values.
-                for run in s
-                    .points
-                    .split(|p| !(p.0.is_finite() && p.1.is_finite()))
-                    .filter(|r| !r.is_empty())
-                {
-                    let pts: Vec<(f64, f64)> = run.iter().copied().map(to_px).collect();
-                    if pts.len() == 1 {
-                        let (px, py) = pts[0];
-                        draw_rect(img, px - 1.0, py - 1.0, px + 1.0, py + 1.0, 1.0, s.colour);
-                    } else {
-                        draw_polyline(img, &pts, 1.5, s.colour);
-                    }
-                }
-            }
-            draw_text(img, x + 4, y0 as u32, &label(yb), 1, INK);
-            draw_text(img, x + 4, y1 as u32 - GLYPH, &label(ya), 1, INK);
-            draw_text(img, x0 as u32, text_y, &label(xa), 1, INK);
-            let right = label(xb);
-            draw_text(
-                img,
-                (x1 as u32).saturating_sub(right.len() as u32 * GLYPH),
-                text_y,
-                &right,
-                1,
-                INK,
-            );
-            let mut lx = x0 as u32 + 8 * GLYPH;
-            for s in series {
-                fill_polygon(
-                    img,
-                    &[
-                        (f64::from(lx), f64::from(text_y)),
-                        (f64::from(lx + GLYPH), f64::from(text_y)),
-                        (f64::from(lx + GLYPH), f64::from(text_y + GLYPH)),
-                        (f64::from(lx), f64::from(text_y + GLYPH)),
-                    ],
-                    s.colour,
-                );
-                draw_text(img, lx + GLYPH + 4, text_y, &s.label, 1, INK);
-                lx += (s.label.len() as u32 + 4) * GLYPH;
-            }
-        }
+        PanelKind::Lines(plot) => draw_lines(img, x, (x0, y0, x1, y1), plot),
+        PanelKind::Bars(bars) => draw_bars(img, x, (x0, y0, x1, y1), bars),
         PanelKind::Histogram {
             values,
             bins,
@@ -227,6 +282,162 @@ fn draw_panel(img: &mut RgbImage, x: u32, y: u32, panel: &Panel) {
     }
 }
 
+/// Draws a line panel's plot area, ticks, labels and legend (see [`LinePlot`]).
+fn draw_lines(img: &mut RgbImage, x: u32, area: (f64, f64, f64, f64), plot: &LinePlot) {
+    let (x0, y0, x1, y1) = area;
+    let series = &plot.series;
+    let xs = finite_range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
+    let ys = finite_range(
+        series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .chain(plot.reference.iter().map(|r| r.1)),
+    );
+    let (Some((xa, xb)), Some((ya, yb))) = (xs, ys) else {
+        return;
+    };
+    let to_px = |(px, py): (f64, f64)| {
+        (
+            x0 + (px - xa) / (xb - xa) * (x1 - x0),
+            y1 - (py - ya) / (yb - ya) * (y1 - y0),
+        )
+    };
+    let draw_runs = |img: &mut RgbImage, points: &[(f64, f64)], colour: [u8; 3], width: f64| {
+        // Lines break at non-finite values.
+        for run in points
+            .split(|p| !(p.0.is_finite() && p.1.is_finite()))
+            .filter(|r| !r.is_empty())
+        {
+            let pts: Vec<(f64, f64)> = run.iter().copied().map(to_px).collect();
+            if pts.len() == 1 {
+                let (px, py) = pts[0];
+                draw_rect(img, px - 1.0, py - 1.0, px + 1.0, py + 1.0, 1.0, colour);
+            } else {
+                draw_polyline(img, &pts, width, colour);
+            }
+        }
+    };
+    if let Some((label, level)) = &plot.reference {
+        let (_, py) = to_px((xa, *level));
+        let mut px = x0;
+        while px < x1 {
+            draw_polyline(img, &[(px, py), ((px + 6.0).min(x1), py)], 1.0, INK);
+            px += 10.0;
+        }
+        draw_text(
+            img,
+            x1 as u32 - (label.len() as u32 + 1) * GLYPH,
+            py as u32 - GLYPH - 2,
+            label,
+            1,
+            INK,
+        );
+    }
+    for s in series {
+        if plot.smooth > 1 {
+            draw_runs(img, &s.points, lighter(s.colour), 1.0);
+            draw_runs(img, &moving_average(&s.points, plot.smooth), s.colour, 2.0);
+        } else {
+            draw_runs(img, &s.points, s.colour, 1.5);
+        }
+    }
+    let text_y = y1 as u32 + 4;
+    for t in ticks(xa, xb, plot.integer_x) {
+        let (px, _) = to_px((t, ya));
+        draw_polyline(img, &[(px, y1), (px, y1 + 3.0)], 1.0, INK);
+        let l = if plot.integer_x {
+            format!("{t:.0}")
+        } else {
+            label(t)
+        };
+        let w = l.len() as u32 * GLYPH;
+        draw_text(img, (px as u32).saturating_sub(w / 2), text_y, &l, 1, INK);
+    }
+    for t in ticks(ya, yb, false) {
+        let (_, py) = to_px((xa, t));
+        draw_polyline(img, &[(x0 - 3.0, py), (x0, py)], 1.0, INK);
+        draw_text(
+            img,
+            x + 4,
+            (py as u32).saturating_sub(GLYPH / 2),
+            &label(t),
+            1,
+            INK,
+        );
+    }
+    if !plot.y_label.is_empty() {
+        draw_text(img, x + 4, y0 as u32 - GLYPH - 2, &plot.y_label, 1, INK);
+    }
+    let legend_y = text_y + GLYPH + 4;
+    draw_text(
+        img,
+        x1 as u32 - plot.x_label.len() as u32 * GLYPH,
+        legend_y,
+        &plot.x_label,
+        1,
+        INK,
+    );
+    let mut lx = x0 as u32;
+    for s in series {
+        fill_polygon(
+            img,
+            &[
+                (f64::from(lx), f64::from(legend_y)),
+                (f64::from(lx + GLYPH), f64::from(legend_y)),
+                (f64::from(lx + GLYPH), f64::from(legend_y + GLYPH)),
+                (f64::from(lx), f64::from(legend_y + GLYPH)),
+            ],
+            s.colour,
+        );
+        draw_text(img, lx + GLYPH + 4, legend_y, &s.label, 1, INK);
+        lx += (s.label.len() as u32 + 4) * GLYPH;
+    }
+}
+
+/// Draws a bar panel's plot area (see [`PanelKind::Bars`]).
+fn draw_bars(img: &mut RgbImage, x: u32, area: (f64, f64, f64, f64), bars: &[Bar]) {
+    let (x0, y0, x1, y1) = area;
+    let Some((lo, hi)) = finite_range(
+        bars.iter()
+            .flat_map(|b| [b.value, b.lo, b.hi])
+            .chain(std::iter::once(0.0)),
+    ) else {
+        return;
+    };
+    let to_y = |v: f64| y1 - (v - lo) / (hi - lo) * (y1 - y0);
+    let zero = to_y(0.0);
+    draw_polyline(img, &[(x0, zero), (x1, zero)], 1.0, INK);
+    let bw = (x1 - x0) / bars.len().max(1) as f64;
+    for (i, b) in bars.iter().enumerate() {
+        let left = x0 + i as f64 * bw + bw * 0.2;
+        let right = left + bw * 0.6;
+        if b.value.is_finite() {
+            let top = to_y(b.value);
+            fill_polygon(
+                img,
+                &[(left, zero), (right, zero), (right, top), (left, top)],
+                b.colour,
+            );
+        }
+        if b.lo.is_finite() && b.hi.is_finite() {
+            let mid = 0.5 * (left + right);
+            let (ya, yb) = (to_y(b.lo), to_y(b.hi));
+            draw_polyline(img, &[(mid, ya), (mid, yb)], 1.5, INK);
+            for yy in [ya, yb] {
+                draw_polyline(img, &[(mid - 4.0, yy), (mid + 4.0, yy)], 1.5, INK);
+            }
+        }
+        let chars = ((bw / f64::from(GLYPH)) as usize).max(1);
+        let text: String = b.label.chars().take(chars).collect();
+        draw_text(img, left as u32, y1 as u32 + 4, &text, 1, INK);
+    }
+    draw_text(img, x + 4, y0 as u32, &label(hi), 1, INK);
+    draw_text(img, x + 4, y1 as u32 - GLYPH, &label(lo), 1, INK);
+    if zero - y0 > f64::from(GLYPH) && y1 - zero > f64::from(GLYPH) {
+        draw_text(img, x + 4, zero as u32 - GLYPH / 2, "0", 1, INK);
+    }
+}
+
 /// Counts of the finite `values` in `bins` equal bins over `range`; values outside the range
 /// fall into the end bins, the upper end belongs to the last bin.
 pub fn histogram(values: &[f64], bins: usize, range: (f64, f64)) -> Vec<usize> {
@@ -255,14 +466,28 @@ mod tests {
     }
 
     #[test]
+    fn ticks_fall_on_whole_steps_and_the_average_is_centred() {
+        assert_eq!(ticks(1.0, 16.0, true), vec![5.0, 10.0, 15.0]);
+        assert_eq!(ticks(0.0, 4.0, true), vec![0.0, 1.0, 2.0, 3.0, 4.0]);
+        let avg = moving_average(&[(1.0, 0.0), (2.0, 3.0), (3.0, f64::NAN), (4.0, 6.0)], 3);
+        assert_eq!(
+            avg.iter().map(|p| p.1).collect::<Vec<_>>(),
+            vec![1.5, 1.5, 4.5, 6.0]
+        );
+    }
+
+    #[test]
     fn lines_are_drawn_in_their_colours() {
         let panel = Panel {
             title: "reward".into(),
-            kind: PanelKind::Lines(vec![Series {
-                label: "mean".into(),
-                points: vec![(0.0, 0.1), (1.0, f64::NAN), (2.0, 0.3), (3.0, 0.6)],
-                colour: PALETTE[1],
-            }]),
+            kind: PanelKind::Lines(LinePlot::steps(
+                vec![Series {
+                    label: "mean".into(),
+                    points: vec![(0.0, 0.1), (1.0, f64::NAN), (2.0, 0.3), (3.0, 0.6)],
+                    colour: PALETTE[1],
+                }],
+                "reward",
+            )),
         };
         let img = render(&[panel], 1);
         assert_eq!((img.width(), img.height()), (PANEL_W, PANEL_H));

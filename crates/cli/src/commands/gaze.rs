@@ -11,7 +11,7 @@
 //!   `eval gaze`; `--baseline` adds the centre-bias rows.
 
 use super::eval::gaze::render_table;
-use super::run::{base_model, report_summary, RunArgs};
+use super::run::{report_summary, RunArgs};
 use crate::output::{check_image_output, check_output_file, write_atomic, write_image, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
@@ -19,16 +19,16 @@ use focusdrive_data::w3da::QUESTION_TEMPLATE;
 use focusdrive_imageio::{ReadLimits, ShapeLimits};
 use focusdrive_metrics::MeanReport;
 use focusdrive_model::gaze::GazeAdapterConfig;
-use focusdrive_model::model::{LoadOptions, ModelDescription, DESCRIPTION_FILE};
+use focusdrive_model::model::{ModelDescription, DESCRIPTION_FILE};
 use focusdrive_model::padt::{PadtConfig, Variant};
 use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::{DeviceError, FocusDriveModel};
 use focusdrive_train::frame::read_model_image;
 use focusdrive_train::gaze::{
     evaluate, explain as gaze_explain, gaze_levels, gaze_overlay, predict as gaze_predict,
-    scan_frames, tokenizer_corpus, EvalReport, GazeEvalSet, GazeSettings, GazeSource, GazeTask,
-    OverlayScale,
+    scan_frames, EvalReport, GazeSettings, GazeSource, GazeTask, OverlayScale,
 };
+use focusdrive_train::runs::{gaze_run, GazeRun, ModelSource};
 use focusdrive_train::FitSummary;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -239,65 +239,50 @@ pub(crate) fn parse_frame(text: &str) -> Result<[u32; 2]> {
     }
 }
 
-/// Trains; returns the summary (the demo reads it).
+/// Trains; returns the summary.
 pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
     let frame = parse_frame(&a.frame)?;
     let prepared = a.run.prepare(GazeTask::preset())?;
-    let (run, device) = (&prepared.run, prepared.device.clone());
-    let settings = GazeSettings {
-        lr_vlm: a.lr_vlm,
-        lr_adapter: a.lr_adapter,
-        weight_decay: a.weight_decay,
-        robust_ce: a.robust_ce,
-        ..GazeSettings::default()
-    };
-    settings.validate().context("gaze settings")?;
-    let description = ModelDescription {
-        padt: PadtConfig {
-            rank: a.rank,
-            variant: match a.reference {
-                ReferenceArg::Prototype => Variant::FocusDrive,
-                ReferenceArg::LearnedId => Variant::LearnedId,
-            },
-            learned_id_rows: a.table_size,
-            ..PadtConfig::default()
+    let run = GazeRun {
+        train: a.data.source(&a.split),
+        eval: (a.eval_split != "none").then(|| a.data.source(&a.eval_split)),
+        base: ModelSource::parse(&a.model),
+        settings: GazeSettings {
+            lr_vlm: a.lr_vlm,
+            lr_adapter: a.lr_adapter,
+            weight_decay: a.weight_decay,
+            robust_ce: a.robust_ce,
+            ..GazeSettings::default()
         },
-        gaze_adapter: Some(GazeAdapterConfig {
-            channels: a.adapter_channels,
-            ..GazeAdapterConfig::default()
-        }),
-        frame: Some(frame),
-        ..ModelDescription::default()
+        description: ModelDescription {
+            padt: PadtConfig {
+                rank: a.rank,
+                variant: match a.reference {
+                    ReferenceArg::Prototype => Variant::FocusDrive,
+                    ReferenceArg::LearnedId => Variant::LearnedId,
+                },
+                learned_id_rows: a.table_size,
+                ..PadtConfig::default()
+            },
+            gaze_adapter: Some(GazeAdapterConfig {
+                channels: a.adapter_channels,
+                ..GazeAdapterConfig::default()
+            }),
+            frame: Some(frame),
+            ..ModelDescription::default()
+        },
     };
-    description
+    run.settings.validate().context("gaze settings")?;
+    run.description
         .validate(Path::new("--frame/--rank/--adapter-channels"))
         .context("model settings")?;
-    let train_src = a.data.source(&a.split);
-    let eval_src = (a.eval_split != "none").then(|| a.data.source(&a.eval_split));
-    let model_dir = base_model(
-        &a.model,
-        &a.run.out,
-        run.seed,
+    let summary = gaze_run(
+        &run,
+        &prepared.setup,
         prepared.comm.as_ref(),
-        || Ok(tokenizer_corpus(&train_src)?),
-    )?;
-    let model = FocusDriveModel::load(
-        &model_dir,
-        &LoadOptions {
-            description: Some(description),
-            seed: run.seed,
-            device,
-        },
+        prepared.observer("gaze"),
     )
-    .with_context(|| format!("loading {}", model_dir.display()))?;
-    let model = prepared.computing(model)?;
-    let task = GazeTask::new(
-        &model,
-        settings,
-        train_src,
-        eval_src.map(|source| GazeEvalSet { source, seed: 0 }),
-    )?;
-    let summary = prepared.fit(&model, &task, "gaze")?;
+    .with_context(|| prepared.context())?;
     if !prepared.lead() {
         return Ok(summary); // rank 0 reports and draws
     }

@@ -13,25 +13,21 @@
 //! A run folder that holds a checkpoint resumes from it (same data, model and settings).
 
 use super::gaze::parse_device;
-use super::run::{base_model, report_summary, write_curves, RunArgs};
-use crate::output::{check_image_output, check_output_dir, write_atomic, write_image, Progress};
+use super::run::{report_summary, RunArgs};
+use crate::output::{check_image_output, check_output_dir, write_image, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
-use focusdrive_format::PatchGrid;
-use focusdrive_model::model::{LoadOptions, ModelDescription};
 use focusdrive_model::padt::Variant;
 use focusdrive_model::FocusDriveModel;
-use focusdrive_pdm::metrics::Version;
-use focusdrive_train::frame::read_rgb;
-use focusdrive_train::plan::encode::tokenizer_corpus;
 use focusdrive_train::plan::{
-    evaluate_plans, predict, DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind,
-    LmReport, LmSettings, PlanEval, PlanEvalSet, PlanPrediction, PlanSet, PlanTask, Reward,
+    evaluate_plans, predict, DecodeSettings, GrpoReport, GrpoSettings, GrpoTask, LmKind, LmReport,
+    LmSettings, PlanSet, PlanTask, Reward,
+};
+use focusdrive_train::runs::{
+    grpo_run, lm_run, plan_overlay_image, write_curves, write_plan_eval, GrpoRun, LmRun,
+    ModelSource, GRPO_CURVES,
 };
 use focusdrive_train::FitSummary;
-use focusdrive_world::chart::{render, Panel, PanelKind, PALETTE};
-use focusdrive_world::plan_plot::plan_overlay;
-use image::DynamicImage;
 use std::path::{Path, PathBuf};
 
 /// Planner subcommands.
@@ -236,85 +232,47 @@ pub fn run(cmd: PlanCommand) -> Result<()> {
     }
 }
 
-/// The heads a planning run trains: the base model's own description with `variant` (its gaze
-/// adapter kept only while the variant has references), or the default planner's.
-fn run_description(
-    base: &Path,
-    variant: Variant,
-    frame: Option<[u32; 2]>,
-) -> Result<ModelDescription> {
-    let mut d = ModelDescription::read(base)?.unwrap_or_default();
-    d.padt.variant = variant;
-    if !variant.has_references() {
-        d.gaze_adapter = None;
-    }
-    if frame.is_some() {
-        d.frame = frame;
-    }
-    Ok(d)
+/// The evaluation split of `--eval-split` (`none`: no evaluation).
+fn eval_split(split: &str) -> Option<String> {
+    (split != "none").then(|| split.to_string())
 }
 
-/// The evaluation split `split` of `data` (`none`: no evaluation).
-fn held_out(data: &Path, split: &str) -> Result<Option<PlanSet>> {
-    if split == "none" {
-        return Ok(None);
-    }
-    Ok(Some(PlanSet::read(data, split)?))
-}
-
-/// Trains a warm-up or SFT run; returns the summary (the demo reads it).
+/// Trains a warm-up or SFT run; returns the summary.
 pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> {
     let prepared = a.run.prepare(PlanTask::preset(kind))?;
-    let (run, device) = (&prepared.run, prepared.device.clone());
-    if a.max_new_tokens == 0 {
-        bail!("--max-new-tokens must be at least 1");
-    }
-    let settings = LmSettings {
-        lr: a.lr,
-        weight_decay: a.weight_decay,
-        robust_ce: a.robust_ce,
-    };
-    let frame = a
-        .frame
-        .as_deref()
-        .map(super::gaze::parse_frame)
-        .transpose()?;
-    let variant = Variant::from(a.variant);
-    if kind == LmKind::Warmup && !variant.has_references() {
-        bail!("--variant {variant}: the reference warm-up trains references (use focusdrive or learned-id)");
-    }
-    let train_set = PlanSet::read(&a.data, &a.split)?;
-    let eval_set = held_out(&a.data, &a.eval_split)?;
-    let base = base_model(
-        &a.model,
-        &a.run.out,
-        run.seed,
-        prepared.comm.as_ref(),
-        || Ok(tokenizer_corpus(&train_set.split.samples)?),
-    )?;
-    let model = FocusDriveModel::load(
-        &base,
-        &LoadOptions {
-            description: Some(run_description(&base, variant, frame)?),
-            seed: run.seed,
-            device,
+    let run = LmRun {
+        kind,
+        data: a.data.clone(),
+        split: a.split.clone(),
+        eval_split: eval_split(&a.eval_split),
+        base: ModelSource::parse(&a.model),
+        variant: Variant::from(a.variant),
+        frame: a
+            .frame
+            .as_deref()
+            .map(super::gaze::parse_frame)
+            .transpose()?,
+        settings: LmSettings {
+            lr: a.lr,
+            weight_decay: a.weight_decay,
+            robust_ce: a.robust_ce,
         },
-    )
-    .with_context(|| format!("loading {}", base.display()))?;
-    let model = prepared.computing(model)?;
-    let eval = eval_set.map(|set| PlanEvalSet {
-        set,
         decode: DecodeSettings {
             max_new_tokens: a.max_new_tokens,
             ..DecodeSettings::default()
         },
-    });
-    let task = PlanTask::new(&model, kind, settings, train_set, eval)?;
+    };
     let what = match kind {
         LmKind::Warmup => "warm-up",
         LmKind::Sft => "sft",
     };
-    let summary = prepared.fit(&model, &task, what)?;
+    let summary = lm_run(
+        &run,
+        &prepared.setup,
+        prepared.comm.as_ref(),
+        prepared.observer(what),
+    )
+    .with_context(|| prepared.context())?;
     if !prepared.lead() {
         return Ok(summary); // rank 0 reports and draws
     }
@@ -329,73 +287,43 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
     Ok(summary)
 }
 
-/// Runs GRPO; returns the summary (the demo reads it).
+/// Runs GRPO; returns the summary.
 pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
     let prepared = a.run.prepare(GrpoTask::preset())?;
-    let (run, device) = (&prepared.run, prepared.device.clone());
-    let settings = GrpoSettings {
-        group: a.group,
-        temperature: a.temperature,
-        top_p: a.top_p,
-        max_new_tokens: a.max_new_tokens,
-        beta: a.beta,
-        lr: a.lr,
-        weight_decay: a.weight_decay,
-        min_reward_std: a.min_reward_std,
-        reward: match a.reward {
-            RewardArg::Pdms => Reward::Pdms,
-            RewardArg::Epdms => Reward::Epdms,
-        },
-        ..GrpoSettings::default()
-    };
-    settings.validate().context("GRPO settings")?;
-    let train_set = PlanSet::read(&a.data, &a.split)?;
-    let test = held_out(&a.data, &a.eval_split)?.map(|set| PlanEvalSet {
-        set,
-        decode: DecodeSettings {
+    let run = GrpoRun {
+        data: a.data.clone(),
+        split: a.split.clone(),
+        eval_split: eval_split(&a.eval_split),
+        model: a.model.clone(),
+        settings: GrpoSettings {
+            group: a.group,
+            temperature: a.temperature,
+            top_p: a.top_p,
             max_new_tokens: a.max_new_tokens,
-            ..DecodeSettings::default()
+            beta: a.beta,
+            lr: a.lr,
+            weight_decay: a.weight_decay,
+            min_reward_std: a.min_reward_std,
+            reward: match a.reward {
+                RewardArg::Pdms => Reward::Pdms,
+                RewardArg::Epdms => Reward::Epdms,
+            },
+            ..GrpoSettings::default()
         },
-    });
-    let reference = prepared.computing(load_planner(&a.model, &a.run.device)?)?;
-    let policy = FocusDriveModel::load(
-        &a.model,
-        &LoadOptions {
-            description: None,
-            seed: run.seed,
-            device,
-        },
+        train_eval_scenes: a.train_eval_scenes,
+    };
+    let summary = grpo_run(
+        &run,
+        &prepared.setup,
+        prepared.comm.as_ref(),
+        prepared.observer("grpo"),
     )
-    .with_context(|| format!("loading {}", a.model.display()))?;
-    let policy = prepared.computing(policy)?;
-    let task = GrpoTask::new(
-        &policy,
-        reference,
-        settings,
-        train_set,
-        GrpoEval {
-            train_scenes: a.train_eval_scenes,
-            test,
-        },
-    )?;
-    let summary = prepared.fit(&policy, &task, "grpo")?;
+    .with_context(|| prepared.context())?;
     if !prepared.lead() {
         return Ok(summary); // rank 0 reports and draws
     }
     report_summary(&summary);
-    let curves = write_curves(
-        &a.run.out,
-        &summary.history,
-        &[
-            "reward",
-            "reward_std",
-            "skipped",
-            "kl",
-            "completion_tokens",
-            "parse_rate",
-            "focus_rate",
-        ],
-    )?;
+    let curves = write_curves(&a.run.out, &summary.history, &GRPO_CURVES)?;
     println!("curves in {}", curves.display());
     if let Some(e) = &summary.eval {
         if e.report.train.rates.scenes > 0 {
@@ -412,15 +340,9 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
     Ok(summary)
 }
 
-/// Loads a trained planner for inference.
+/// Loads a trained planner for inference on `--device`.
 pub(crate) fn load_planner(dir: &Path, device: &str) -> Result<FocusDriveModel> {
-    if ModelDescription::read(dir)?.is_none() {
-        bail!(
-            "{}: not a FocusDrive model (no focusdrive.json); train one with `focusdrive plan sft`",
-            dir.display()
-        );
-    }
-    FocusDriveModel::load_frozen(dir, &parse_device(device)?)
+    focusdrive_train::runs::load_planner(dir, &parse_device(device)?)
         .with_context(|| format!("loading {}", dir.display()))
 }
 
@@ -450,7 +372,7 @@ fn predict_one(a: PredictArgs) -> Result<()> {
         },
     )?;
     if let Some(path) = &a.overlay {
-        write_image(path, &overlay_image(&set, i, &p)?)?;
+        write_image(path, &plan_overlay_image(&set, i, &p)?)?;
         eprintln!("wrote {}", path.display());
     }
     println!(
@@ -458,68 +380,6 @@ fn predict_one(a: PredictArgs) -> Result<()> {
         serde_json::to_string_pretty(&p).context("prediction JSON")?
     );
     Ok(())
-}
-
-/// The prediction picture of sample `i`: the front image with focus cell and trajectory, beside
-/// a bird's-eye view.
-pub(crate) fn overlay_image(set: &PlanSet, i: usize, p: &PlanPrediction) -> Result<DynamicImage> {
-    let sample = set.sample(i);
-    let front = read_rgb(&set.split.image_path(sample))
-        .with_context(|| format!("reading the image of `{}`", sample.token))?;
-    let grid = PatchGrid::for_image(front.width(), front.height())?;
-    let waypoints = p
-        .parsed
-        .as_ref()
-        .map_or(&[][..], |c| c.waypoints.as_slice());
-    Ok(DynamicImage::ImageRgb8(plan_overlay(
-        &front,
-        sample.intrinsics.as_ref(),
-        &grid,
-        &set.split.scenes[i],
-        waypoints,
-        p.focus_cell,
-    )))
-}
-
-/// Writes the outputs of a plan evaluation into `out`; returns the files written.
-pub(crate) fn write_eval(report: &PlanEval, out: &Path) -> Result<Vec<PathBuf>> {
-    let json = |v: serde_json::Value| serde_json::to_string_pretty(&v).unwrap_or_default() + "\n";
-    let doc = report.to_json();
-    let files = [
-        ("pdms.txt", report.pdms_text()),
-        ("epdms.txt", report.epdms_text()),
-        ("eval.json", json(doc)),
-        ("rows.jsonl", report.rows_jsonl()),
-        ("trajectories.jsonl", report.trajectories_jsonl()),
-    ];
-    let mut written = Vec::new();
-    for (name, text) in files {
-        let path = out.join(name);
-        write_atomic(&path, text.as_bytes())?;
-        written.push(path);
-    }
-    let path = out.join("subscores.png");
-    write_image(&path, &DynamicImage::ImageRgb8(subscore_histograms(report)))?;
-    written.push(path);
-    Ok(written)
-}
-
-/// Histograms of the model's per-scene PDMS sub-scores (NAVSIM v1.1 columns), one panel each.
-fn subscore_histograms(report: &PlanEval) -> image::RgbImage {
-    let panels: Vec<Panel> = focusdrive_train::plan::eval::PDMS_COLUMNS
-        .iter()
-        .enumerate()
-        .map(|(i, (label, col))| Panel {
-            title: format!("{label} per scene ({})", report.methods[0].label),
-            kind: PanelKind::Histogram {
-                values: report.per_scene(Version::V1, col),
-                bins: 10,
-                range: (0.0, 1.0),
-                colour: PALETTE[i % PALETTE.len()],
-            },
-        })
-        .collect();
-    render(&panels, 3)
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
@@ -546,7 +406,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     )?;
     bar.finish();
     print!("{}\n{}", report.pdms_text(), report.epdms_text());
-    for path in write_eval(&report, &a.out)? {
+    for path in write_plan_eval(&report, &a.out)? {
         eprintln!("wrote {}", path.display());
     }
     Ok(())

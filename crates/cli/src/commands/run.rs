@@ -1,24 +1,19 @@
-//! What every training command shares: the run flags, the `--model tiny` base, progress, the
-//! curves of the log and the closing summary.
+//! What every training command shares: the run flags, progress and the closing summary.
 //!
 //! Glue only: the flags override a preset [`RunConfig`] that the library owns (the paper's
 //! defaults for each task live there), so `gaze train`, `plan warmup`, `plan sft` and `plan
 //! grpo` read the same way and differ only in their presets.
 
 use super::gaze::parse_device;
-use crate::output::{check_output_dir, counted, write_image, Progress};
+use crate::output::{check_output_dir, counted, Progress};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinyOrigin, TinySpec};
-use focusdrive_model::qwen3vl::{DType, Device};
-use focusdrive_model::FocusDriveModel;
+use focusdrive_model::qwen3vl::DType;
 use focusdrive_train::dist::{self, Collective, LaunchEnv};
 use focusdrive_train::fit::StepReport;
-use focusdrive_train::{
-    fit_distributed, Bookkeeping, Decay, FitSummary, LogEntry, RunConfig, Task, Warmup,
-};
-use focusdrive_world::chart::{render, Panel, PanelKind, Series, PALETTE};
-use std::path::{Path, PathBuf};
+use focusdrive_train::runs::RunSetup;
+use focusdrive_train::{Bookkeeping, Decay, FitSummary, LogEntry, RunConfig, Warmup};
+use std::path::PathBuf;
 
 /// The run flags shared by every training command (each overrides the task's preset).
 #[derive(Debug, Args, Clone)]
@@ -186,10 +181,12 @@ impl RunArgs {
         let comm = dist::join(env.as_ref(), &device, dist::DEFAULT_TIMEOUT)
             .context("joining the data parallel group")?;
         Ok(Prepared {
-            run,
-            book,
-            device,
-            compute_dtype: if self.bf16 { DType::BF16 } else { DType::F32 },
+            setup: RunSetup {
+                run,
+                book,
+                device,
+                compute_dtype: if self.bf16 { DType::BF16 } else { DType::F32 },
+            },
             comm,
         })
     }
@@ -214,109 +211,27 @@ impl RunArgs {
 
 /// A training command's checked settings and its data parallel group.
 pub(crate) struct Prepared {
-    /// The run settings.
-    pub(crate) run: RunConfig,
-    /// Where and how often the run writes.
-    pub(crate) book: Bookkeeping,
-    /// The device.
-    pub(crate) device: Device,
-    /// The dtype the models compute in (`--bf16`).
-    pub(crate) compute_dtype: DType,
+    /// The loop's settings, where it writes, the device and the compute dtype.
+    pub(crate) setup: RunSetup,
     /// This process's group: `Solo`, or its rank of a launched run.
     pub(crate) comm: Box<dyn Collective>,
 }
 
 impl Prepared {
-    /// `model` computing in the run's dtype (`--bf16`).
-    pub(crate) fn computing(&self, model: FocusDriveModel) -> Result<FocusDriveModel> {
-        Ok(model.with_compute_dtype(self.compute_dtype)?)
-    }
-
     /// Whether this process reports (rank 0; the only one without a launch).
     pub(crate) fn lead(&self) -> bool {
         self.comm.rank() == 0
     }
 
-    /// Trains `model` on `task` (`what` names it in progress lines) on this process's rank,
-    /// with progress on rank 0 only.
-    pub(crate) fn fit<T: Task>(
-        &self,
-        model: &FocusDriveModel,
-        task: &T,
-        what: &'static str,
-    ) -> Result<FitSummary<T::Report>> {
-        fit_distributed(
-            model,
-            task,
-            &self.run,
-            &self.book,
-            self.comm.as_ref(),
-            observer(what, self.lead()),
-        )
-        .with_context(|| format!("training into {}", self.book.out.display()))
+    /// The progress observer of this process (`what` names the run in progress lines).
+    pub(crate) fn observer<R>(&self, what: &'static str) -> impl FnMut(&StepReport<'_, R>) {
+        observer(what, self.lead())
     }
-}
 
-/// The base model directory of `--model`: the directory itself, or for `tiny` a fresh tiny
-/// Qwen3-VL at `OUT/base` (tokenizer trained on `corpus()`, weights from `seed`), reused when it
-/// was made from the same corpus, spec and seed and refused otherwise. In a launched run rank 0
-/// writes it while the others wait, then they check it as a reused one.
-pub(crate) fn base_model(
-    model: &str,
-    out: &Path,
-    seed: u64,
-    comm: &dyn Collective,
-    corpus: impl FnOnce() -> Result<Vec<String>>,
-) -> Result<PathBuf> {
-    if model != "tiny" {
-        let dir = PathBuf::from(model);
-        if !dir.is_dir() {
-            bail!("--model {model}: not a directory (give a model directory, or `tiny`)");
-        }
-        return Ok(dir);
+    /// The context of a training error: the run folder.
+    pub(crate) fn context(&self) -> String {
+        format!("training into {}", self.setup.book.out.display())
     }
-    if comm.rank() == 0 {
-        let written = tiny_base(out, seed, corpus);
-        comm.all_gather_bytes(&[u8::from(written.is_ok())])?;
-        return written;
-    }
-    if comm.all_gather_bytes(&[1])?[0] != [1] {
-        bail!("rank 0 could not write the tiny base model (see its error)");
-    }
-    tiny_base(out, seed, corpus)
-}
-
-/// `OUT/base` for `--model tiny` ([`base_model`]).
-fn tiny_base(
-    out: &Path,
-    seed: u64,
-    corpus: impl FnOnce() -> Result<Vec<String>>,
-) -> Result<PathBuf> {
-    let base = out.join("base");
-    let corpus = corpus()?;
-    let spec = TinySpec::default();
-    let want = TinyOrigin::new(&corpus, &spec, seed);
-    if base.exists() {
-        match TinyOrigin::read(&base)? {
-            Some(have) if have == want => return Ok(base),
-            Some(have) => bail!(
-                "{}: made for another run (seed {}, {} corpus texts; this run: seed {}, {} texts); use another --out",
-                base.display(),
-                have.seed,
-                have.corpus_texts,
-                want.seed,
-                want.corpus_texts
-            ),
-            None => bail!(
-                "{}: exists but is not a tiny model this tool wrote (no tiny.json); use another --out",
-                base.display()
-            ),
-        }
-    }
-    write_tiny_checkpoint(&base, &corpus, &spec, seed)
-        .with_context(|| format!("writing the tiny model to {}", base.display()))?;
-    tracing::info!(dir = %base.display(), "wrote a fresh tiny Qwen3-VL");
-    Ok(base)
 }
 
 /// A progress observer for a run: a bar on a terminal, else a line every few seconds, with the
@@ -344,40 +259,6 @@ pub(crate) fn observer<R>(what: &'static str, lead: bool) -> impl FnMut(&StepRep
             tracing::info!(step = r.entry.step, metrics = ?e.metrics, "{what} evaluation");
         }
     }
-}
-
-/// Draws `OUT/curves.png` from a run's log: the loss and each of `metrics` (those the log has)
-/// per step, one panel each.
-pub(crate) fn write_curves(out: &Path, history: &[LogEntry], metrics: &[&str]) -> Result<PathBuf> {
-    let series = |name: &str, pick: &dyn Fn(&LogEntry) -> Option<f64>| {
-        let points: Vec<(f64, f64)> = history
-            .iter()
-            .filter_map(|e| pick(e).map(|v| (e.step as f64, v)))
-            .collect();
-        (!points.is_empty())
-            .then(|| name.to_string())
-            .map(|n| (n, points))
-    };
-    let mut lines = vec![series("loss", &|e| Some(e.loss))];
-    for m in metrics {
-        lines.push(series(m, &|e| e.extra.get(*m).copied()));
-    }
-    let panels: Vec<Panel> = lines
-        .into_iter()
-        .flatten()
-        .enumerate()
-        .map(|(i, (name, points))| Panel {
-            title: format!("{name} per step"),
-            kind: PanelKind::Lines(vec![Series {
-                label: name,
-                points,
-                colour: PALETTE[i % PALETTE.len()],
-            }]),
-        })
-        .collect();
-    let path = out.join("curves.png");
-    write_image(&path, &image::DynamicImage::ImageRgb8(render(&panels, 2)))?;
-    Ok(path)
 }
 
 /// Prints the closing lines of a run.

@@ -229,16 +229,29 @@ fn demo_beats_the_centre_bias_baseline_on_cc() {
         "4",
         "--gaze-only",
     ]));
-    assert!(stdout.contains("beats the baseline"), "{stdout}");
+    assert!(stdout.contains("## Table 1"), "{stdout}");
     let v = read_json(&out.join("report.json"));
-    let model = v["gaze"]["model"]["All"]["cc"].as_f64().expect("model CC");
-    let base = v["gaze"]["centre_bias"]["All"]["cc"]
-        .as_f64()
-        .expect("baseline CC");
+    let cc = |row: usize| {
+        v["gaze"][row]["columns"]
+            .as_array()
+            .expect("columns")
+            .iter()
+            .find(|c| c[0] == "cc")
+            .and_then(|c| c[1]["mean"].as_f64())
+            .unwrap_or_else(|| panic!("no CC in row {row}: {}", v["gaze"]))
+    };
+    assert_eq!(v["gaze"][1]["row"], "Centre bias");
+    let (model, base) = (cc(0), cc(1));
     assert!(model > base, "model CC {model} vs centre bias {base}");
-    assert_eq!(v["gaze"]["beats_centre_bias_on_cc"], true);
-    assert!(out.join("report.md").is_file());
-    let overlays: Vec<_> = std::fs::read_dir(out.join("overlays"))
+    let claim = v["claims"]
+        .as_array()
+        .expect("claims")
+        .iter()
+        .find(|c| c["spec"]["metric"] == "gaze_cc")
+        .expect("the gaze claim");
+    assert!((claim["ours"]["mean"].as_f64().expect("Δ") - (model - base)).abs() < 1e-9);
+    assert!(out.join("report.md").is_file() && out.join("recipe.json").is_file());
+    let overlays: Vec<_> = std::fs::read_dir(out.join("seed-0/overlays"))
         .expect("overlays")
         .collect();
     assert!(overlays.len() >= 4);

@@ -261,11 +261,55 @@ fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
         table.contains(&format!("{scenes} scenes:")) && table.contains("unparseable"),
         "{table}"
     );
+    // `plan eval`'s model row is `pdm score` of the trajectories it wrote (unparseable
+    // completions have none: missing, counted as 0), column by column, for both versions.
+    let doc = read_json(&eval.join("eval.json"));
+    for (version, key) in [("v1", "pdms"), ("v2", "epdms")] {
+        let scored = ok(&focusdrive(&[
+            "pdm",
+            "score",
+            "--scenes",
+            s(&world.join("navtest/pdm_scenes.jsonl")),
+            "--trajectories",
+            s(&eval.join("trajectories.jsonl")),
+            "--version",
+            version,
+            "--allow-missing",
+            "--failed-as-zero",
+        ]));
+        let means = doc["methods"][0][key]["means"]
+            .as_object()
+            .unwrap_or_else(|| panic!("{key} means in {doc}"));
+        let mut compared = 0;
+        for line in scored.lines() {
+            let cells: Vec<&str> = line.split_whitespace().collect();
+            let [col, mean, _n] = cells[..] else { continue };
+            let Some(theirs) = means.get(col).map(|m| &m["mean"]) else {
+                continue;
+            };
+            match (mean.parse::<f64>(), theirs.as_f64()) {
+                (Ok(m), Some(t)) if m.is_finite() => {
+                    assert!(
+                        (m - t).abs() < 5e-5,
+                        "{version} {col}: pdm score {m}, plan eval {t}"
+                    )
+                }
+                (Ok(m), None) => assert!(m.is_nan(), "{version} {col}: {m} vs null"),
+                (Ok(_), Some(t)) => panic!("{version} {col}: pdm score NaN, plan eval {t}"),
+                (Err(_), _) => continue,
+            }
+            compared += 1;
+        }
+        assert!(
+            compared >= 7,
+            "{version}: {compared} columns compared in\n{scored}"
+        );
+    }
 }
 
 /// The demo's planning settings (`demo --planner-sft-only`: the demo's world, warm-up and SFT,
 /// unchanged): the FocusDrive SFT planner parses at least 95 % of navtest and beats constant
-/// velocity on EPDMS. Measured at these settings: 40 of 40 parsed, EPDMS 0.7226 vs 0.6976.
+/// velocity on EPDMS.
 #[test]
 fn demo_planner_parses_and_beats_constant_velocity_on_epdms() {
     let tmp = tempfile::tempdir().expect("tmp");
@@ -276,29 +320,39 @@ fn demo_planner_parses_and_beats_constant_velocity_on_epdms() {
         s(&out),
         "--planner-sft-only",
     ]));
-    assert!(stdout.contains("FocusDrive SFT: parse rate"), "{stdout}");
+    assert!(stdout.contains("## Table 3"), "{stdout}");
     let v = read_json(&out.join("report.json"));
-    assert!(v.get("gaze").is_none(), "no gaze half: {v}");
-    let sft = &v["planning"]["focusdrive"]["sft"];
-    let parse = sft["parse_rate"].as_f64().expect("parse rate");
-    assert!(parse >= 0.95, "parse rate {parse}");
-    let epdms = |label: &str| {
-        sft["methods"]
-            .as_array()
-            .expect("methods")
+    assert!(
+        v["gaze"].as_array().expect("gaze rows").is_empty(),
+        "no gaze stage: {v}"
+    );
+    let plans = v["seeds"][0]["plans"].as_array().expect("plans");
+    let row = |name: &str| {
+        plans
             .iter()
-            .find(|m| m["label"] == label)
-            .and_then(|m| m["epdms"]["means"]["epdms"]["mean"].as_f64())
-            .unwrap_or_else(|| panic!("no EPDMS of {label}: {sft}"))
+            .find(|p| p["row"] == name)
+            .unwrap_or_else(|| panic!("no row {name}: {plans:?}"))
     };
-    let (model, cv) = (epdms("FocusDrive"), epdms("Constant velocity"));
+    let epdms = |name: &str| {
+        row(name)["epdms"]
+            .as_array()
+            .expect("EPDMS columns")
+            .iter()
+            .find(|c| c[0] == "epdms")
+            .and_then(|c| c[1].as_f64())
+            .expect("EPDMS")
+    };
+    let parse = row("FocusDrive SFT")["parse_rate"]
+        .as_f64()
+        .expect("parse rate");
+    assert!(parse >= 0.95, "parse rate {parse}");
+    let (model, cv) = (epdms("FocusDrive SFT"), epdms("Constant velocity"));
     assert!(model > cv, "EPDMS {model} vs constant velocity {cv}");
-    assert_eq!(v["planning"]["sft_beats_constant_velocity_on_epdms"], true);
-    assert!(v["planning"].get("text_cot").is_none());
+    assert!(plans.iter().all(|p| p["row"] != "Text CoT SFT"));
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(report.contains("Constant velocity") && report.contains("FocusDrive SFT"));
     assert!(
-        std::fs::read_dir(out.join("overlays"))
+        std::fs::read_dir(out.join("seed-0/overlays"))
             .expect("overlays")
             .count()
             >= 4

@@ -1,0 +1,108 @@
+//! A small recipe end to end (two seeds, tiny budgets): every table, claim and file of the
+//! report, then a resume after a lost stage reuses every finished run and ends with the same
+//! report.
+
+use focusdrive_experiment::claims::rows;
+use focusdrive_experiment::{run, write_report, Quiet, Recipe, Report};
+use std::path::Path;
+
+/// The demo's recipe at tiny budgets on two seeds.
+fn small_recipe() -> Recipe {
+    let mut r = Recipe::demo();
+    r.name = "test".into();
+    r.seeds = vec![3, 4];
+    r.world.scenes = 10;
+    r.overlays = 1;
+    r.bootstrap_replicates = 200;
+    if let Some(g) = &mut r.gaze {
+        g.epochs = 1;
+    }
+    if let Some(p) = &mut r.plan {
+        p.warmup_epochs = 1;
+        p.sft_epochs = 1;
+        p.grpo_steps = 2;
+        p.grpo_group = 2;
+        p.grpo_eval_scenes = 2;
+        p.max_new_tokens = 40;
+    }
+    r
+}
+
+/// The report without its timings (which no two runs share).
+fn without_timings(mut v: serde_json::Value) -> serde_json::Value {
+    match &mut v {
+        serde_json::Value::Object(map) => {
+            map.remove("seconds");
+            for x in map.values_mut() {
+                *x = without_timings(x.take());
+            }
+        }
+        serde_json::Value::Array(items) => {
+            for x in items.iter_mut() {
+                *x = without_timings(x.take());
+            }
+        }
+        _ => {}
+    }
+    v
+}
+
+fn modified(path: &Path) -> std::time::SystemTime {
+    std::fs::metadata(path)
+        .and_then(|m| m.modified())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn a_small_recipe_runs_end_to_end_and_resumes_to_the_same_report() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("exp");
+    let recipe = small_recipe();
+    let first = Report::new(&recipe, run(&recipe, &out, &Quiet).expect("runs"), 0.0);
+    let files = write_report(&first, &out).expect("report files");
+    for name in ["report.md", "report.json", "deltas.png", "grpo.png"] {
+        assert!(files.contains(&out.join(name)), "{name} in {files:?}");
+    }
+    // Every seed scored every row, navtest has two scenes per seed.
+    assert_eq!(first.test_scenes, vec![2, 2]);
+    let names: Vec<&str> = first.pdms.iter().map(|r| r.row.as_str()).collect();
+    for row in [
+        "Human",
+        "Constant velocity",
+        "PDM-Closed",
+        rows::TEXT_COT_SFT,
+        rows::TEXT_COT_RFT,
+        rows::FOCUSDRIVE_SFT,
+        rows::FOCUSDRIVE_RFT,
+    ] {
+        assert!(names.contains(&row), "row {row} in {names:?}");
+    }
+    // Means over two seeds have intervals; the claims of this recipe are all there.
+    let fd = first
+        .epdms
+        .iter()
+        .find(|r| r.row == rows::FOCUSDRIVE_SFT)
+        .expect("FocusDrive row");
+    let epdms = fd.columns.iter().find(|c| c.0 == "epdms").expect("EPDMS").1;
+    assert!(epdms.has_interval() && epdms.n == 2, "{epdms:?}");
+    assert_eq!(first.claims.len(), 9, "{:?}", first.claims);
+    assert_eq!(first.gaze.len(), 2);
+    assert_eq!(first.grpo.len(), 2);
+    assert!(out.join("seed-3/overlays/centre_bias.png").is_file());
+    // A stage lost (seed 4's FocusDrive GRPO run and its evaluation, as after a kill during
+    // it): the next run redoes only that, reusing every other run.
+    let keep = out.join("seed-3/plan/sft-focusdrive-warmup/log.jsonl");
+    let kept = modified(&keep);
+    let lost = out.join("seed-4/plan/grpo-focusdrive-warmup");
+    std::fs::remove_dir_all(&lost).expect("remove");
+    std::fs::remove_dir_all(out.join("seed-4/plan/eval-rft-focusdrive-warmup")).expect("remove");
+    let again = Report::new(&recipe, run(&recipe, &out, &Quiet).expect("resumes"), 0.0);
+    assert_eq!(modified(&keep), kept, "a finished run was trained again");
+    assert!(lost.join("model").is_dir());
+    assert_eq!(without_timings(first.json()), without_timings(again.json()));
+    // Another recipe in the same folder is refused before any work.
+    let mut other = recipe.clone();
+    other.world.scenes = 11;
+    let err = run(&other, &out, &Quiet).expect_err("another recipe");
+    assert!(err.to_string().contains("world"), "{err}");
+}
