@@ -6,17 +6,18 @@
 //! grad_accum)`, the mean), global-norm clipping, AdamW with the task's parameter groups, a
 //! linear warm-up (a ratio of all steps or a step count) and a cosine / linear / constant decay,
 //! periodic evaluation, atomic checkpoints and exact resume. A [`Task`] says what an item is
-//! and what it contributes to the loss; the loop does the rest.
+//! and what a micro-batch of items contributes to the loss ([`Task::micro_batch`], its one
+//! loss entry point); the loop does the rest.
 //!
 //! Reproducibility: the epoch's order is a shuffle seeded by `(seed, epoch)`; an item's own
 //! random draws come from [`Item::rng`] (`(seed, epoch, index)`) or streams the task derives
 //! from the item's fields, so a resumed run continues bit for bit — a checkpoint stores the
 //! step, the epoch and the position in it, the optimiser moments and every parameter. On the
-//! CPU the items of a micro-batch run in parallel (rayon) and their gradients are summed in
-//! item order, so the result does not depend on the number of threads. With
-//! [`RunConfig::padded_batches`] a micro-batch is one right-padded forward and one backward
-//! instead (what a GPU wants; the same step within float rounding), for the tasks that have
-//! that form ([`Task::batch_contribution`]: warm-up, SFT, gaze).
+//! CPU the items of a micro-batch run in parallel (rayon, [`StepContext::one_by_one`]) and
+//! their gradients are summed in item order, so the result does not depend on the number of
+//! threads. With [`RunConfig::padded_batches`] a micro-batch is one right-padded forward and
+//! one backward instead (what a GPU wants; the same step within float rounding), for the tasks
+//! that have that form (warm-up, SFT, gaze).
 //!
 //! Identity: before any work the run's identity — the task's name and settings, the
 //! identity of its data ([`crate::identity`]), the base model directory's, the model's heads
@@ -118,7 +119,7 @@ pub struct RunConfig {
     /// Seed of the shuffle and of every item's draws.
     pub seed: u64,
     /// Run a micro-batch's items as one right-padded forward (the paper's micro-batch of 2 per
-    /// GPU) where the task has that form ([`Task::batch_contribution`]), instead of one forward
+    /// GPU) where the task has that form (warm-up, SFT, gaze), instead of one forward
     /// per item (on the CPU in parallel threads, bit-identical whatever their number). The same
     /// step within float rounding; recorded in `run.json` only when on, so runs without it keep
     /// their identity.
@@ -257,7 +258,7 @@ impl Item {
     }
 }
 
-/// What one item contributes to its step.
+/// What one item contributes to its step (what [`StepContext::one_by_one`] runs per item).
 #[derive(Debug, Clone)]
 pub struct Contribution {
     /// The item's loss (a scalar carrying gradients), or `None` when the item is left out of
@@ -267,14 +268,118 @@ pub struct Contribution {
     pub logged: Vec<(&'static str, f64)>,
 }
 
-/// What a micro-batch contributes when its items run as one padded forward
-/// ([`RunConfig::padded_batches`]); every item counts (none is left out).
-#[derive(Debug, Clone)]
-pub struct BatchContribution {
-    /// The sum of the items' losses (a scalar carrying gradients).
-    pub loss: Tensor,
-    /// Values to log, summed over the items (`name`, value).
+/// The backward pass of a part's loss.
+#[derive(Debug)]
+pub struct PartLoss {
+    /// The gradients of the loss.
+    pub grads: GradStore,
+    /// The loss's value (the sum over the part's items).
+    pub value: f64,
+    /// How many items the loss sums over.
+    pub items: usize,
+}
+
+/// One part of a micro-batch: one item, or the whole micro-batch when it ran as one forward.
+#[derive(Debug)]
+pub struct Part {
+    /// The part's loss after its backward pass; `None` when its items are left out of the
+    /// update (module doc).
+    pub loss: Option<PartLoss>,
+    /// Values to log, summed over the part's items (`name`, value); the step logs their mean
+    /// over its items.
     pub logged: Vec<(&'static str, f64)>,
+}
+
+impl Part {
+    /// The part of `items` items whose summed loss is `loss` (a scalar carrying gradients;
+    /// `None`: left out): runs its backward pass.
+    pub fn new(
+        loss: Option<&Tensor>,
+        items: usize,
+        logged: Vec<(&'static str, f64)>,
+    ) -> Result<Self> {
+        let loss = match loss {
+            Some(loss) => Some(PartLoss {
+                grads: loss.backward()?,
+                value: f64::from(loss.to_scalar::<f32>()?),
+                items,
+            }),
+            None => None,
+        };
+        Ok(Self { loss, logged })
+    }
+}
+
+/// What a micro-batch contributes to its step: its parts in item order (the loop sums them in
+/// that order).
+#[derive(Debug, Default)]
+pub struct MicroBatch {
+    /// The parts, in item order.
+    pub parts: Vec<Part>,
+}
+
+/// What a task's [`Task::micro_batch`] works with.
+#[derive(Clone, Copy)]
+pub struct StepContext<'a> {
+    /// The model being trained.
+    pub model: &'a FocusDriveModel,
+    /// The data parallel group ([`Solo`] in one process).
+    pub comm: &'a dyn Collective,
+    /// Whether a micro-batch's items run as one right-padded forward where the task has that
+    /// form ([`RunConfig::padded_batches`]).
+    pub padded_batches: bool,
+    /// Whether a micro-batch's items may run in parallel threads (more than one item, on the
+    /// CPU).
+    pub parallel: bool,
+}
+
+impl std::fmt::Debug for StepContext<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StepContext")
+            .field("model", &self.model.dir())
+            .field("rank", &self.comm.rank())
+            .field("world_size", &self.comm.world_size())
+            .field("padded_batches", &self.padded_batches)
+            .field("parallel", &self.parallel)
+            .finish()
+    }
+}
+
+impl StepContext<'_> {
+    /// The micro-batch of `items` run one by one through `contribution`, one part per item —
+    /// in parallel threads when [`StepContext::parallel`], the parts in item order either way,
+    /// so the step does not depend on the number of threads. The first error in item order is
+    /// returned.
+    pub fn one_by_one(
+        &self,
+        items: &[Item],
+        contribution: impl Fn(Item) -> Result<Contribution> + Sync,
+    ) -> Result<MicroBatch> {
+        let one = |item: &Item| -> Result<Part> {
+            let c = contribution(*item)?;
+            Part::new(c.loss.as_ref(), 1, c.logged)
+        };
+        let parts: Vec<Result<Part>> = if self.parallel {
+            items.par_iter().map(one).collect()
+        } else {
+            items.iter().map(one).collect()
+        };
+        Ok(MicroBatch {
+            parts: parts.into_iter().collect::<Result<_>>()?,
+        })
+    }
+}
+
+/// Which items the ranks of a data parallel run take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sharding {
+    /// Each rank its own: rank `r` takes items `r·batch_size..(r+1)·batch_size` of each
+    /// micro-batch window of `batch_size × world_size` items, so `N` ranks of batch `b` take the
+    /// steps of one process of batch `N·b`.
+    PerRank,
+    /// Every rank the same items, each computing its part of every item (GRPO: a share of a
+    /// group's completions), so `N` ranks take the steps of one process of the same batch.
+    Shared,
 }
 
 /// An evaluation's log values and its full report.
@@ -301,35 +406,16 @@ pub trait Task: Sync {
     }
     /// The optimiser's parameter groups over `model`'s parameters.
     fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup>;
-    /// The loss of one item.
-    fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution>;
-    /// The summed loss of a micro-batch's items as one right-padded forward (used with
-    /// [`RunConfig::padded_batches`]); `Ok(None)`, the default, when the task has no padded
-    /// form: the loop then runs the items one by one.
-    fn batch_contribution(
-        &self,
-        _model: &FocusDriveModel,
-        _items: &[Item],
-    ) -> Result<Option<BatchContribution>> {
-        Ok(None)
+    /// Which items the ranks of a data parallel run take. Default: each rank its own.
+    fn sharding(&self) -> Sharding {
+        Sharding::PerRank
     }
-    /// Whether the ranks of a data parallel run work on the same items, each computing its part
-    /// of every item ([`Task::contribution_part`]; GRPO: a share of a group's completions),
-    /// instead of each rank taking its own items. Default: no.
-    fn splits_items(&self) -> bool {
-        false
-    }
-    /// Rank `comm.rank()`'s part of `item` when [`Task::splits_items`]: over the ranks, the
-    /// parts' losses and logged values sum to what [`Task::contribution`] gives in one process
-    /// (the default, for tasks that do not split, is the whole item).
-    fn contribution_part(
-        &self,
-        model: &FocusDriveModel,
-        item: Item,
-        _comm: &dyn Collective,
-    ) -> Result<Contribution> {
-        self.contribution(model, item)
-    }
+    /// The one loss entry point: what the micro-batch `items` contributes to its step on this
+    /// rank, its parts' gradients run ([`Part::new`]). Most tasks run their items one by one
+    /// ([`StepContext::one_by_one`]); a task with a padded form runs them as one forward when
+    /// [`StepContext::padded_batches`]; with [`Sharding::Shared`], each rank's parts over the
+    /// ranks sum to what one process computes.
+    fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch>;
     /// An evaluation on held-out data (`limit` items, `None` = all); `Ok(None)` when the task
     /// has no evaluation set.
     fn evaluate(
@@ -456,15 +542,14 @@ pub fn fit<T: Task>(
 }
 
 /// [`fit`] on rank `comm.rank()` of a data parallel group (see [`crate::dist`]). Every rank
-/// runs the same step on its own items — rank `r` takes items `r·batch_size..(r+1)·batch_size`
-/// of each micro-batch window of `batch_size × world_size` items of the shared epoch order —
-/// and the gradients, loss and log values are summed over ranks before the update, so `N`
-/// ranks of batch `b` take the steps one process of batch `N·b` takes. A task that splits its
-/// items ([`Task::splits_items`], GRPO) instead gives every rank the same items and each rank
-/// computes its part of them, so `N` ranks take the steps of one process of the same batch.
-/// Rank 0's weights are broadcast before the first step; rank 0 alone writes `run.json`, the log, checkpoints and
-/// the exported model, and runs the evaluations; the others only read a checkpoint to resume.
-/// The world size is part of the run's identity: a resume with another one is refused.
+/// runs the same step on the items its task's [`Sharding`] gives it — by default its own
+/// share of each micro-batch window, so `N` ranks of batch `b` take the steps one process of
+/// batch `N·b` takes; with [`Sharding::Shared`] (GRPO) the same items, each rank computing its
+/// part of them, so `N` ranks take the steps of one process of the same batch — and the
+/// gradients, loss and log values are summed over ranks before the update. Rank 0's weights
+/// are broadcast before the first step; rank 0 alone writes `run.json`, the log, checkpoints
+/// and the exported model, and runs the evaluations; the others only read a checkpoint to
+/// resume. The world size is part of the run's identity: a resume with another one is refused.
 pub fn fit_distributed<T: Task>(
     model: &FocusDriveModel,
     task: &T,
@@ -473,6 +558,120 @@ pub fn fit_distributed<T: Task>(
     comm: &dyn Collective,
     mut on_step: impl FnMut(&StepReport<'_, T::Report>),
 ) -> Result<FitSummary<T::Report>> {
+    let Prepared {
+        total,
+        schedule,
+        windows,
+        mut opt,
+        mut state,
+        resumed_from,
+        params,
+    } = prepare(model, task, run, book, comm)?;
+    let (world, rank) = (comm.world_size(), comm.rank());
+    let lead = rank == 0;
+    let ctx = StepContext {
+        model,
+        comm,
+        padded_batches: run.padded_batches,
+        parallel: run.batch_size > 1 && model.device().is_cpu(),
+    };
+    let param_refs: Vec<&Param> = params.iter().collect();
+    let per_step = run.per_step() * windows;
+    let lr0 = opt.groups().first().map_or(0.0, |g| g.lr);
+    let shard = if windows == 1 { 0 } else { rank };
+    let mut order = epoch_order(task.len(), run.seed, state.epoch);
+    let mut last_eval = None;
+    while state.step < total {
+        if state.cursor as usize + per_step > task.len() {
+            state.epoch += 1;
+            state.cursor = 0;
+            order = epoch_order(task.len(), run.seed, state.epoch);
+        }
+        let mut grads = Grads::new();
+        let mut local = StepSums::default();
+        for _ in 0..run.grad_accum {
+            let items = micro_batch_items(&order, &state, run, shard);
+            let batch = task.micro_batch(&ctx, &items)?;
+            local.add(batch, &mut grads, &param_refs, per_step)?;
+            state.cursor += (run.batch_size * windows) as u64;
+        }
+        let mut sums = if world > 1 {
+            reduce_step(comm, &params, &mut grads, local)?
+        } else {
+            local
+        };
+        let factor = schedule.factor(state.step);
+        let grad_norm = update(&mut opt, &mut grads, &mut sums, run, factor, state.step)?;
+        state.step += 1;
+        let mut entry = LogEntry {
+            step: state.step,
+            epoch: state.epoch,
+            loss: if sums.included > 0 {
+                sums.loss
+            } else {
+                f64::NAN
+            },
+            lr: lr0 * factor,
+            grad_norm,
+            extra: sums.logged,
+        };
+        let eval_now = if lead {
+            evaluate_at_step(model, task, book, state.step, total, &mut entry)?
+        } else {
+            None
+        };
+        state.history.push(entry.clone());
+        if lead {
+            append_log(&book.out, &entry)?;
+        }
+        on_step(&StepReport {
+            entry: &entry,
+            total_steps: total,
+            eval: eval_now.as_ref(),
+        });
+        last_eval = eval_now.or(last_eval);
+        if lead {
+            checkpoint_at_step(model, &opt, &state, book, total)?;
+        }
+    }
+    let model_dir = book.out.join("model");
+    if lead {
+        model.export(&model_dir)?;
+    }
+    Ok(FitSummary {
+        steps: state.step,
+        resumed_from,
+        model_dir,
+        eval: last_eval,
+        history: state.history,
+    })
+}
+
+/// What a run has settled before its first step.
+struct Prepared {
+    /// Steps of the run.
+    total: u64,
+    schedule: Schedule,
+    /// Item windows per micro-batch: one per rank, or one shared by every rank.
+    windows: usize,
+    opt: AdamW,
+    /// The state to go on from (a fresh one, or the newest checkpoint's).
+    state: TrainState,
+    resumed_from: u64,
+    /// The trained parameters, in the optimiser's order.
+    params: Vec<Param>,
+}
+
+/// A run's preparation, before any step: the settings checked, the steps and the schedule,
+/// the run's identity checked against `OUT/run.json` and every rank's, the newest checkpoint
+/// (if any) loaded and checked, the log rewritten from it, rank 0's weights broadcast.
+fn prepare<T: Task>(
+    model: &FocusDriveModel,
+    task: &T,
+    run: &RunConfig,
+    book: &Bookkeeping,
+    comm: &dyn Collective,
+) -> Result<Prepared> {
     run.validate()?;
     book.validate()?;
     if model.is_frozen() {
@@ -480,20 +679,19 @@ pub fn fit_distributed<T: Task>(
             focusdrive_model::model::ModelError::Frozen { what: "training" },
         ));
     }
-    let (world, rank) = (comm.world_size(), comm.rank());
-    let lead = rank == 0;
-    // Ranks that split every item share one window of items; otherwise each takes its own.
-    let splits = world > 1 && task.splits_items();
-    let windows = if splits { 1 } else { world };
-    let total = total_steps(run, task.len(), windows)?;
-    let per_step = run.per_step() * windows;
-    let warmup_steps = match run.warmup {
-        Warmup::Ratio(r) => (r * total as f64).ceil() as u64,
-        Warmup::Steps(s) => s,
+    let world = comm.world_size();
+    let lead = comm.rank() == 0;
+    let windows = match task.sharding() {
+        Sharding::Shared if world > 1 => 1,
+        _ => world,
     };
+    let total = total_steps(run, task.len(), windows)?;
     let schedule = Schedule {
         decay: run.decay,
-        warmup_steps,
+        warmup_steps: match run.warmup {
+            Warmup::Ratio(r) => (r * total as f64).ceil() as u64,
+            Warmup::Steps(s) => s,
+        },
         total_steps: total,
     };
     let identity = run_identity(model, task, run, world)?;
@@ -522,154 +720,104 @@ pub fn fit_distributed<T: Task>(
         rewrite_log(&book.out, &state.history)?;
     }
     let params: Vec<Param> = all_params(opt.groups()).cloned().collect();
-    let param_refs: Vec<&Param> = params.iter().collect();
     if world > 1 {
         broadcast_params(comm, &params)?;
     }
-    let lr0 = opt.groups().first().map_or(0.0, |g| g.lr);
-    let parallel = run.batch_size > 1 && model.device().is_cpu();
-    let n = task.len();
-    let mut order = epoch_order(n, run.seed, state.epoch);
-    let mut last_eval = None;
-    while state.step < total {
-        if state.cursor as usize + per_step > n {
-            state.epoch += 1;
-            state.cursor = 0;
-            order = epoch_order(n, run.seed, state.epoch);
-        }
-        let mut grads = Grads::new();
-        let mut local = StepSums::default();
-        for _ in 0..run.grad_accum {
-            let shard = if splits { 0 } else { rank };
-            let start = state.cursor as usize + shard * run.batch_size;
-            let items: Vec<Item> = order[start..start + run.batch_size]
-                .iter()
-                .map(|&index| Item {
-                    index,
-                    epoch: state.epoch,
-                    step: state.step,
-                    seed: run.seed,
-                })
-                .collect();
-            let batched = if run.padded_batches && !splits {
-                task.batch_contribution(model, &items)?
-            } else {
-                None
-            };
-            if let Some(batch) = batched {
-                let value = f64::from(batch.loss.to_scalar::<f32>()?);
-                grads.add(&batch.loss.backward()?, &param_refs, 1.0 / per_step as f64)?;
-                local.add(value, items.len(), batch.logged, per_step);
-            } else {
-                let one = |item: &Item| -> Result<(Option<(GradStore, f64)>, Contribution)> {
-                    let c = if splits {
-                        task.contribution_part(model, *item, comm)?
-                    } else {
-                        task.contribution(model, *item)?
-                    };
-                    let grads = match &c.loss {
-                        Some(loss) => Some((loss.backward()?, f64::from(loss.to_scalar::<f32>()?))),
-                        None => None,
-                    };
-                    Ok((grads, c))
-                };
-                // Ranks splitting an item exchange data inside it: their items run in order.
-                let results: Vec<_> = if parallel && !splits {
-                    items.par_iter().map(one).collect()
-                } else {
-                    items.iter().map(one).collect()
-                };
-                for result in results {
-                    let (store, c) = result?;
-                    let (value, included) = match store {
-                        Some((store, value)) => {
-                            grads.add(&store, &param_refs, 1.0 / per_step as f64)?;
-                            (value, 1)
-                        }
-                        None => (0.0, 0),
-                    };
-                    local.add(value, included, c.logged, per_step);
-                }
-            }
-            state.cursor += (run.batch_size * windows) as u64;
-        }
-        let StepSums {
-            loss: loss_sum,
-            included,
-            logged: mut sums,
-        } = if world > 1 {
-            reduce_step(comm, &params, &mut grads, local)?
-        } else {
-            local
-        };
-        let factor = schedule.factor(state.step);
-        let grad_norm = if included > 0 {
-            let norm = clip_grad_norm(&mut grads, run.max_grad_norm)?;
-            opt.step(&grads, factor)?;
-            norm
-        } else {
-            sums.insert("skipped_update".into(), 1.0);
-            tracing::info!(
-                step = state.step + 1,
-                "every item of the step was skipped: no update"
-            );
-            f64::NAN
-        };
-        state.step += 1;
-        let mut entry = LogEntry {
-            step: state.step,
-            epoch: state.epoch,
-            loss: if included > 0 { loss_sum } else { f64::NAN },
-            lr: lr0 * factor,
-            grad_norm,
-            extra: sums,
-        };
-        let due = book.eval_every > 0 && state.step % book.eval_every == 0;
-        let eval_now = if lead && (due || state.step == total) {
-            let limit = if state.step == total {
-                None
-            } else {
-                book.eval_limit
-            };
-            let evaluated = task.evaluate(model, limit)?;
-            if let Some(e) = &evaluated {
-                for (k, v) in &e.metrics {
-                    entry.extra.insert(format!("eval_{k}"), *v);
-                }
-            }
-            evaluated
-        } else {
-            None
-        };
-        state.history.push(entry.clone());
-        if lead {
-            append_log(&book.out, &entry)?;
-        }
-        on_step(&StepReport {
-            entry: &entry,
-            total_steps: total,
-            eval: eval_now.as_ref(),
-        });
-        if eval_now.is_some() {
-            last_eval = eval_now;
-        }
-        if lead && (state.step % book.save_every == 0 || state.step == total) {
-            let groups = opt.groups().to_vec();
-            let dir = save_checkpoint(&book.out, state.step, &groups, &opt, &state, book.keep)?;
-            model.write_description(&dir)?;
-        }
-    }
-    let model_dir = book.out.join("model");
-    if lead {
-        model.export(&model_dir)?;
-    }
-    Ok(FitSummary {
-        steps: state.step,
+    Ok(Prepared {
+        total,
+        schedule,
+        windows,
+        opt,
+        state,
         resumed_from,
-        model_dir,
-        eval: last_eval,
-        history: state.history,
+        params,
     })
+}
+
+/// The optimiser update of step `step` (0-based) from its summed gradients at the schedule's
+/// `factor`: clipped and taken when an item had a loss; otherwise none, and the log says
+/// `skipped_update = 1` (module doc). Returns the gradient norm before clipping (NaN without
+/// an update).
+fn update(
+    opt: &mut AdamW,
+    grads: &mut Grads,
+    sums: &mut StepSums,
+    run: &RunConfig,
+    factor: f64,
+    step: u64,
+) -> Result<f64> {
+    if sums.included > 0 {
+        let norm = clip_grad_norm(grads, run.max_grad_norm)?;
+        opt.step(grads, factor)?;
+        return Ok(norm);
+    }
+    sums.logged.insert("skipped_update".into(), 1.0);
+    tracing::info!(
+        step = step + 1,
+        "every item of the step was skipped: no update"
+    );
+    Ok(f64::NAN)
+}
+
+/// The items of the next micro-batch on shard `shard` (its rank, or 0 when the ranks share
+/// their items): `batch_size` items of `order` from the state's cursor on.
+fn micro_batch_items(
+    order: &[usize],
+    state: &TrainState,
+    run: &RunConfig,
+    shard: usize,
+) -> Vec<Item> {
+    let start = state.cursor as usize + shard * run.batch_size;
+    order[start..start + run.batch_size]
+        .iter()
+        .map(|&index| Item {
+            index,
+            epoch: state.epoch,
+            step: state.step,
+            seed: run.seed,
+        })
+        .collect()
+}
+
+/// The evaluation due after step `step` of `total` (every `eval_every` steps on `eval_limit`
+/// items, and at the end on all), its metrics added to `entry` as `eval_<name>`.
+fn evaluate_at_step<T: Task>(
+    model: &FocusDriveModel,
+    task: &T,
+    book: &Bookkeeping,
+    step: u64,
+    total: u64,
+    entry: &mut LogEntry,
+) -> Result<Option<Evaluated<T::Report>>> {
+    let due = book.eval_every > 0 && step % book.eval_every == 0;
+    if !(due || step == total) {
+        return Ok(None);
+    }
+    let limit = if step == total { None } else { book.eval_limit };
+    let evaluated = task.evaluate(model, limit)?;
+    if let Some(e) = &evaluated {
+        for (k, v) in &e.metrics {
+            entry.extra.insert(format!("eval_{k}"), *v);
+        }
+    }
+    Ok(evaluated)
+}
+
+/// The checkpoint due after the state's step (every `save_every` steps and at the end), with
+/// the model's description.
+fn checkpoint_at_step(
+    model: &FocusDriveModel,
+    opt: &AdamW,
+    state: &TrainState,
+    book: &Bookkeeping,
+    total: u64,
+) -> Result<()> {
+    if state.step % book.save_every == 0 || state.step == total {
+        let groups = opt.groups().to_vec();
+        let dir = save_checkpoint(&book.out, state.step, &groups, opt, state, book.keep)?;
+        model.write_description(&dir)?;
+    }
+    Ok(())
 }
 
 /// What one rank's items added to a step: the loss and log sums (already divided by the
@@ -682,22 +830,26 @@ struct StepSums {
 }
 
 impl StepSums {
-    /// Adds `included` items of loss `value` (summed) and their logged sums, each divided by
-    /// the step's item count.
+    /// Adds a micro-batch's parts in order: each part's gradients scaled by `1/per_step` into
+    /// `grads`, its loss and logged sums divided by the step's item count `per_step`.
     fn add(
         &mut self,
-        value: f64,
-        included: usize,
-        logged: Vec<(&'static str, f64)>,
+        batch: MicroBatch,
+        grads: &mut Grads,
+        params: &[&Param],
         per_step: usize,
-    ) {
-        if included > 0 {
-            self.loss += value / per_step as f64;
-            self.included += included;
+    ) -> Result<()> {
+        for part in batch.parts {
+            if let Some(loss) = part.loss {
+                grads.add(&loss.grads, params, 1.0 / per_step as f64)?;
+                self.loss += loss.value / per_step as f64;
+                self.included += loss.items;
+            }
+            for (k, v) in part.logged {
+                *self.logged.entry(k.into()).or_default() += v / per_step as f64;
+            }
         }
-        for (k, v) in logged {
-            *self.logged.entry(k.into()).or_default() += v / per_step as f64;
-        }
+        Ok(())
     }
 }
 

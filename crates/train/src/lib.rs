@@ -65,8 +65,8 @@ pub use checkpoint::{
 };
 pub use error::{Result, TrainError};
 pub use fit::{
-    fit, fit_distributed, Bookkeeping, Contribution, Evaluated, FitSummary, Item, RunConfig,
-    StepReport, Task, Warmup,
+    fit, fit_distributed, Bookkeeping, Contribution, Evaluated, FitSummary, Item, MicroBatch, Part,
+    PartLoss, RunConfig, Sharding, StepContext, StepReport, Task, Warmup,
 };
 pub use grads::{clip_grad_norm, Grads};
 pub use param::{all_params, decay_groups, decays, Param, ParamGroup, DEFAULT_WEIGHT_DECAY};

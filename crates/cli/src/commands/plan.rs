@@ -26,7 +26,7 @@ use focusdrive_train::frame::read_rgb;
 use focusdrive_train::plan::encode::tokenizer_corpus;
 use focusdrive_train::plan::{
     evaluate_plans, predict, DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind,
-    LmReport, LmSettings, PlanEval, PlanEvalSet, PlanPrediction, PlanSet, PlanTask, Reward,
+    LmReport, LmSettings, PdmReward, PlanEval, PlanEvalSet, PlanPrediction, PlanSet, PlanTask,
 };
 use focusdrive_train::FitSummary;
 use focusdrive_world::chart::{render, Panel, PanelKind, PALETTE};
@@ -342,10 +342,6 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
         lr: a.lr,
         weight_decay: a.weight_decay,
         min_reward_std: a.min_reward_std,
-        reward: match a.reward {
-            RewardArg::Pdms => Reward::Pdms,
-            RewardArg::Epdms => Reward::Epdms,
-        },
         ..GrpoSettings::default()
     };
     settings.validate().context("GRPO settings")?;
@@ -368,10 +364,15 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
     )
     .with_context(|| format!("loading {}", a.model.display()))?;
     let policy = prepared.computing(policy)?;
+    let reward = match a.reward {
+        RewardArg::Pdms => PdmReward::pdms(&train_set)?,
+        RewardArg::Epdms => PdmReward::epdms(&train_set)?,
+    };
     let task = GrpoTask::new(
         &policy,
         reference,
         settings,
+        reward,
         train_set,
         GrpoEval {
             train_scenes: a.train_eval_scenes,

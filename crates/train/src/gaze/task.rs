@@ -13,7 +13,7 @@ use super::data::{list_frames, load_example, GazeFrame, GazeSource};
 use super::eval::{evaluate, EvalReport};
 use super::example::encode_example;
 use crate::error::{Result, TrainError};
-use crate::fit::{BatchContribution, Contribution, Evaluated, Item, Task};
+use crate::fit::{Contribution, Evaluated, Item, MicroBatch, Part, StepContext, Task};
 use crate::identity::files_identity;
 use crate::param::{decay_groups, Param, ParamGroup};
 use candle_core::Tensor;
@@ -158,15 +158,8 @@ impl GazeTask {
     /// The paper's gaze run (App. A.2.1): 3 epochs, 5 % warm-up then cosine, clip 1.
     pub fn preset() -> crate::RunConfig {
         crate::RunConfig {
-            epochs: Some(3),
-            steps: None,
-            batch_size: 1,
-            grad_accum: 1,
             warmup: crate::Warmup::Ratio(0.05),
-            decay: crate::Decay::Cosine,
-            max_grad_norm: 1.0,
-            seed: 0,
-            padded_batches: false,
+            ..crate::RunConfig::default()
         }
     }
 
@@ -201,6 +194,15 @@ impl GazeTask {
     /// The training frames.
     pub fn frames(&self) -> &[GazeFrame] {
         &self.frames
+    }
+
+    /// What one training frame contributes: its joint loss, with its terms logged.
+    pub fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution> {
+        let terms = self.settings.loss(model, &self.encode_item(model, item)?)?;
+        Ok(Contribution {
+            loss: Some(terms.total),
+            logged: vec![("lm", terms.lm), ("bce", terms.bce), ("kl", terms.kl)],
+        })
     }
 
     /// A training item loaded and encoded (its reference cell drawn from the item's stream).
@@ -247,19 +249,13 @@ impl Task for GazeTask {
         groups
     }
 
-    fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution> {
-        let terms = self.settings.loss(model, &self.encode_item(model, item)?)?;
-        Ok(Contribution {
-            loss: Some(terms.total),
-            logged: vec![("lm", terms.lm), ("bce", terms.bce), ("kl", terms.kl)],
-        })
-    }
-
-    fn batch_contribution(
-        &self,
-        model: &FocusDriveModel,
-        items: &[Item],
-    ) -> Result<Option<BatchContribution>> {
+    /// One frame at a time, or with [`StepContext::padded_batches`] the micro-batch as one
+    /// right-padded forward (one part).
+    fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch> {
+        let model = ctx.model;
+        if !ctx.padded_batches {
+            return ctx.one_by_one(items, |item| self.contribution(model, item));
+        }
         let encs = items
             .iter()
             .map(|&item| self.encode_item(model, item))
@@ -267,14 +263,15 @@ impl Task for GazeTask {
         let terms = self.settings.batch_losses(model, &encs)?;
         let totals: Vec<Tensor> = terms.iter().map(|t| t.total.clone()).collect();
         let sum = |f: fn(&GazeLossTerms) -> f64| terms.iter().map(f).sum::<f64>();
-        Ok(Some(BatchContribution {
-            loss: Tensor::stack(&totals, 0)?.sum_all()?,
-            logged: vec![
-                ("lm", sum(|t| t.lm)),
-                ("bce", sum(|t| t.bce)),
-                ("kl", sum(|t| t.kl)),
-            ],
-        }))
+        let loss = Tensor::stack(&totals, 0)?.sum_all()?;
+        let logged = vec![
+            ("lm", sum(|t| t.lm)),
+            ("bce", sum(|t| t.bce)),
+            ("kl", sum(|t| t.kl)),
+        ];
+        Ok(MicroBatch {
+            parts: vec![Part::new(Some(&loss), items.len(), logged)?],
+        })
     }
 
     fn evaluate(

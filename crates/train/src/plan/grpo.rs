@@ -6,9 +6,11 @@
 //!    (temperature 1.1, top-p 1, at most 512 new tokens), row r drawing from its own stream
 //!    seeded by `(seed, step, scene, r)` (`focusdrive_model::qwen3vl::row_seed`), the G rows
 //!    decoded as one batch over the prompt prefilled once — so a resumed run samples the same.
-//! 2. **Reward**: each completion's waypoints parsed (a short answer padded by repeating its last
-//!    waypoint, at least one needed) and scored by `focusdrive-pdm` on the scene prepared once
-//!    (unscaled PDMS v1 by default, or EPDMS); a parse or scoring failure gets reward 0.
+//! 2. **Reward** ([`Reward`], TRL's `reward_funcs`; the paper's is [`PdmReward`]): each
+//!    completion's waypoints parsed (a short answer padded by repeating its last waypoint, at
+//!    least one needed) and scored by `focusdrive-pdm` on the scene prepared once (unscaled PDMS
+//!    v1, or EPDMS); a parse or scoring failure gets reward 0. The reward's identity is part of
+//!    the run's (`settings.reward`).
 //! 3. **Advantages**: `A_i = (r_i − mean r) / (std r + 1e-4)` with the unbiased standard deviation
 //!    (`torch.std`, what TRL's GRPO trainer uses); a group with `std r < 0.05` is left out of the
 //!    update (its item returns no loss; see [`crate::fit`] for a step whose groups are all out).
@@ -20,8 +22,9 @@
 //!    computes them (`logits / temperature`); the gradient equals TRL's
 //!    `exp(logp − logp.detach())·A` form, whose value is `−A + β·k3` instead.
 //!
-//! Data parallel (the paper: one completion per GPU): every rank works on the same scene and
-//! samples, scores and trains on its share of the G rows ([`rank_rows`]); the rewards are gathered
+//! Data parallel (the paper: one completion per GPU): every rank works on the same scene
+//! ([`crate::Sharding::Shared`]) and samples, scores and trains on its share of the G rows
+//! ([`rank_rows`]) in its [`Task::micro_batch`]; the rewards are gathered
 //! for the advantages, and the ranks' loss parts and gradients sum to the group's — the step of
 //! one process, up to float rounding.
 //!
@@ -35,9 +38,9 @@ use super::encode::plan_prompt;
 use super::eval::{poses, scorers};
 use super::predict::{DecodeSettings, ParseOutcome, PlanPrediction};
 use super::task::PlanEvalSet;
-use crate::dist::{all_gather_json, Collective, Solo};
+use crate::dist::{all_gather_json, Collective};
 use crate::error::{Result, TrainError};
-use crate::fit::{Contribution, Evaluated, Item, Task};
+use crate::fit::{Contribution, Evaluated, Item, MicroBatch, Sharding, StepContext, Task};
 use crate::identity::files_identity;
 use crate::param::{model_groups, ParamGroup};
 use candle_core::Tensor;
@@ -52,22 +55,95 @@ use focusdrive_pdm::score::{ScoreOptions, Scorer};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
-/// The reward of a completion.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Reward {
-    /// Unscaled PDMS of NAVSIM v1.1 (the paper's).
-    Pdms,
-    /// EPDMS of NAVSIM v2 (human filter on; no previous frame, so EC is absent).
-    Epdms,
+/// A GRPO reward (TRL's `reward_funcs`): the reward of each completion of a group. Another
+/// reward plugs in by implementing it and passing it to [`GrpoTask::new`].
+pub trait Reward: Send + Sync {
+    /// What the run's identity records as `settings.reward` (a resume must match it).
+    fn identity(&self) -> Value;
+    /// The rewards of `completions`, the group's completions read back in row order, of scene
+    /// `scene` of the training split `set`: one per completion.
+    fn rewards(
+        &self,
+        set: &PlanSet,
+        scene: usize,
+        completions: &[&PlanPrediction],
+    ) -> Result<Vec<f64>>;
 }
 
-impl Reward {
-    fn options(self) -> ScoreOptions {
-        ScoreOptions::new(match self {
-            Reward::Pdms => Version::V1,
-            Reward::Epdms => Version::V2,
+/// The paper's reward: a completion's trajectory scored by `focusdrive-pdm` on its scene,
+/// prepared once — unscaled PDMS of NAVSIM v1.1 ([`PdmReward::pdms`], the paper's) or EPDMS of
+/// NAVSIM v2 ([`PdmReward::epdms`]; human filter on, no previous frame, so EC is absent). A
+/// completion without a trajectory, a scoring failure or a non-finite score gets 0.
+pub struct PdmReward {
+    version: Version,
+    scorers: Vec<Scorer>,
+}
+
+impl PdmReward {
+    /// PDMS on the scenes of `set` (each prepared here, once).
+    pub fn pdms(set: &PlanSet) -> Result<Self> {
+        Self::new(Version::V1, set)
+    }
+
+    /// EPDMS on the scenes of `set` (each prepared here, once).
+    pub fn epdms(set: &PlanSet) -> Result<Self> {
+        Self::new(Version::V2, set)
+    }
+
+    fn new(version: Version, set: &PlanSet) -> Result<Self> {
+        Ok(Self {
+            version,
+            scorers: scorers(set, set.len())?,
         })
+    }
+}
+
+impl Reward for PdmReward {
+    fn identity(&self) -> Value {
+        json!(match self.version {
+            Version::V1 => "pdms",
+            Version::V2 => "epdms",
+        })
+    }
+
+    fn rewards(
+        &self,
+        set: &PlanSet,
+        scene: usize,
+        completions: &[&PlanPrediction],
+    ) -> Result<Vec<f64>> {
+        let scorer = self.scorers.get(scene).ok_or_else(|| TrainError::Item {
+            task: "grpo",
+            index: scene.to_string(),
+            message: format!(
+                "the reward was prepared on {} scenes, the split {} has {}",
+                self.scorers.len(),
+                set.dir().display(),
+                set.len()
+            ),
+        })?;
+        let trajectories: Vec<Option<Vec<focusdrive_pdm::geometry::Se2>>> = completions
+            .iter()
+            .map(|p| p.parsed.as_ref().map(|c| poses(&c.waypoints)))
+            .collect();
+        let scored: Vec<&[focusdrive_pdm::geometry::Se2]> = trajectories
+            .iter()
+            .flatten()
+            .map(|t| t.as_slice())
+            .collect();
+        let mut results = scorer
+            .score_many(&scored, ScoreOptions::new(self.version))
+            .into_iter();
+        Ok(trajectories
+            .iter()
+            .map(|t| match t {
+                None => 0.0,
+                Some(_) => match results.next() {
+                    Some(Ok(r)) if r.score.is_finite() => r.score,
+                    Some(Ok(_)) | Some(Err(_)) | None => 0.0,
+                },
+            })
+            .collect())
     }
 }
 
@@ -93,8 +169,6 @@ pub struct GrpoSettings {
     pub min_reward_std: f64,
     /// The advantage's stabiliser δ (paper: 1e-4).
     pub advantage_eps: f64,
-    /// The reward.
-    pub reward: Reward,
 }
 
 impl Default for GrpoSettings {
@@ -109,7 +183,6 @@ impl Default for GrpoSettings {
             weight_decay: 0.0,
             min_reward_std: 0.05,
             advantage_eps: 1e-4,
-            reward: Reward::Pdms,
         }
     }
 }
@@ -170,7 +243,7 @@ pub fn up_to_stop<'a>(ids: &'a [u32], stops: &[u32]) -> &'a [u32] {
 
 /// One sampled completion.
 #[derive(Debug, Clone)]
-pub struct Sample {
+pub struct Completion {
     /// Generated ids (local references), the stop token included when hit.
     pub ids: Vec<u32>,
     /// The completion read back.
@@ -270,12 +343,15 @@ struct RowSummary {
 }
 
 impl RowSummary {
-    fn of(sample: &Sample) -> Self {
+    fn of(completion: &Completion) -> Self {
         Self {
-            reward: sample.reward.to_bits(),
-            tokens: sample.ids.len(),
-            parsed: !matches!(sample.prediction.outcome, ParseOutcome::Unparseable { .. }),
-            focus: sample.prediction.has_focus(),
+            reward: completion.reward.to_bits(),
+            tokens: completion.ids.len(),
+            parsed: !matches!(
+                completion.prediction.outcome,
+                ParseOutcome::Unparseable { .. }
+            ),
+            focus: completion.prediction.has_focus(),
         }
     }
 }
@@ -293,9 +369,9 @@ pub struct GrpoEval {
 /// The GRPO task over a planning split.
 pub struct GrpoTask {
     settings: GrpoSettings,
+    reward: Box<dyn Reward>,
     reference: FocusDriveModel,
     train: PlanSet,
-    scorers: Vec<Scorer>,
     eval: GrpoEval,
 }
 
@@ -303,6 +379,7 @@ impl std::fmt::Debug for GrpoTask {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("GrpoTask")
             .field("settings", &self.settings)
+            .field("reward", &self.reward.identity())
             .field("reference", &self.reference.dir())
             .field("scenes", &self.train.len())
             .finish()
@@ -325,22 +402,20 @@ impl GrpoTask {
         crate::RunConfig {
             epochs: None,
             steps: Some(4000),
-            batch_size: 1,
-            grad_accum: 1,
             warmup: crate::Warmup::Steps(0),
             decay: crate::Decay::Linear,
-            max_grad_norm: 1.0,
-            seed: 0,
-            padded_batches: false,
+            ..crate::RunConfig::default()
         }
     }
 
     /// The task: `reference` is the frozen SFT policy (the policy being trained starts from the
-    /// same directory); scenes of `train` are prepared for scoring once, here.
+    /// same directory), `reward` scores the completions of `train`'s scenes (e.g.
+    /// [`PdmReward::pdms`] of `train`).
     pub fn new(
         policy: &FocusDriveModel,
         reference: FocusDriveModel,
         settings: GrpoSettings,
+        reward: impl Reward + 'static,
         train: PlanSet,
         eval: GrpoEval,
     ) -> Result<Self> {
@@ -359,12 +434,11 @@ impl GrpoTask {
                 expected: "the policy's variant",
             });
         }
-        let scorers = scorers(&train, train.len())?;
         Ok(Self {
             settings,
+            reward: Box::new(reward),
             reference,
             train,
-            scorers,
             eval,
         })
     }
@@ -379,7 +453,7 @@ impl GrpoTask {
         step: u64,
         seed: u64,
         rows: std::ops::Range<usize>,
-    ) -> Result<(Vec<u32>, ImageInput, Vec<Sample>)> {
+    ) -> Result<(Vec<u32>, ImageInput, Vec<Completion>)> {
         let s = &self.settings;
         let image = self.train.image(model, i)?;
         let prompt = model
@@ -409,7 +483,7 @@ impl GrpoTask {
             },
             rows: seeds.len(),
         };
-        let mut samples = Vec::with_capacity(seeds.len());
+        let mut completions = Vec::with_capacity(seeds.len());
         for out in generate_mixed_batch(&model.focus, &prompts, &params, &seeds)? {
             let generated: Vec<u32> = out.tokens.iter().map(|t| t.id).collect();
             let ids = up_to_stop(&generated, &stops).to_vec();
@@ -425,64 +499,35 @@ impl GrpoTask {
                 ids.len(),
                 image.num_cells(),
             );
-            samples.push(Sample {
+            completions.push(Completion {
                 ids,
                 prediction,
                 reward: 0.0,
             });
         }
-        // Rewards: every parseable completion scored on the prepared scene; failures get 0.
-        let trajectories: Vec<Option<Vec<focusdrive_pdm::geometry::Se2>>> = samples
-            .iter()
-            .map(|x| x.prediction.parsed.as_ref().map(|c| poses(&c.waypoints)))
-            .collect();
-        let scored: Vec<&[focusdrive_pdm::geometry::Se2]> = trajectories
-            .iter()
-            .flatten()
-            .map(|t| t.as_slice())
-            .collect();
-        let mut results = self.scorers[i]
-            .score_many(&scored, s.reward.options())
-            .into_iter();
-        for (sample, t) in samples.iter_mut().zip(&trajectories) {
-            if t.is_some() {
-                sample.reward = match results.next() {
-                    Some(Ok(r)) if r.score.is_finite() => r.score,
-                    Some(Ok(_)) | Some(Err(_)) | None => 0.0,
-                };
-            }
+        let predictions: Vec<&PlanPrediction> = completions.iter().map(|c| &c.prediction).collect();
+        let rewards = self.reward.rewards(&self.train, i, &predictions)?;
+        if rewards.len() != completions.len() {
+            return Err(TrainError::Item {
+                task: "grpo",
+                index: i.to_string(),
+                message: format!(
+                    "the reward gave {} values for {} completions",
+                    rewards.len(),
+                    completions.len()
+                ),
+            });
         }
-        Ok((prompt, image, samples))
-    }
-}
-
-impl Task for GrpoTask {
-    type Report = GrpoReport;
-
-    fn name(&self) -> &'static str {
-        "grpo"
+        for (completion, reward) in completions.iter_mut().zip(rewards) {
+            completion.reward = reward;
+        }
+        Ok((prompt, image, completions))
     }
 
-    fn len(&self) -> usize {
-        self.train.len()
-    }
-
-    fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup> {
-        model_groups(model, self.settings.lr, self.settings.weight_decay)
-    }
-
-    fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution> {
-        self.contribution_part(model, item, &Solo)
-    }
-
-    /// The group is spread over the ranks of a data parallel run (the paper: one completion per
-    /// GPU): each samples and scores its rows ([`rank_rows`]), the rewards are gathered for the
-    /// advantages, and each computes its rows' part of the loss.
-    fn splits_items(&self) -> bool {
-        true
-    }
-
-    fn contribution_part(
+    /// Rank `comm.rank()`'s part of the group of `item`: it samples and scores its rows
+    /// ([`rank_rows`]), the rewards are gathered for the advantages, and it computes its rows'
+    /// part of the loss; over the ranks, the parts' losses and logged values sum to the group's.
+    fn group_part(
         &self,
         model: &FocusDriveModel,
         item: Item,
@@ -490,9 +535,9 @@ impl Task for GrpoTask {
     ) -> Result<Contribution> {
         let s = &self.settings;
         let rows = rank_rows(s.group, comm.world_size(), comm.rank());
-        let (prompt, image, samples) =
+        let (prompt, image, completions) =
             self.sample_group(model, item.index, item.step, item.seed, rows.clone())?;
-        let mine: Vec<RowSummary> = samples.iter().map(RowSummary::of).collect();
+        let mine: Vec<RowSummary> = completions.iter().map(RowSummary::of).collect();
         // Every row of the group, in row order (the ranks' shares in rank order).
         let group: Vec<RowSummary> = all_gather_json(comm, "grpo group", &mine)?
             .into_iter()
@@ -521,21 +566,15 @@ impl Task for GrpoTask {
         if skipped {
             return Ok(Contribution { loss: None, logged });
         }
-        let completions: Vec<Vec<u32>> = samples.into_iter().map(|x| x.ids).collect();
-        if completions.is_empty() {
+        let ids: Vec<Vec<u32>> = completions.into_iter().map(|c| c.ids).collect();
+        if ids.is_empty() {
             // More ranks than completions: this rank has no row of the group.
             logged.push(("kl", 0.0));
             return Ok(Contribution { loss: None, logged });
         }
-        let policy = group_logprobs(model, &prompt, &image, &completions, s.temperature, true)?;
-        let reference = group_logprobs(
-            &self.reference,
-            &prompt,
-            &image,
-            &completions,
-            s.temperature,
-            false,
-        )?;
+        let policy = group_logprobs(model, &prompt, &image, &ids, s.temperature, true)?;
+        let reference =
+            group_logprobs(&self.reference, &prompt, &image, &ids, s.temperature, false)?;
         let (loss, kl) = group_loss(
             &policy,
             &reference,
@@ -549,6 +588,38 @@ impl Task for GrpoTask {
             loss: Some(loss),
             logged,
         })
+    }
+}
+
+impl Task for GrpoTask {
+    type Report = GrpoReport;
+
+    fn name(&self) -> &'static str {
+        "grpo"
+    }
+
+    fn len(&self) -> usize {
+        self.train.len()
+    }
+
+    fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup> {
+        model_groups(model, self.settings.lr, self.settings.weight_decay)
+    }
+
+    /// Every rank works on the same scenes.
+    fn sharding(&self) -> Sharding {
+        Sharding::Shared
+    }
+
+    /// The group of each scene spread over the ranks (the paper: one completion per GPU,
+    /// [`GrpoTask::group_part`]); the scenes one by one.
+    fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch> {
+        // Ranks sharing a group exchange data inside it: their items run in order.
+        let ctx = StepContext {
+            parallel: ctx.parallel && ctx.comm.world_size() == 1,
+            ..*ctx
+        };
+        ctx.one_by_one(items, |item| self.group_part(ctx.model, item, ctx.comm))
     }
 
     fn evaluate(
@@ -595,8 +666,12 @@ impl Task for GrpoTask {
     }
 
     fn identity(&self) -> Result<Value> {
+        // The reward after the settings' fields, where it was when it was one of them: runs of
+        // the PDMS / EPDMS reward keep their identity.
+        let mut settings = json!(self.settings);
+        settings["reward"] = self.reward.identity();
         Ok(json!({
-            "settings": self.settings,
+            "settings": settings,
             "reference": crate::identity::dir_identity(self.reference.dir())?,
             "train": {
                 "split": self.train.dir().file_name().map(|n| n.to_string_lossy().to_string()),

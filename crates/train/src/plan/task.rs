@@ -18,7 +18,7 @@ use super::encode::{focus_cells, plan_completion, plan_prompt, warmup_texts};
 use super::eval::{evaluate_plans, PlanEval};
 use super::predict::DecodeSettings;
 use crate::error::{Result, TrainError};
-use crate::fit::{BatchContribution, Contribution, Evaluated, Item, Task};
+use crate::fit::{Contribution, Evaluated, Item, MicroBatch, Part, StepContext, Task};
 use crate::identity::files_identity;
 use crate::param::{model_groups, ParamGroup};
 use candle_core::Tensor;
@@ -109,14 +109,10 @@ impl PlanTask {
                 LmKind::Warmup => 2,
                 LmKind::Sft => 3,
             }),
-            steps: None,
             batch_size: 2,
             grad_accum: 32,
             warmup: crate::Warmup::Steps(100),
-            decay: crate::Decay::Cosine,
-            max_grad_norm: 1.0,
-            seed: 0,
-            padded_batches: false,
+            ..crate::RunConfig::default()
         }
     }
 
@@ -209,6 +205,16 @@ impl PlanTask {
             })
     }
 
+    /// What one training item contributes: its completion loss, and its target tokens logged.
+    pub fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution> {
+        let enc = self.encode_item(model, item)?;
+        let loss = self.loss(model, &enc)?;
+        Ok(Contribution {
+            loss: Some(loss),
+            logged: vec![("tokens", enc.targets.targets.len() as f64)],
+        })
+    }
+
     /// The completion loss of one encoded sample.
     fn loss(&self, model: &FocusDriveModel, enc: &Encoded) -> Result<Tensor> {
         Ok(model.completion_losses(&[enc])?.1.remove(0))
@@ -233,30 +239,27 @@ impl Task for PlanTask {
         model_groups(model, self.settings.lr, self.settings.weight_decay)
     }
 
-    fn contribution(&self, model: &FocusDriveModel, item: Item) -> Result<Contribution> {
-        let enc = self.encode_item(model, item)?;
-        let loss = self.loss(model, &enc)?;
-        Ok(Contribution {
-            loss: Some(loss),
-            logged: vec![("tokens", enc.targets.targets.len() as f64)],
-        })
-    }
-
-    fn batch_contribution(
-        &self,
-        model: &FocusDriveModel,
-        items: &[Item],
-    ) -> Result<Option<BatchContribution>> {
+    /// One item at a time, or with [`StepContext::padded_batches`] the micro-batch as one
+    /// right-padded forward (one part).
+    fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch> {
+        let model = ctx.model;
+        if !ctx.padded_batches {
+            return ctx.one_by_one(items, |item| self.contribution(model, item));
+        }
         let encoded = items
             .iter()
             .map(|&item| self.encode_item(model, item))
             .collect::<Result<Vec<_>>>()?;
         let (_, losses) = model.completion_losses(&encoded.iter().collect::<Vec<_>>())?;
         let tokens: usize = encoded.iter().map(|e| e.targets.targets.len()).sum();
-        Ok(Some(BatchContribution {
-            loss: Tensor::stack(&losses, 0)?.sum_all()?,
-            logged: vec![("tokens", tokens as f64)],
-        }))
+        let loss = Tensor::stack(&losses, 0)?.sum_all()?;
+        Ok(MicroBatch {
+            parts: vec![Part::new(
+                Some(&loss),
+                items.len(),
+                vec![("tokens", tokens as f64)],
+            )?],
+        })
     }
 
     fn evaluate(

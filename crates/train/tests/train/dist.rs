@@ -10,8 +10,8 @@ use focusdrive_model::FocusDriveModel;
 use focusdrive_train::dist::{Collective, DistError, LaunchEnv, TcpGroup};
 use focusdrive_train::gaze::{EvalReport, GazeTask};
 use focusdrive_train::{
-    fit, fit_distributed, Contribution, Evaluated, FitSummary, Item, ParamGroup, RunConfig, Task,
-    TrainError,
+    fit, fit_distributed, Evaluated, FitSummary, Item, MicroBatch, ParamGroup, RunConfig,
+    StepContext, Task, TrainError,
 };
 use std::path::Path;
 use std::sync::Mutex;
@@ -78,20 +78,18 @@ impl Task for Watched {
     fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup> {
         self.inner.param_groups(model)
     }
-    fn contribution(
-        &self,
-        model: &FocusDriveModel,
-        item: Item,
-    ) -> Result<Contribution, TrainError> {
-        self.seen.lock().unwrap().push((item.step, item.index));
-        if self.fail_at_step == Some(item.step) {
-            return Err(TrainError::Item {
-                task: "gaze",
-                index: item.index.to_string(),
-                message: "injected failure".into(),
-            });
-        }
-        self.inner.contribution(model, item)
+    fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch, TrainError> {
+        ctx.one_by_one(items, |item| {
+            self.seen.lock().unwrap().push((item.step, item.index));
+            if self.fail_at_step == Some(item.step) {
+                return Err(TrainError::Item {
+                    task: "gaze",
+                    index: item.index.to_string(),
+                    message: "injected failure".into(),
+                });
+            }
+            self.inner.contribution(ctx.model, item)
+        })
     }
     fn evaluate(
         &self,

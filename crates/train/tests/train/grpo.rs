@@ -1,5 +1,6 @@
-//! GRPO on a tiny world: a short run raises the mean reward of its scene, and a resumed run is
-//! bit-exact (sampling streams, rewards, KL included).
+//! GRPO on a tiny world: a short run raises the mean reward of its scene, a resumed run is
+//! bit-exact (sampling streams, rewards, KL included) after updating past the resume point, and
+//! steps whose groups are all skipped leave the policy and the optimiser as they were.
 
 use super::world::{planner, tiny_world, Run};
 use candle_core::Device;
@@ -9,7 +10,7 @@ use focusdrive_model::FocusDriveModel;
 use focusdrive_train::dist::{Collective, Solo};
 use focusdrive_train::plan::{
     evaluate_plans, DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind,
-    LmSettings, PlanSet, PlanTask,
+    LmSettings, PdmReward, PlanSet, PlanTask,
 };
 use focusdrive_train::{fit, fit_distributed, Bookkeeping, FitSummary, RunConfig, Warmup};
 use std::path::{Path, PathBuf};
@@ -71,6 +72,7 @@ fn grpo_on(
         &policy,
         reference,
         settings.clone(),
+        PdmReward::pdms(&set).unwrap(),
         set,
         GrpoEval {
             train_scenes: 2,
@@ -162,8 +164,9 @@ fn a_group_spread_over_two_ranks_takes_the_steps_of_one_process() {
 }
 
 /// The planner and temperature of [`grpo_raises_the_reward_of_its_scene`], so that completions
-/// parse, rewards vary and the steps really move the weights (asserted) — a resume of steps that
-/// change nothing would be bit-exact trivially.
+/// parse, rewards vary and the steps really move the weights — asserted after the resume point:
+/// the resumed steps update (a gradient, no skipped update) and the final weights differ from
+/// checkpoint-2's, so the run's bit-exact end is not that of steps that change nothing.
 #[test]
 fn grpo_resume_is_bit_exact() {
     let r = tiny_world(1);
@@ -202,6 +205,76 @@ fn grpo_resume_is_bit_exact() {
         straight.history.iter().any(|e| e.grad_norm > 0.0) && weights(&a) != weights_of(&sft_dir),
         "the steps should move the policy: {:?}",
         straight.history
+    );
+    // The steps after the resume point update the policy.
+    for e in &resumed.history[2..] {
+        assert!(
+            e.grad_norm > 0.0 && !e.extra.contains_key("skipped_update"),
+            "step {} after the resume point takes no update: {e:?}",
+            e.step
+        );
+    }
+    let tensors = |p: &Path| {
+        candle_core::safetensors::load(p.join("model.safetensors"), &Device::Cpu).unwrap()
+    };
+    let (at_resume, end) = (tensors(&b.join("checkpoint-2")), tensors(&b.join("model")));
+    let moved = at_resume
+        .iter()
+        .filter(|(name, t)| crate::common::max_abs_diff(t, &end[name.as_str()]) > 0.0)
+        .count();
+    assert!(
+        moved > 0,
+        "no weight of checkpoint-2's {} moved in the resumed steps",
+        at_resume.len()
+    );
+}
+
+/// A planner of one SFT step, whose completions of 8 tokens never parse: every group's rewards
+/// are 0, too flat to learn from, so every step is skipped — `skipped_update = 1`, no loss or
+/// gradient norm — and the run ends with the SFT weights and an optimiser that never stepped.
+#[test]
+fn grpo_steps_whose_groups_are_all_skipped_leave_the_policy_as_it_was() {
+    let r = tiny_world(1);
+    let dir = r.root.parent().unwrap().to_path_buf();
+    let sft_dir = sft(&r, &dir.join("sft"), 1);
+    let settings = GrpoSettings {
+        group: 2,
+        max_new_tokens: 8,
+        ..GrpoSettings::default()
+    };
+    let out = dir.join("grpo");
+    let run = grpo(&r, &sft_dir, &out, 2, &settings);
+    for e in &run.history {
+        assert_eq!(e.extra["skipped"], 1.0, "{e:?}");
+        assert_eq!(e.extra["reward_std"], 0.0, "{e:?}");
+        assert_eq!(e.extra.get("skipped_update"), Some(&1.0), "{e:?}");
+        assert!(e.loss.is_nan() && e.grad_norm.is_nan(), "{e:?}");
+    }
+    let tensors = |p: &Path| candle_core::safetensors::load(p, &Device::Cpu).unwrap();
+    let (before, after) = (
+        tensors(&sft_dir.join("model.safetensors")),
+        tensors(&run.model_dir.join("model.safetensors")),
+    );
+    assert_eq!(before.len(), after.len());
+    for (name, t) in &before {
+        assert_eq!(
+            crate::common::bits(t),
+            crate::common::bits(&after[name]),
+            "{name} moved"
+        );
+    }
+    let opt = tensors(
+        &out.join("checkpoint-2")
+            .join(focusdrive_train::OPTIMIZER_FILE),
+    );
+    let steps = opt[focusdrive_train::STEP_COUNT_KEY]
+        .to_scalar::<i64>()
+        .unwrap();
+    assert_eq!(steps, 0, "AdamW's step count");
+    assert!(
+        !opt.keys().any(|k| k.ends_with(".exp_avg")),
+        "no moments: {:?}",
+        opt.keys().collect::<Vec<_>>()
     );
 }
 

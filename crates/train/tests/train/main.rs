@@ -1,6 +1,7 @@
 //! Integration tests of focusdrive-train: golden AdamW, gradients, checkpoints and resume, the
 //! gaze task, padded micro-batches, data parallel training over the TCP group, the planning
-//! tasks and their losses against PyTorch, bf16 compute over f32 weights (`mixed_precision`).
+//! tasks and their losses against PyTorch, bf16 compute over f32 weights (`mixed_precision`), a step
+//! whose items are all skipped (`skipped`).
 
 mod batches;
 mod checkpoint;
@@ -13,4 +14,5 @@ mod grpo;
 mod mixed_precision;
 mod plan;
 mod plan_losses;
+mod skipped;
 mod world;
