@@ -591,6 +591,15 @@ impl GrpoTask {
     }
 }
 
+/// The settings' part of a GRPO run's identity: the settings with the reward's identity after
+/// their fields as `reward`, where it was when it was one of them, so that runs of the PDMS /
+/// EPDMS reward keep their `run.json`.
+fn settings_identity(settings: &GrpoSettings, reward: &dyn Reward) -> Value {
+    let mut value = json!(settings);
+    value["reward"] = reward.identity();
+    value
+}
+
 impl Task for GrpoTask {
     type Report = GrpoReport;
 
@@ -666,12 +675,8 @@ impl Task for GrpoTask {
     }
 
     fn identity(&self) -> Result<Value> {
-        // The reward after the settings' fields, where it was when it was one of them: runs of
-        // the PDMS / EPDMS reward keep their identity.
-        let mut settings = json!(self.settings);
-        settings["reward"] = self.reward.identity();
         Ok(json!({
-            "settings": settings,
+            "settings": settings_identity(&self.settings, self.reward.as_ref()),
             "reference": crate::identity::dir_identity(self.reference.dir())?,
             "train": {
                 "split": self.train.dir().file_name().map(|n| n.to_string_lossy().to_string()),
@@ -693,6 +698,29 @@ mod tests {
         assert_eq!(shares(4, 3), vec![0..1, 1..2, 2..4]);
         // More ranks than rows: some ranks have none.
         assert_eq!(shares(2, 4), vec![0..0, 0..1, 1..1, 1..2]);
+    }
+
+    /// The settings' identity, byte for byte as `run.json` recorded it when the reward was the
+    /// settings' last field (`"reward": "pdms"` / `"epdms"`), for the paper's settings. (The
+    /// crate's serde_json keeps insertion order, as the CLI's: `focusdrive-unified-features`.)
+    #[test]
+    fn the_pdm_rewards_keep_the_settings_identity_of_earlier_runs() {
+        let text = |version| {
+            let reward = PdmReward {
+                version,
+                scorers: Vec::new(),
+            };
+            serde_json::to_string(&settings_identity(&GrpoSettings::default(), &reward)).unwrap()
+        };
+        let earlier = |reward: &str| {
+            format!(
+                "{{\"group\":16,\"temperature\":1.1,\"top_p\":1.0,\"max_new_tokens\":512,\
+                 \"beta\":0.04,\"lr\":0.00001,\"weight_decay\":0.0,\"min_reward_std\":0.05,\
+                 \"advantage_eps\":0.0001,\"reward\":\"{reward}\"}}"
+            )
+        };
+        assert_eq!(text(Version::V1), earlier("pdms"));
+        assert_eq!(text(Version::V2), earlier("epdms"));
     }
 
     #[test]
