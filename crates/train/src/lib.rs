@@ -18,7 +18,7 @@
 //!   `checkpoint-<step>/` directories with parameters, optimiser moments and [`TrainState`],
 //!   so that a resumed run continues bit for bit.
 //!
-//! - [`fit`]: the one loop over a [`Task`] — order, micro-batches, accumulation, clipping,
+//! - [`fit()`]: the one loop over a [`Task`] — order, micro-batches, accumulation, clipping,
 //!   schedule, checkpoints, exact resume with a checked run identity ([`identity`]), periodic
 //!   evaluation.
 //! - [`dist`]: data parallel training — the [`dist::Collective`] trait, its TCP (CPU) and NCCL

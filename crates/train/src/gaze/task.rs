@@ -7,7 +7,7 @@
 //! cell of each frame is drawn from the item's own stream ([`Item::rng`]). Parameter groups:
 //! Qwen3-VL + projector at `lr_vlm`, the adapter at `lr_adapter`, each split into the
 //! Trainer's decay / no-decay halves ([`crate::decay_groups`]).
-//! What it is not: the loop ([`crate::fit`]).
+//! What it is not: the loop ([`crate::fit`](mod@crate::fit)).
 
 use super::data::{list_frames, load_example, GazeFrame, GazeSource};
 use super::eval::{evaluate, EvalReport};

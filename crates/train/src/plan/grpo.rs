@@ -13,7 +13,7 @@
 //!    the run's (`settings.reward`).
 //! 3. **Advantages**: `A_i = (r_i − mean r) / (std r + 1e-4)` with the unbiased standard deviation
 //!    (`torch.std`, what TRL's GRPO trainer uses); a group with `std r < 0.05` is left out of the
-//!    update (its item returns no loss; see [`crate::fit`] for a step whose groups are all out).
+//!    update (its item returns no loss; see [`crate::fit`](mod@crate::fit) for a step whose groups are all out).
 //! 4. **Loss**: `(1/G) Σ_i (1/|Y_i|) Σ_t [−A_i·log π_θ(y_it) + β·k3_it]`,
 //!    `k3 = exp(Δ) − Δ − 1`, `Δ = log π_ref − log π_θ`, β = 0.04, over every generated token
 //!    (focus references, plan, waypoints and the closing `<|im_end|>`), nothing after it;
@@ -620,8 +620,8 @@ impl Task for GrpoTask {
         Sharding::Shared
     }
 
-    /// The group of each scene spread over the ranks (the paper: one completion per GPU,
-    /// [`GrpoTask::group_part`]); the scenes one by one.
+    /// The group of each scene spread over the ranks (the paper: one completion per GPU): each
+    /// rank samples, scores and trains on its rows ([`rank_rows`]); the scenes one by one.
     fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch> {
         // Ranks sharing a group exchange data inside it: their items run in order.
         let ctx = StepContext {

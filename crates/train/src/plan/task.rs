@@ -3,7 +3,7 @@
 //!
 //! What it is: token-level cross-entropy over the whole assistant completion — text, `<|VRT_k|>`
 //! references and the closing `<|im_end|>` — with the prompt masked (PaDT's completion loss,
-//! [`lm_loss`]); the warm-up's items are the samples with warm-up objects (their multi-object
+//! [`focusdrive_model::padt::lm_loss`]); the warm-up's items are the samples with warm-up objects (their multi-object
 //! description + reference completion), SFT's every sample of the split (the focus span only on
 //! focus-annotated ones). Optional robust CE at the focus reference (PaDT's `use_sft_vp_mask`:
 //! the focus box's other cells masked). One parameter group at `lr` split into the Trainer's
@@ -11,7 +11,7 @@
 //! steps then cosine, effective batch 64, 3 epochs (warm-up: 2 epochs before). SFT's evaluation
 //! is plan evaluation (greedy decoding, PDMS / EPDMS) on a held-out split; the warm-up's is its
 //! loss on the held-out samples that have objects.
-//! What it is not: GRPO (a later task) or the loop ([`crate::fit`]).
+//! What it is not: GRPO (a later task) or the loop ([`crate::fit`](mod@crate::fit)).
 
 use super::data::PlanSet;
 use super::encode::{focus_cells, plan_completion, plan_prompt, warmup_texts};
