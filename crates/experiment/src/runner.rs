@@ -767,6 +767,7 @@ fn train_grpo(
             lr: p.grpo_lr,
             ..GrpoSettings::default()
         },
+        reward: Version::V1,
         train_eval_scenes: p.grpo_eval_scenes,
     };
     let config = focusdrive_train::RunConfig {

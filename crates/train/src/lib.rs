@@ -18,7 +18,7 @@
 //!   `checkpoint-<step>/` directories with parameters, optimiser moments and [`TrainState`],
 //!   so that a resumed run continues bit for bit.
 //!
-//! - [`fit`]: the one loop over a [`Task`] — order, micro-batches, accumulation, clipping,
+//! - [`fit()`]: the one loop over a [`Task`] — order, micro-batches, accumulation, clipping,
 //!   schedule, checkpoints, exact resume with a checked run identity ([`identity`]), periodic
 //!   evaluation.
 //! - [`dist`]: data parallel training — the [`dist::Collective`] trait, its TCP (CPU) and NCCL
@@ -68,8 +68,8 @@ pub use checkpoint::{
 };
 pub use error::{Result, TrainError};
 pub use fit::{
-    fit, fit_distributed, Bookkeeping, Contribution, Evaluated, FitSummary, Item, RunConfig,
-    StepReport, Task, Warmup,
+    fit, fit_distributed, Bookkeeping, Contribution, Evaluated, FitSummary, Item, MicroBatch, Part,
+    PartLoss, RunConfig, Sharding, StepContext, StepReport, Task, Warmup,
 };
 pub use grads::{clip_grad_norm, Grads};
 pub use param::{all_params, decay_groups, decays, Param, ParamGroup, DEFAULT_WEIGHT_DECAY};

@@ -25,7 +25,7 @@ use crate::plan::eval::PDMS_COLUMNS;
 use crate::plan::PlanPrediction;
 use crate::plan::{
     DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind, LmReport, LmSettings,
-    PlanEval, PlanEvalSet, PlanSet, PlanTask,
+    PdmReward, PlanEval, PlanEvalSet, PlanSet, PlanTask,
 };
 use crate::LogEntry;
 use focusdrive_format::{PatchGrid, Variant};
@@ -289,6 +289,9 @@ pub struct GrpoRun {
     pub model: PathBuf,
     /// GRPO's settings.
     pub settings: GrpoSettings,
+    /// The reward: the completion's PDMS (`V1`, the paper's) or EPDMS (`V2`) on its scene
+    /// ([`PdmReward`]).
+    pub reward: Version,
     /// The first training scenes decoded greedily at every evaluation.
     pub train_eval_scenes: usize,
 }
@@ -331,10 +334,15 @@ pub fn grpo_run(
         .with_compute_dtype(setup.compute_dtype)
         .map_err(ModelError::from)?;
     let policy = setup.load(&run.model, None)?;
+    let reward = match run.reward {
+        Version::V1 => PdmReward::pdms(&train)?,
+        Version::V2 => PdmReward::epdms(&train)?,
+    };
     let task = GrpoTask::new(
         &policy,
         reference,
         run.settings.clone(),
+        reward,
         train,
         GrpoEval {
             train_scenes: run.train_eval_scenes,

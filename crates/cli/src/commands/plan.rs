@@ -19,9 +19,10 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use focusdrive_model::padt::Variant;
 use focusdrive_model::FocusDriveModel;
+use focusdrive_pdm::metrics::Version;
 use focusdrive_train::plan::{
     evaluate_plans, predict, DecodeSettings, GrpoReport, GrpoSettings, GrpoTask, LmKind, LmReport,
-    LmSettings, PlanSet, PlanTask, Reward,
+    LmSettings, PlanSet, PlanTask,
 };
 use focusdrive_train::runs::{
     grpo_run, lm_run, plan_overlay_image, write_curves, write_plan_eval, GrpoRun, LmRun,
@@ -304,11 +305,11 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
             lr: a.lr,
             weight_decay: a.weight_decay,
             min_reward_std: a.min_reward_std,
-            reward: match a.reward {
-                RewardArg::Pdms => Reward::Pdms,
-                RewardArg::Epdms => Reward::Epdms,
-            },
             ..GrpoSettings::default()
+        },
+        reward: match a.reward {
+            RewardArg::Pdms => Version::V1,
+            RewardArg::Epdms => Version::V2,
         },
         train_eval_scenes: a.train_eval_scenes,
     };
