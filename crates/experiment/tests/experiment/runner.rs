@@ -63,8 +63,14 @@ fn a_small_recipe_runs_end_to_end_and_resumes_to_the_same_report() {
     for name in ["report.md", "report.json", "deltas.png", "grpo.png"] {
         assert!(files.contains(&out.join(name)), "{name} in {files:?}");
     }
-    // Every seed scored every row, navtest has two scenes per seed.
-    assert_eq!(first.test_scenes, vec![2, 2]);
+    // Every seed scored every navtest sample (2 scenes per seed; a log scene gives 4 samples).
+    assert_eq!(first.test_scenes.len(), 2);
+    for (seed, &n) in first.seeds.iter().zip(&first.test_scenes) {
+        assert!(n >= 2, "{n} navtest samples");
+        for row in seed.plans.iter().filter(|p| p.parse_rate.is_some()) {
+            assert_eq!(row.per_scene_epdms.len(), n, "{}", row.row);
+        }
+    }
     let names: Vec<&str> = first.pdms.iter().map(|r| r.row.as_str()).collect();
     for row in [
         "Human",
@@ -91,7 +97,14 @@ fn a_small_recipe_runs_end_to_end_and_resumes_to_the_same_report() {
     assert!(out.join("seed-3/overlays/centre_bias.png").is_file());
     // A stage lost (seed 4's FocusDrive GRPO run and its evaluation, as after a kill during
     // it): the next run redoes only that, reusing every other run.
-    let keep = out.join("seed-3/plan/sft-focusdrive-warmup/log.jsonl");
+    // A finished run's checkpoint (written once, at its last step) is not written again.
+    let sft = out.join("seed-3/plan/sft-focusdrive-warmup");
+    let keep = std::fs::read_dir(&sft)
+        .expect("the SFT run")
+        .map(|e| e.expect("entry").path())
+        .find(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("checkpoint-")))
+        .expect("a checkpoint")
+        .join(focusdrive_train::STATE_FILE);
     let kept = modified(&keep);
     let lost = out.join("seed-4/plan/grpo-focusdrive-warmup");
     std::fs::remove_dir_all(&lost).expect("remove");
