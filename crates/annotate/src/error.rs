@@ -78,6 +78,28 @@ pub enum AnnotateError {
         /// The newest migration here.
         supported: i64,
     },
+    /// The file is a SQLite database of something else: nothing was written to it.
+    #[error("{path} is not a FocusDrive annotation database ({problem}); nothing was changed in it — pass a new path or one `annotate screen` made")]
+    NotOurs {
+        /// The database file.
+        path: PathBuf,
+        /// What tells it apart.
+        problem: String,
+    },
+    /// The database was screened from another data root.
+    #[error(
+        "database {path} was screened from data root {} and cannot take splits from {} too (its items would not match one data folder); use another database",
+        recorded.display(),
+        given.display()
+    )]
+    OtherDataRoot {
+        /// The database file.
+        path: PathBuf,
+        /// The data root it records.
+        recorded: PathBuf,
+        /// The data root given now.
+        given: PathBuf,
+    },
     /// The database holds something the store cannot read back.
     #[error("database {path}: table `{table}`: {problem}")]
     Corrupt {
@@ -174,6 +196,14 @@ pub enum ReviewError {
         token: String,
         /// The pass this annotator decided.
         other_pass: u8,
+    },
+    /// Blind double review hides this pass from the annotator for now.
+    #[error("blind double review: pass {pass} of `{token}` was decided by another annotator; it opens to you once both passes are decided")]
+    Blind {
+        /// Scene token.
+        token: String,
+        /// The pass asked for.
+        pass: u8,
     },
     /// Undo was asked for an item with no decision to undo.
     #[error("item `{token}` pass {pass} has no change to undo")]

@@ -37,6 +37,29 @@ pub enum ImageIoError {
         /// The limit that was exceeded, in words.
         limit: String,
     },
+    /// The image is not the size its source says it is.
+    #[error(
+        "{}: the image is {}×{} px but its sample says {}×{} px",
+        path.display(), found.0, found.1, expected.0, expected.1
+    )]
+    Size {
+        /// The file.
+        path: PathBuf,
+        /// The size the sample (or other source) declares, `(width, height)`.
+        expected: (u32, u32),
+        /// The size in the file's header.
+        found: (u32, u32),
+    },
+    /// The file's structure ends early: a partly written or cut copy.
+    #[error("{}: truncated {format} file: {problem}", path.display())]
+    Truncated {
+        /// The file.
+        path: PathBuf,
+        /// Its MIME type.
+        format: &'static str,
+        /// Where it ends, in words.
+        problem: String,
+    },
     /// The image is too small or too elongated for the use it was given to.
     #[error("{}: image of {width}×{height} px: {problem}", path.display())]
     Shape {

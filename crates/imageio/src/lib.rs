@@ -11,6 +11,9 @@
 //! * [`ReadLimits`]: largest side and largest decoder allocation ([`ReadLimits::default`] is
 //!   8192 px and 256 MiB: a 4K camera frame passes, a 20000×20000 PNG does not);
 //! * [`read_image`] / [`read_rgb`]: decode with those limits, header checked first;
+//! * [`check_image`]: the check of an input before any work — format by content, complete
+//!   (PNG chunks to `IEND`, JPEG end marker), within the limits and of the size its sample
+//!   says ([`check_size`]), without decoding; its [`ImageHeader`] gives the real MIME type;
 //! * [`check_shape`] with [`ShapeLimits`]: refuses images too small or too elongated to be
 //!   resized to a model's frame without distortion (for the gaze and plan commands);
 //! * [`OutputFormat`] and [`encode_for_path`]: PNG or JPEG from `.png`, `.jpg`, `.jpeg`.
@@ -28,10 +31,12 @@
 //! ```
 #![deny(missing_docs)]
 
+mod check;
 mod error;
 mod read;
 mod write;
 
+pub use check::{check_image, check_size, ImageHeader};
 pub use error::ImageIoError;
 pub use read::{check_shape, read_image, read_rgb, ReadLimits, ShapeLimits};
 pub use write::{encode, encode_for_path, OutputFormat};

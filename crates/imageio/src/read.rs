@@ -6,7 +6,7 @@
 //! also bounds its own working memory.
 
 use crate::ImageIoError;
-use image::{DynamicImage, ImageDecoder, ImageReader, RgbImage};
+use image::{DynamicImage, ImageDecoder, ImageFormat, ImageReader, RgbImage};
 use std::path::Path;
 
 /// Limits on the images we decode.
@@ -36,7 +36,7 @@ fn open_error(path: &Path) -> impl Fn(std::io::Error) -> ImageIoError + '_ {
     }
 }
 
-fn too_large(path: &Path, (width, height): (u32, u32), limit: String) -> ImageIoError {
+pub(crate) fn too_large(path: &Path, (width, height): (u32, u32), limit: String) -> ImageIoError {
     ImageIoError::TooLarge {
         path: path.to_path_buf(),
         width,
@@ -45,18 +45,32 @@ fn too_large(path: &Path, (width, height): (u32, u32), limit: String) -> ImageIo
     }
 }
 
-/// Decodes the image at `path` (format from its content) within `limits`.
-pub fn read_image(path: &Path, limits: &ReadLimits) -> Result<DynamicImage, ImageIoError> {
-    let decode_error = |source| ImageIoError::Decode {
+fn decode_error(path: &Path) -> impl Fn(image::ImageError) -> ImageIoError + '_ {
+    move |source| ImageIoError::Decode {
         path: path.to_path_buf(),
         source,
-    };
-    let mut decoder = ImageReader::open(path)
+    }
+}
+
+/// The format (from the content) and a decoder that has read the header of `path`.
+pub(crate) fn header_of(path: &Path) -> Result<(ImageFormat, impl ImageDecoder), ImageIoError> {
+    let reader = ImageReader::open(path)
         .map_err(open_error(path))?
         .with_guessed_format()
-        .map_err(open_error(path))?
-        .into_decoder()
-        .map_err(decode_error)?;
+        .map_err(open_error(path))?;
+    let format = reader.format();
+    let decoder = reader.into_decoder().map_err(decode_error(path))?;
+    let format = format.ok_or_else(|| {
+        decode_error(path)(image::ImageError::Unsupported(
+            image::error::ImageFormatHint::Unknown.into(),
+        ))
+    })?;
+    Ok((format, decoder))
+}
+
+/// Decodes the image at `path` (format from its content) within `limits`.
+pub fn read_image(path: &Path, limits: &ReadLimits) -> Result<DynamicImage, ImageIoError> {
+    let (_, mut decoder) = header_of(path)?;
     let dims = decoder.dimensions();
     if dims.0 > limits.max_side || dims.1 > limits.max_side {
         return Err(too_large(
@@ -80,10 +94,12 @@ pub fn read_image(path: &Path, limits: &ReadLimits) -> Result<DynamicImage, Imag
     decoder_limits.max_image_width = Some(limits.max_side);
     decoder_limits.max_image_height = Some(limits.max_side);
     decoder_limits.max_alloc = Some(limits.max_alloc);
-    decoder.set_limits(decoder_limits).map_err(decode_error)?;
+    decoder
+        .set_limits(decoder_limits)
+        .map_err(decode_error(path))?;
     DynamicImage::from_decoder(decoder).map_err(|e| match e {
         image::ImageError::Limits(l) => too_large(path, dims, l.to_string()),
-        other => decode_error(other),
+        other => decode_error(path)(other),
     })
 }
 

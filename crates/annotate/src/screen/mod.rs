@@ -325,7 +325,34 @@ pub struct ScreenReport {
     pub counts: ScreenCounts,
 }
 
-/// Screens every sample of `split` (named `split_name`) with `sources` into `store`.
+/// The data root a split folder belongs to (its parent, canonicalised).
+fn data_root_of(split: &Split) -> Result<std::path::PathBuf, AnnotateError> {
+    let dir = std::fs::canonicalize(&split.dir).map_err(|e| AnnotateError::io(&split.dir, e))?;
+    Ok(dir.parent().map_or(dir.clone(), Path::to_path_buf))
+}
+
+/// The check every sample's image passes before screening or serving: a complete PNG or
+/// JPEG of the sample's `image_width × image_height`, within the read limits
+/// (`focusdrive_imageio::check_image`); its header gives the real MIME type.
+pub fn check_sample_image(
+    split: &Split,
+    sample: &PlanningSample,
+) -> Result<focusdrive_imageio::ImageHeader, AnnotateError> {
+    focusdrive_imageio::check_image(
+        &split.image_path(sample),
+        Some((sample.image_width, sample.image_height)),
+        &focusdrive_imageio::ReadLimits::default(),
+    )
+    .map_err(|e| AnnotateError::Sample {
+        token: sample.token.clone(),
+        field: "image".into(),
+        problem: e.to_string(),
+    })
+}
+
+/// Screens every sample of `split` (named `split_name`) with `sources` into `store`: every
+/// image is checked first ([`check_sample_image`]), and an empty split is refused, before
+/// anything is written; the database must not have been screened from another data root.
 pub fn screen_split(
     store: &mut Store,
     split: &Split,
@@ -333,6 +360,16 @@ pub fn screen_split(
     sources: &[&dyn CandidateSource],
     config: &ScreenConfig,
 ) -> Result<ScreenReport, AnnotateError> {
+    let root = data_root_of(split)?;
+    if split.samples.is_empty() {
+        return Err(AnnotateError::DataFolder {
+            path: split.dir.clone(),
+            problem: "the split holds no samples; there is nothing to screen".into(),
+        });
+    }
+    for sample in &split.samples {
+        check_sample_image(split, sample)?;
+    }
     let mut scenes = Vec::with_capacity(split.samples.len());
     for i in 0..split.samples.len() {
         scenes.push(screen_sample(split, i, sources, config)?);
@@ -351,7 +388,7 @@ pub fn screen_split(
         .collect();
     // The configuration is plain numbers: it always serialises.
     let config_json = serde_json::to_string(config).unwrap_or_default();
-    let counts = store.write_screening(split_name, &scenes, &kinds, &config_json)?;
+    let counts = store.write_screening(&root, split_name, &scenes, &kinds, &config_json)?;
     tracing::info!(split = split_name, ?counts, "screened");
     Ok(ScreenReport {
         split: split_name.into(),

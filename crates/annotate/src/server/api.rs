@@ -16,9 +16,15 @@
 //! GET  /images/{token}                     the scene's front image
 //! ```
 //!
+//! Blind double review: until both passes of a double-reviewed scene are decided, an
+//! annotator neither reads nor changes a pass another annotator decided (item, history,
+//! decision, undo: 403) and the audit log leaves those entries out; an admin sees all.
+//!
 //! Errors are `{"error": message, "field"?: name, "current"?: item}` with 400 (malformed
-//! JSON or parameter), 401 (no annotator), 403 (CSRF, other pass, someone else's change),
-//! 404, 409 (version conflict: `current` is the item as it is now), 413 (body too large),
+//! JSON or parameter), 401 (no annotator), 403 (CSRF, other pass, blind pass, someone
+//! else's change),
+//! 404 (an unknown item, its history included), 408 (body too slow), 409 (version conflict:
+//! `current` is the item as it is now), 413 (body too large, refused on its declared length),
 //! 415 (not JSON), 422 (a field's value) or 500.
 
 use super::auth::{cookie, Auth, SESSION_COOKIE};
@@ -95,9 +101,9 @@ impl From<ReviewError> for ApiError {
             ReviewError::Invalid { field, .. } => {
                 Self::field(StatusCode::UNPROCESSABLE_ENTITY, field, message)
             }
-            ReviewError::OtherPass { .. } | ReviewError::NotYourChange { .. } => {
-                Self::new(StatusCode::FORBIDDEN, message)
-            }
+            ReviewError::OtherPass { .. }
+            | ReviewError::NotYourChange { .. }
+            | ReviewError::Blind { .. } => Self::new(StatusCode::FORBIDDEN, message),
             ReviewError::NothingToUndo { .. } => Self::new(StatusCode::CONFLICT, message),
             ReviewError::Store(e) => e.into(),
         }
@@ -258,11 +264,15 @@ async fn queue(
 
 async fn item(
     State(state): State<Arc<AppState>>,
-    _auth: Auth,
+    auth: Auth,
     Path((token, pass)): Path<(String, String)>,
 ) -> Result<Response, ApiError> {
     let pass = pass_of(&pass)?;
-    let view = read(&state, move |s| s.item(&token, pass)).await??;
+    let view = read(&state, move |s| {
+        s.check_blind(&auth.annotator, &token, pass)?;
+        s.item(&token, pass)
+    })
+    .await??;
     Ok(Json(view).into_response())
 }
 
@@ -356,22 +366,28 @@ async fn skip(
 
 async fn history(
     State(state): State<Arc<AppState>>,
-    _auth: Auth,
+    auth: Auth,
     Path((token, pass)): Path<(String, String)>,
 ) -> Result<Response, ApiError> {
     let pass = pass_of(&pass)?;
-    let entries = read(&state, move |s| s.item_history(&token, pass)).await??;
+    let entries = read(&state, move |s| {
+        // An unknown item is 404, not an empty history.
+        s.item(&token, pass)?;
+        s.check_blind(&auth.annotator, &token, pass)?;
+        Ok::<_, ReviewError>(s.item_history(&token, pass)?)
+    })
+    .await??;
     Ok(Json(entries).into_response())
 }
 
 async fn audit(
     State(state): State<Arc<AppState>>,
-    _auth: Auth,
+    auth: Auth,
     Query(q): Query<HashMap<String, String>>,
 ) -> Result<Response, ApiError> {
     let after = param(&q, "after", 0i64)?;
     let limit = param(&q, "limit", MAX_AUDIT)?.min(MAX_AUDIT);
-    let entries = read(&state, move |s| s.audit(after, limit)).await??;
+    let entries = read(&state, move |s| s.audit_for(&auth.annotator, after, limit)).await??;
     Ok(Json(entries).into_response())
 }
 
@@ -459,6 +475,49 @@ async fn security_headers(request: Request, next: Next) -> Response {
     response
 }
 
+/// Reads a request's body before any handler sees it: refused with 413 at once when its
+/// declared `Content-Length` exceeds the limit (nothing of it is read), with 413 when more
+/// arrives than the limit, and with 408 when it takes longer than the body timeout.
+async fn bounded_body(
+    State(state): State<Arc<AppState>>,
+    request: Request,
+    next: Next,
+) -> Result<Response, ApiError> {
+    let limit = state.config.body_limit;
+    let too_large = |what: String| {
+        ApiError::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            format!("the request body {what}; the limit is {limit} bytes"),
+        )
+    };
+    let declared = request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if let Some(n) = declared.filter(|n| *n > limit as u64) {
+        return Err(too_large(format!("declares {n} bytes")));
+    }
+    let (parts, body) = request.into_parts();
+    let timeout = state.config.body_timeout;
+    let bytes = match tokio::time::timeout(timeout, axum::body::to_bytes(body, limit)).await {
+        Err(_) => {
+            return Err(ApiError::new(
+                StatusCode::REQUEST_TIMEOUT,
+                format!(
+                    "the request body did not arrive within {} s",
+                    timeout.as_secs_f64()
+                ),
+            ))
+        }
+        Ok(Err(_)) => return Err(too_large("exceeds it".into())),
+        Ok(Ok(bytes)) => bytes,
+    };
+    Ok(next
+        .run(Request::from_parts(parts, axum::body::Body::from(bytes)))
+        .await)
+}
+
 /// The whole app.
 pub(super) fn router(state: Arc<AppState>) -> Router {
     let limit = state.config.body_limit;
@@ -478,6 +537,10 @@ pub(super) fn router(state: Arc<AppState>) -> Router {
         .merge(pages::routes())
         .fallback(|| async { ApiError::new(StatusCode::NOT_FOUND, "no such page") })
         .layer(DefaultBodyLimit::max(limit))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            bounded_body,
+        ))
         .layer(axum::middleware::from_fn(security_headers))
         .with_state(state)
 }

@@ -12,8 +12,9 @@
 //! and a write with the cookie also needs the session's CSRF token in `X-CSRF-Token` and,
 //! when the browser sends one, a same-host `Origin`. Request bodies are limited to
 //! [`ServerConfig::body_limit`] bytes. Images are looked up by scene token in a table built
-//! at start-up from the database and checked against the data folder, so nothing a request
-//! says becomes a file path.
+//! at start-up from the database and checked against the data folder (each one as screening
+//! checks it, and sent with the MIME type of its content), so nothing a request says becomes
+//! a file path.
 //!
 //! Concurrency: reads use a small pool of connections; writes go through one connection in
 //! turn (SQLite allows one writer), each in its own transaction, on tokio's blocking pool.
@@ -26,10 +27,12 @@ mod pages;
 
 use crate::error::AnnotateError;
 use crate::store::Store;
+use focusdrive_imageio::{check_image, ReadLimits};
 use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::{Component, Path, PathBuf};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 /// Settings of the review server.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -42,6 +45,13 @@ pub struct ServerConfig {
     pub session_ttl_s: i64,
     /// Idle read connections kept open.
     pub readers: usize,
+    /// Longest wait for a request's header (from the connection, or the previous response),
+    /// after which the connection is closed.
+    pub header_timeout: Duration,
+    /// Longest wait for a request's whole body (408 after it).
+    pub body_timeout: Duration,
+    /// Most connections served at once; one more is closed as soon as it is accepted.
+    pub max_connections: usize,
 }
 
 impl Default for ServerConfig {
@@ -51,6 +61,9 @@ impl Default for ServerConfig {
             body_limit: 16 * 1024,
             session_ttl_s: 12 * 3600,
             readers: 4,
+            header_timeout: Duration::from_secs(10),
+            body_timeout: Duration::from_secs(10),
+            max_connections: 256,
         }
     }
 }
@@ -98,18 +111,9 @@ impl AppState {
     }
 }
 
-fn mime_of(path: &str) -> Option<&'static str> {
-    let lower = path.to_ascii_lowercase();
-    if lower.ends_with(".png") {
-        Some("image/png")
-    } else if lower.ends_with(".jpg") || lower.ends_with(".jpeg") {
-        Some("image/jpeg")
-    } else {
-        None
-    }
-}
-
-/// The image table: every screened scene's image under `data/<split>/`, checked.
+/// The image table: every screened scene's image under `data/<split>/`, checked as screening
+/// checks it (`focusdrive_imageio::check_image`: a complete PNG or JPEG of the screened size,
+/// within the read limits), with the MIME type of its content.
 fn image_table(store: &Store, data: &Path) -> Result<HashMap<String, ImageFile>, AnnotateError> {
     let mut table = HashMap::new();
     for split in store.splits()? {
@@ -120,31 +124,94 @@ fn image_table(store: &Store, data: &Path) -> Result<HashMap<String, ImageFile>,
                 problem: format!("split `{split}` was screened into the database but is not here"),
             });
         }
-        for (token, image) in store.scene_images(&split)? {
+        for (token, image, size) in store.scene_images(&split)? {
+            let bad = |problem: String| AnnotateError::Sample {
+                token: token.clone(),
+                field: "image".into(),
+                problem,
+            };
             let inside = Path::new(&image)
                 .components()
                 .all(|c| matches!(c, Component::Normal(_)));
-            let mime = mime_of(&image)
-                .filter(|_| inside)
-                .ok_or_else(|| AnnotateError::Sample {
-                    token: token.clone(),
-                    field: "image".into(),
-                    problem: format!(
-                        "`{image}` must be a .png or .jpg path inside the split folder"
-                    ),
-                })?;
-            let path = dir.join(&image);
-            if !path.is_file() {
-                return Err(AnnotateError::Sample {
-                    token,
-                    field: "image".into(),
-                    problem: format!("{} does not exist", path.display()),
-                });
+            if !inside {
+                return Err(bad(format!(
+                    "`{image}` must be a path inside the split folder"
+                )));
             }
-            table.insert(token, ImageFile { path, mime });
+            let path = dir.join(&image);
+            let header = check_image(&path, Some(size), &ReadLimits::default())
+                .map_err(|e| bad(e.to_string()))?;
+            table.insert(
+                token.clone(),
+                ImageFile {
+                    path,
+                    mime: header.mime(),
+                },
+            );
         }
     }
     Ok(table)
+}
+
+/// Serves connections from `listener` until `shutdown`: at most `max_connections` at once
+/// (one more is closed at once), each HTTP/1.1 with hyper's header read timeout; on shutdown
+/// each connection finishes its request in flight and the loop waits for them all.
+async fn accept_loop(
+    listener: tokio::net::TcpListener,
+    app: axum::Router,
+    config: &ServerConfig,
+    mut shutdown: tokio::sync::oneshot::Receiver<()>,
+) {
+    use hyper_util::rt::{TokioIo, TokioTimer};
+    use hyper_util::service::TowerToHyperService;
+    let slots = Arc::new(tokio::sync::Semaphore::new(config.max_connections));
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    loop {
+        let (stream, peer) = tokio::select! {
+            _ = &mut shutdown => break,
+            accepted = listener.accept() => match accepted {
+                Ok(pair) => pair,
+                Err(e) => {
+                    // EMFILE and the like: wait a little rather than spin.
+                    tracing::warn!(error = %e, "accept failed");
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                    continue;
+                }
+            },
+        };
+        let Ok(slot) = slots.clone().try_acquire_owned() else {
+            tracing::warn!(%peer, limit = config.max_connections, "connection limit reached; closing the new connection");
+            drop(stream);
+            continue;
+        };
+        let service = TowerToHyperService::new(app.clone());
+        let header_timeout = config.header_timeout;
+        let mut stop = stop_rx.clone();
+        tokio::spawn(async move {
+            let mut builder = hyper::server::conn::http1::Builder::new();
+            builder
+                .timer(TokioTimer::new())
+                .header_read_timeout(header_timeout);
+            let conn = builder.serve_connection(TokioIo::new(stream), service);
+            tokio::pin!(conn);
+            let result = tokio::select! {
+                r = conn.as_mut() => r,
+                _ = async { stop.wait_for(|s| *s).await.map(|_| ()) } => {
+                    conn.as_mut().graceful_shutdown();
+                    conn.await
+                }
+            };
+            if let Err(e) = result {
+                tracing::debug!(%peer, error = %e, "connection ended");
+            }
+            drop(slot);
+        });
+    }
+    let _ = stop_tx.send(true);
+    // Every connection gives its slot back when it ends.
+    let _ = slots
+        .acquire_many(config.max_connections.min(u32::MAX as usize) as u32)
+        .await;
 }
 
 /// A server running on its own thread.
@@ -228,6 +295,7 @@ pub fn start(config: ServerConfig, db: &Path, data: &Path) -> Result<RunningServ
         images,
     });
     let app = api::router(state);
+    let config = config.clone();
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
     let addr_text = addr.to_string();
     let thread = std::thread::Builder::new()
@@ -243,12 +311,8 @@ pub fn start(config: ServerConfig, db: &Path, data: &Path) -> Result<RunningServ
                 .map_err(io)?;
             runtime.block_on(async {
                 let listener = tokio::net::TcpListener::from_std(listener).map_err(io)?;
-                axum::serve(listener, app)
-                    .with_graceful_shutdown(async {
-                        let _ = rx.await;
-                    })
-                    .await
-                    .map_err(io)
+                accept_loop(listener, app, &config, rx).await;
+                Ok(())
             })
         })
         .map_err(serve_err)?;

@@ -30,6 +30,9 @@ pub struct Annotator {
     pub created_at: String,
     /// Disabled accounts can neither log in nor write.
     pub disabled: bool,
+    /// Admins read every pass of every item and the whole audit log; annotators only what
+    /// blind double review allows ([`Store::may_read`]).
+    pub admin: bool,
 }
 
 /// A new login session.
@@ -76,7 +79,7 @@ fn check_name(name: &str) -> Result<(), AnnotateError> {
     }
 }
 
-const ANNOTATOR_COLUMNS: &str = "id, name, created_at, disabled";
+const ANNOTATOR_COLUMNS: &str = "id, name, created_at, disabled, admin";
 
 fn annotator_row(r: &rusqlite::Row) -> rusqlite::Result<Annotator> {
     Ok(Annotator {
@@ -84,6 +87,7 @@ fn annotator_row(r: &rusqlite::Row) -> rusqlite::Result<Annotator> {
         name: r.get(1)?,
         created_at: r.get(2)?,
         disabled: r.get(3)?,
+        admin: r.get(4)?,
     })
 }
 
@@ -168,6 +172,18 @@ impl Store {
         self.known_annotator(name)
     }
 
+    /// Makes `name` an admin (or an annotator again).
+    pub fn set_admin(&self, name: &str, admin: bool) -> Result<Annotator, AnnotateError> {
+        let annotator = self.known_annotator(name)?;
+        self.conn
+            .execute(
+                "UPDATE annotators SET admin = ?1 WHERE id = ?2",
+                params![admin, annotator.id],
+            )
+            .map_err(|e| self.err(e))?;
+        self.known_annotator(name)
+    }
+
     fn drop_sessions(&self, annotator_id: i64) -> Result<(), AnnotateError> {
         self.conn
             .execute(
@@ -215,11 +231,11 @@ impl Store {
     pub fn session(&self, cookie: &str) -> Result<Option<(Annotator, String)>, AnnotateError> {
         self.conn
             .query_row(
-                "SELECT a.id, a.name, a.created_at, a.disabled, s.csrf FROM sessions s \
+                "SELECT a.id, a.name, a.created_at, a.disabled, a.admin, s.csrf FROM sessions s \
                  JOIN annotators a ON a.id = s.annotator_id \
                  WHERE s.id_sha256 = ?1 AND s.expires_at > ?2 AND a.disabled = 0",
                 params![sha256_hex(cookie), now_unix()],
-                |r| Ok((annotator_row(r)?, r.get(4)?)),
+                |r| Ok((annotator_row(r)?, r.get(5)?)),
             )
             .optional()
             .map_err(|e| self.err(e))

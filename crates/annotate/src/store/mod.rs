@@ -5,7 +5,11 @@
 //! versions, the annotators (token hashes only), login sessions and the append-only audit
 //! log. The schema lives in `migrations/NNNN_*.sql` (compiled in) and is applied in order
 //! inside a transaction; `PRAGMA user_version` records the last one applied, and a database
-//! from a newer build is refused rather than guessed at.
+//! from a newer build is refused rather than guessed at. `PRAGMA application_id`
+//! ([`APPLICATION_ID`]) marks the file as ours: another application's SQLite file, or one
+//! with tables but no schema of ours, is refused ([`AnnotateError::NotOurs`]) before anything
+//! is written to it. The `settings` table records the data root the database was screened
+//! from ([`Store::write_screening`] refuses a second one).
 //!
 //! Durability: WAL with `synchronous = FULL`, so a change is on disk when its transaction
 //! commits and a killed server loses nothing it acknowledged (the fault test checks this
@@ -26,14 +30,36 @@ pub use review::{
 pub use screening::{SceneFacts, ScreenCounts, ScreenedScene, StoredCandidate};
 
 use crate::error::AnnotateError;
-use rusqlite::{Connection, OpenFlags};
+use rusqlite::{Connection, OpenFlags, OptionalExtension};
 use std::path::{Path, PathBuf};
 
 /// How long a writer waits for another one, ms.
 pub const BUSY_TIMEOUT_MS: u64 = 5000;
 
 /// The schema migrations, oldest first: (version, SQL).
-const MIGRATIONS: &[(i64, &str)] = &[(1, include_str!("../../migrations/0001_initial.sql"))];
+const MIGRATIONS: &[(i64, &str)] = &[
+    (1, include_str!("../../migrations/0001_initial.sql")),
+    (
+        2,
+        include_str!("../../migrations/0002_blind_roles_root.sql"),
+    ),
+];
+
+/// `PRAGMA application_id` of our databases (`FDAA`), set by migration 2.
+pub const APPLICATION_ID: i64 = 0x4644_4141;
+
+/// The tables of schema version 1: a version-1 database (from before the file mark) must
+/// hold them all.
+const VERSION_1_TABLES: [&str; 8] = [
+    "scenes",
+    "candidates",
+    "annotators",
+    "sessions",
+    "items",
+    "audit",
+    "skips",
+    "screen_runs",
+];
 
 /// The newest schema version this build knows.
 pub const SCHEMA_VERSION: i64 = MIGRATIONS[MIGRATIONS.len() - 1].0;
@@ -72,6 +98,10 @@ impl Store {
             path: path.to_path_buf(),
             conn,
         };
+        // Read-only checks first: nothing (not even the journal mode) changes in a file that
+        // is not ours or is too new.
+        let found = store.schema_version()?;
+        store.check_ours(found)?;
         store.configure()?;
         store.migrate()?;
         Ok(store)
@@ -109,8 +139,10 @@ impl Store {
             .map_err(|e| self.err(e))
     }
 
-    fn migrate(&mut self) -> Result<(), AnnotateError> {
-        let found = self.schema_version()?;
+    /// Refuses a database from a newer build, and a SQLite file that is not an annotation
+    /// database: another application's mark, or tables without our schema version (or a
+    /// version-1 schema missing a table).
+    fn check_ours(&self, found: i64) -> Result<(), AnnotateError> {
         if found > SCHEMA_VERSION {
             return Err(AnnotateError::SchemaTooNew {
                 path: self.path.clone(),
@@ -118,6 +150,46 @@ impl Store {
                 supported: SCHEMA_VERSION,
             });
         }
+        let not_ours = |problem: String| AnnotateError::NotOurs {
+            path: self.path.clone(),
+            problem,
+        };
+        let application_id: i64 = self
+            .conn
+            .query_row("PRAGMA application_id", [], |r| r.get(0))
+            .map_err(|e| self.err(e))?;
+        if application_id != 0 && application_id != APPLICATION_ID {
+            return Err(not_ours(format!(
+                "its application id is {application_id:#x}, ours is {APPLICATION_ID:#x}"
+            )));
+        }
+        let tables: Vec<String> = self.query_all(
+            "sqlite_master",
+            "SELECT name FROM sqlite_master WHERE type = 'table' AND name NOT LIKE 'sqlite_%' ORDER BY name",
+            [],
+            |r| r.get(0),
+        )?;
+        if found == 0 && !tables.is_empty() {
+            return Err(not_ours(format!(
+                "it holds tables ({}) but no annotation schema version",
+                tables.join(", ")
+            )));
+        }
+        if found == 1 && application_id == 0 {
+            if let Some(missing) = VERSION_1_TABLES
+                .iter()
+                .find(|t| !tables.iter().any(|x| x == *t))
+            {
+                return Err(not_ours(format!(
+                    "it says schema version 1 but has no `{missing}` table"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    fn migrate(&mut self) -> Result<(), AnnotateError> {
+        let found = self.schema_version()?;
         for &(version, sql) in MIGRATIONS.iter().filter(|(v, _)| *v > found) {
             let path = self.path.clone();
             let tx = self.conn.transaction().map_err(|e| db_err(&path, e))?;
@@ -156,6 +228,54 @@ impl Store {
             rusqlite::Error::FromSqlConversionFailure(..) => self.corrupt(table, e.to_string()),
             e => self.err(e),
         })
+    }
+
+    /// Records `root` (canonicalised) as the database's data root, or refuses it when the
+    /// database was screened from another one ([`AnnotateError::OtherDataRoot`]); runs inside
+    /// the caller's transaction when given one.
+    pub(crate) fn claim_data_root_in(
+        path: &Path,
+        conn: &Connection,
+        root: &Path,
+    ) -> Result<(), AnnotateError> {
+        let canonical = std::fs::canonicalize(root).map_err(|e| AnnotateError::io(root, e))?;
+        let text = canonical.to_string_lossy().into_owned();
+        let recorded: Option<String> = conn
+            .query_row(
+                "SELECT value FROM settings WHERE key = 'data_root'",
+                [],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(|e| db_err(path, e))?;
+        match recorded {
+            Some(r) if r == text => Ok(()),
+            Some(r) => Err(AnnotateError::OtherDataRoot {
+                path: path.to_path_buf(),
+                recorded: r.into(),
+                given: canonical,
+            }),
+            None => conn
+                .execute(
+                    "INSERT INTO settings (key, value) VALUES ('data_root', ?1)",
+                    [&text],
+                )
+                .map(|_| ())
+                .map_err(|e| db_err(path, e)),
+        }
+    }
+
+    /// The data root the database was screened from (`None` before the first screening).
+    pub fn data_root(&self) -> Result<Option<PathBuf>, AnnotateError> {
+        self.conn
+            .query_row(
+                "SELECT value FROM settings WHERE key = 'data_root'",
+                [],
+                |r| r.get::<_, String>(0),
+            )
+            .optional()
+            .map(|v| v.map(PathBuf::from))
+            .map_err(|e| self.err(e))
     }
 
     fn err(&self, e: rusqlite::Error) -> AnnotateError {

@@ -8,7 +8,10 @@
 //! the state before and after, written in the same transaction as the change. Undo
 //! restores the state before the item's last change, as a new change, and only for the
 //! annotator who made it. Double review is blind: whoever decided one pass of a scene
-//! cannot decide the other, and the queue does not offer it to them.
+//! cannot decide the other, and the queue does not offer it to them; and until both passes
+//! are decided, no annotator reads (item, history, audit log) or changes a pass that another
+//! annotator decided ([`Store::check_blind`], [`Store::audit_for`]) — a conflict would
+//! otherwise send its state back. Admins ([`Annotator::admin`]) and the export see all.
 
 use super::screening::{candidate_row, SceneFacts, StoredCandidate, CANDIDATE_COLUMNS};
 use super::{Annotator, Store};
@@ -204,6 +207,46 @@ pub struct Activity {
     pub undos: i64,
     /// Skips.
     pub skips: i64,
+}
+
+/// SQL that is true when annotator `?{who}` may read pass `{pass}` of scene `{token}` under
+/// blind double review: the scene has one pass, or both of its passes are decided, or no
+/// other annotator ever decided this pass.
+fn visible_sql(token: &str, pass: &str, who: &str) -> String {
+    format!(
+        "((SELECT COUNT(*) FROM items o WHERE o.token = {token}) < 2 \
+         OR (SELECT COUNT(*) FROM items d WHERE d.token = {token} AND d.status <> 'pending') = 2 \
+         OR NOT EXISTS (SELECT 1 FROM audit x WHERE x.token = {token} AND x.pass = {pass} \
+         AND x.annotator_id <> {who} AND x.action IN ('accept', 'reject')))"
+    )
+}
+
+/// [`Store::check_blind`] on a connection (or transaction).
+fn check_blind_in(
+    path: &Path,
+    conn: &Connection,
+    annotator: &Annotator,
+    token: &str,
+    pass: u8,
+) -> Result<(), ReviewError> {
+    if annotator.admin {
+        return Ok(());
+    }
+    let visible: bool = conn
+        .query_row(
+            &format!("SELECT {}", visible_sql("?1", "?2", "?3")),
+            params![token, pass, annotator.id],
+            |r| r.get(0),
+        )
+        .map_err(|e| ReviewError::Store(super::db_err(path, e)))?;
+    if visible {
+        Ok(())
+    } else {
+        Err(ReviewError::Blind {
+            token: token.into(),
+            pass,
+        })
+    }
 }
 
 struct ItemRow {
@@ -565,9 +608,23 @@ fn decided_state(
 }
 
 impl Store {
-    /// The item of `token` and `pass` as the review page shows it.
+    /// The item of `token` and `pass` as the review page shows it (every pass: the callers
+    /// for an annotator check [`Store::check_blind`] first).
     pub fn item(&self, token: &str, pass: u8) -> Result<ItemView, ReviewError> {
         view_in(&self.path, &self.conn, token, pass)
+    }
+
+    /// Refuses ([`ReviewError::Blind`]) to show or change pass `pass` of a double-reviewed
+    /// scene to a (non-admin) annotator while the scene's other pass is open and another
+    /// annotator decided this one: what one reviewer chose stays hidden from whoever may
+    /// still review the other pass.
+    pub fn check_blind(
+        &self,
+        annotator: &Annotator,
+        token: &str,
+        pass: u8,
+    ) -> Result<(), ReviewError> {
+        check_blind_in(&self.path, &self.conn, annotator, token, pass)
     }
 
     /// One change of an item in one transaction: the version check, then `next` (which
@@ -590,6 +647,7 @@ impl Store {
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)
             .map_err(db)?;
+        check_blind_in(&path, &tx, annotator, token, pass)?;
         let row = conflict_or_missing(&path, &tx, token, pass, expected_version)?;
         let (action, after) = next(&path, &tx, &row)?;
         let version = row.version + 1;
@@ -775,6 +833,23 @@ impl Store {
     /// Audit entries with id greater than `after`, oldest first, at most `limit`.
     pub fn audit(&self, after: i64, limit: usize) -> Result<Vec<AuditEntry>, AnnotateError> {
         self.audit_where("a.id > ?1", params![after, limit as i64])
+    }
+
+    /// [`Store::audit`] as `annotator` may read it: an admin reads everything, an annotator
+    /// not the entries of passes blind double review hides from them ([`Store::check_blind`]).
+    pub fn audit_for(
+        &self,
+        annotator: &Annotator,
+        after: i64,
+        limit: usize,
+    ) -> Result<Vec<AuditEntry>, AnnotateError> {
+        if annotator.admin {
+            return self.audit(after, limit);
+        }
+        self.audit_where(
+            &format!("a.id > ?1 AND {}", visible_sql("a.token", "a.pass", "?2")),
+            params![after, annotator.id, limit as i64],
+        )
     }
 
     /// The audit entries of one item, oldest first.

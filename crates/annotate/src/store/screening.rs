@@ -10,6 +10,7 @@ use crate::error::AnnotateError;
 use crate::screen::{Candidate, Source};
 use focusdrive_data::sample::FocusCategory;
 use rusqlite::{params, OptionalExtension, Transaction};
+use std::path::Path;
 
 /// What the review page shows of a scene besides its candidates.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -193,9 +194,12 @@ fn upsert_candidate(
 }
 
 impl Store {
-    /// Writes one screening run of `split` by `sources` (one transaction) and records it.
+    /// Writes one screening run of `split` (a folder of `data_root`) by `sources` (one
+    /// transaction) and records it; a database screened from another data root is refused
+    /// ([`AnnotateError::OtherDataRoot`]) and the first screening records its root.
     pub fn write_screening(
         &mut self,
+        data_root: &Path,
         split: &str,
         scenes: &[ScreenedScene],
         sources: &[Source],
@@ -204,6 +208,7 @@ impl Store {
         let path = self.path.clone();
         let err = |e| super::db_err(&path, e);
         let tx = self.conn.transaction().map_err(err)?;
+        Store::claim_data_root_in(&path, &tx, data_root)?;
         let mut counts = ScreenCounts::default();
         let source_names: Vec<&str> = sources.iter().map(|s| s.name()).collect();
         for scene in scenes {
@@ -304,13 +309,17 @@ impl Store {
         }
     }
 
-    /// Every scene of `split` with its image path (relative to the split folder).
-    pub fn scene_images(&self, split: &str) -> Result<Vec<(String, String)>, AnnotateError> {
+    /// Every scene of `split` with its image path (relative to the split folder) and the
+    /// image size its sample declared, `(width, height)`.
+    pub fn scene_images(
+        &self,
+        split: &str,
+    ) -> Result<Vec<(String, String, (u32, u32))>, AnnotateError> {
         self.query_all(
             "scenes",
-            "SELECT token, image FROM scenes WHERE split = ?1 ORDER BY token",
+            "SELECT token, image, image_width, image_height FROM scenes WHERE split = ?1 ORDER BY token",
             [split],
-            |r| Ok((r.get(0)?, r.get(1)?)),
+            |r| Ok((r.get(0)?, r.get(1)?, (r.get(2)?, r.get(3)?))),
         )
     }
 

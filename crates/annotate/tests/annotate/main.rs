@@ -9,6 +9,7 @@ mod common;
 mod api;
 mod browser;
 mod export;
+mod hardening;
 mod review;
 mod screening;
 mod stats;

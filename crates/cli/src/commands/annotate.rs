@@ -3,8 +3,8 @@
 //! * `annotate screen --data ROOT --split navtrain --db ANN.sqlite [--model RUN/model]` proposes
 //!   candidates (risk and traffic-control sources, and with `--model` the planner's own focus
 //!   span) into the database; running it again changes nothing;
-//! * `annotate user add|list|rotate|disable --db ANN.sqlite` manages annotator accounts
-//!   (a new token is printed once);
+//! * `annotate user add|list|rotate|disable|admin --db ANN.sqlite` manages annotator accounts
+//!   (a new token is printed once; an admin reads every pass, blind double review aside);
 //! * `annotate serve --db ANN.sqlite --data ROOT [--addr 127.0.0.1:7878]` runs the review app;
 //! * `annotate export --db ANN.sqlite --data ROOT --split navtrain --out ROOT2` writes the
 //!   split with the accepted focus labels and the statistics;
@@ -150,6 +150,8 @@ pub enum UserCommand {
     Rotate(UserArgs),
     /// Disable an account (or enable it again).
     Disable(DisableArgs),
+    /// Make an account an admin, who reads every pass of every item (or revoke it).
+    Admin(AdminArgs),
 }
 
 /// The database alone.
@@ -179,6 +181,16 @@ pub struct DisableArgs {
     /// Enable the account again instead.
     #[arg(long)]
     enable: bool,
+}
+
+/// Arguments of `annotate user admin`.
+#[derive(Debug, Args)]
+pub struct AdminArgs {
+    #[command(flatten)]
+    user: UserArgs,
+    /// Make it an annotator again instead.
+    #[arg(long)]
+    revoke: bool,
 }
 
 /// Arguments of `annotate serve`.
@@ -251,12 +263,11 @@ fn screen(a: ScreenArgs) -> Result<()> {
     if let Some(n) = a.double_review_every {
         config.double_review_every = n;
     }
-    let dir = a.data.join(&a.split);
-    let split = read_split(&dir).with_context(|| format!("reading split {}", dir.display()))?;
-    let mut store = Store::open_or_create(&a.db)?;
     if a.max_new_tokens == 0 {
         anyhow::bail!("--max-new-tokens must be at least 1");
     }
+    let dir = a.data.join(&a.split);
+    let split = read_split(&dir).with_context(|| format!("reading split {}", dir.display()))?;
     let model = a
         .model
         .as_deref()
@@ -273,7 +284,23 @@ fn screen(a: ScreenArgs) -> Result<()> {
     if let Some(m) = &model {
         sources.push(m);
     }
-    let report = screen_split(&mut store, &split, &a.split, &sources, &config)?;
+    // A refusal leaves no database behind that this run created.
+    let created = !a.db.exists();
+    let report = Store::open_or_create(&a.db)
+        .and_then(|mut store| screen_split(&mut store, &split, &a.split, &sources, &config));
+    let report = match report {
+        Ok(report) => report,
+        Err(e) => {
+            if created {
+                for suffix in ["", "-wal", "-shm"] {
+                    let mut path = a.db.clone().into_os_string();
+                    path.push(suffix);
+                    let _ = std::fs::remove_file(path);
+                }
+            }
+            return Err(e.into());
+        }
+    };
     let by_source: Vec<String> = report
         .by_source
         .iter()
@@ -306,8 +333,17 @@ fn user(cmd: UserCommand) -> Result<()> {
         UserCommand::List(d) => {
             for a in Store::open_existing(&d.db)?.annotators()? {
                 let state = if a.disabled { "disabled" } else { "active" };
-                println!("{}\t{state}\tcreated {}", a.name, a.created_at);
+                let role = if a.admin { "admin" } else { "annotator" };
+                println!("{}\t{state}\t{role}\tcreated {}", a.name, a.created_at);
             }
+        }
+        UserCommand::Admin(d) => {
+            let a = Store::open_existing(&d.user.db)?.set_admin(&d.user.name, !d.revoke)?;
+            println!(
+                "annotator `{}` is {}",
+                a.name,
+                if a.admin { "an admin" } else { "not an admin" }
+            );
         }
         UserCommand::Rotate(u) => {
             let token = Store::open_existing(&u.db)?.rotate_token(&u.name)?;
