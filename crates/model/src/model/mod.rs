@@ -37,7 +37,7 @@ use crate::padt::{
     encode_images, lm_losses, FocusInput, FocusModel, FocusOutput, FocusPrompt, LmTargets, Variant,
 };
 use crate::qwen3vl::checkpoint::{
-    load_config, load_preprocessor, safetensors_files, set_created_file_mode,
+    load_config, load_preprocessor, set_created_file_mode, weight_files,
 };
 use crate::qwen3vl::{reinit_seeded, ChatTokenizer, ImageProcessor, Qwen3Vl};
 use candle_core::{DType, Device, Tensor, Var};
@@ -194,7 +194,7 @@ impl FocusDriveModel {
             message: "missing: a frozen model must be a FocusDrive model directory (an SFT run's `model/`)"
                 .into(),
         })?;
-        let files = safetensors_files(dir)?;
+        let files = weight_files(dir)?;
         // SAFETY: read-only mmap of checkpoint files that are not modified while loaded.
         let st = unsafe { candle_core::safetensors::MmapedSafetensors::multi(&files) }
             .map_err(tensors_error(dir))?;
@@ -571,7 +571,7 @@ fn load_weights(
     varmap: &VarMap,
     may_be_fresh: impl Fn(&str) -> bool,
 ) -> Result<HashSet<String>> {
-    let files = safetensors_files(dir)?;
+    let files = weight_files(dir)?;
     // SAFETY: read-only mmap of checkpoint files that are not modified while loading.
     let st = unsafe { candle_core::safetensors::MmapedSafetensors::multi(&files) }
         .map_err(tensors_error(dir))?;

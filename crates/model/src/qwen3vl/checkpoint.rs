@@ -4,7 +4,8 @@
 //! `model.safetensors.index.json` + shards), bf16 or f32 storage converted to the requested
 //! dtype, the tied head, `tokenizer.json`, the image processor config
 //! (`preprocessor_config.json`, or `processor_config.json` as transformers ≥ 5 writes it) and
-//! `generation_config.json` when present. Each missing or unsupported piece is a clear error.
+//! `generation_config.json` when present. Each missing or unsupported piece is a clear error,
+//! and so is a weight holding a NaN or an infinity ([`check_finite`], at load).
 //! What it is not: a downloader — nothing is fetched.
 
 use super::chat::ChatTokenizer;
@@ -117,6 +118,79 @@ pub fn safetensors_files(dir: &Path) -> Result<Vec<PathBuf>> {
     })
 }
 
+/// [`safetensors_files`], every tensor checked finite ([`check_finite`]): what every loader
+/// reads its weights from.
+pub fn weight_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let files = safetensors_files(dir)?;
+    check_finite(&files)?;
+    Ok(files)
+}
+
+/// Refuses weights holding a NaN or an infinity, naming the first such tensor (in name
+/// order, file by file) and element. The check reads each float tensor's stored bits in
+/// place (exponent all ones), without converting anything, the tensors in parallel.
+pub fn check_finite(files: &[PathBuf]) -> Result<()> {
+    use rayon::prelude::*;
+    for file in files {
+        // SAFETY: read-only mmap of a checkpoint file that is not modified while loaded.
+        let st =
+            unsafe { candle_core::safetensors::MmapedSafetensors::new(file) }.map_err(|e| {
+                Qwen3VlError::Weights {
+                    path: file.clone(),
+                    message: e.to_string(),
+                }
+            })?;
+        let mut tensors = st.tensors();
+        tensors.sort_by(|a, b| a.0.cmp(&b.0));
+        let bad = tensors.par_iter().find_map_first(|(name, view)| {
+            first_non_finite(view.dtype(), view.data()).map(|(index, value)| (name, index, value))
+        });
+        if let Some((name, index, value)) = bad {
+            return Err(Qwen3VlError::NonFinite {
+                path: file.clone(),
+                name: name.clone(),
+                index,
+                value,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The first element of raw little-endian `data` of `dtype` that is not finite: its index
+/// and `NaN`, `+inf` or `-inf`. Integer and boolean tensors have none.
+fn first_non_finite(dtype: safetensors::Dtype, data: &[u8]) -> Option<(usize, &'static str)> {
+    use safetensors::Dtype;
+    // (bytes per element, exponent mask, mantissa mask, sign mask), for the element read as
+    // an unsigned little-endian integer.
+    let (size, exp, man, sign): (usize, u64, u64, u64) = match dtype {
+        Dtype::F64 => (8, 0x7ff0_0000_0000_0000, 0x000f_ffff_ffff_ffff, 1 << 63),
+        Dtype::F32 => (4, 0x7f80_0000, 0x007f_ffff, 1 << 31),
+        Dtype::F16 => (2, 0x7c00, 0x03ff, 1 << 15),
+        Dtype::BF16 => (2, 0x7f80, 0x007f, 1 << 15),
+        Dtype::F8_E5M2 => (1, 0x7c, 0x03, 1 << 7),
+        // E4M3 (FN) has no infinities; its NaN is S.1111.111.
+        Dtype::F8_E4M3 => (1, 0x7f, 0x7f, 1 << 7),
+        _ => return None,
+    };
+    data.chunks_exact(size).enumerate().find_map(|(i, b)| {
+        let mut bits = 0u64;
+        for (k, byte) in b.iter().enumerate() {
+            bits |= u64::from(*byte) << (8 * k);
+        }
+        (bits & exp == exp).then(|| {
+            let value = if bits & man != 0 && (dtype != Dtype::F8_E4M3 || bits & man == man) {
+                "NaN"
+            } else if bits & sign != 0 {
+                "-inf"
+            } else {
+                "+inf"
+            };
+            (i, value)
+        })
+    })
+}
+
 /// Reads `config.json` of a checkpoint directory.
 pub fn load_config(dir: &Path) -> Result<Config> {
     let path = dir.join("config.json");
@@ -146,7 +220,7 @@ pub fn load_preprocessor(dir: &Path) -> Result<PreprocessorConfig> {
 
 /// Builds the model from the directory's safetensors.
 pub fn load_model(dir: &Path, cfg: &Config, opts: &LoadOptions) -> Result<Qwen3Vl> {
-    let files = safetensors_files(dir)?;
+    let files = weight_files(dir)?;
     // SAFETY: the files are memory-mapped read-only; they must not be modified while loaded,
     // which is the contract of every safetensors mmap loader.
     let vb = unsafe { VarBuilder::from_mmaped_safetensors(&files, opts.dtype, &opts.device)? };
@@ -192,5 +266,50 @@ impl Checkpoint {
             processor,
             generation,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use safetensors::Dtype;
+
+    #[test]
+    fn non_finite_elements_are_found_in_every_float_dtype() {
+        // Values written by hand in each format's bits (IEEE 754 and bfloat16 tables).
+        let f32s: Vec<u8> = [1.0f32, -2.5, f32::NEG_INFINITY, f32::NAN]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        assert_eq!(first_non_finite(Dtype::F32, &f32s), Some((2, "-inf")));
+        assert_eq!(first_non_finite(Dtype::F32, &f32s[..8]), None);
+        // bf16: 1.0 = 0x3f80, +inf = 0x7f80, NaN = 0x7fc0.
+        let bf16: Vec<u8> = [0x3f80u16, 0x7fc0, 0x7f80]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        assert_eq!(first_non_finite(Dtype::BF16, &bf16), Some((1, "NaN")));
+        // f16: 65504 (largest finite) = 0x7bff, +inf = 0x7c00.
+        let f16: Vec<u8> = [0x7bffu16, 0x7c00]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        assert_eq!(first_non_finite(Dtype::F16, &f16), Some((1, "+inf")));
+        let f64s: Vec<u8> = [0.0f64, f64::INFINITY]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        assert_eq!(first_non_finite(Dtype::F64, &f64s), Some((1, "+inf")));
+        // E4M3: 448 (largest finite) = 0x7e, NaN = 0x7f; E5M2: +inf = 0x7c.
+        assert_eq!(
+            first_non_finite(Dtype::F8_E4M3, &[0x7e, 0x7f]),
+            Some((1, "NaN"))
+        );
+        assert_eq!(
+            first_non_finite(Dtype::F8_E5M2, &[0x7b, 0xfc]),
+            Some((1, "-inf"))
+        );
+        // Integers have no non-finite values, whatever their bits.
+        assert_eq!(first_non_finite(Dtype::I32, &[0xff; 8]), None);
     }
 }

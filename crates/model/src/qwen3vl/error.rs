@@ -38,6 +38,29 @@ pub enum Qwen3VlError {
         /// What is missing and what would work.
         what: String,
     },
+    /// A safetensors file could not be read.
+    #[error("{}: cannot read the weights: {message}", path.display())]
+    Weights {
+        /// The safetensors file.
+        path: PathBuf,
+        /// What the reader said.
+        message: String,
+    },
+    /// A weight holds a NaN or an infinity (a diverged or damaged checkpoint).
+    #[error(
+        "{}: tensor `{name}` holds {value} at element {index}; a model with non-finite weights computes nothing meaningful (a diverged run or a damaged file)",
+        path.display()
+    )]
+    NonFinite {
+        /// The safetensors file.
+        path: PathBuf,
+        /// The tensor.
+        name: String,
+        /// Flat index of the first non-finite element.
+        index: usize,
+        /// `NaN`, `+inf` or `-inf`.
+        value: &'static str,
+    },
     /// A config field holds a value this port does not support.
     #[error("{path}: field `{field}`: {message}")]
     Unsupported {

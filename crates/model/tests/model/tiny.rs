@@ -88,3 +88,43 @@ fn an_existing_directory_is_not_overwritten() {
     let err = write_tiny_checkpoint(tmp.path(), &corpus(), &TinySpec::default(), 0).unwrap_err();
     assert!(err.to_string().contains("already exists"), "{err}");
 }
+
+#[test]
+fn a_non_finite_weight_is_refused_at_load_naming_the_tensor() {
+    use focusdrive_model::model::{FocusDriveModel, LoadOptions as ModelLoadOptions};
+    use focusdrive_model::qwen3vl::Qwen3VlError;
+    let tmp = tempfile::tempdir().expect("tmp");
+    let dir = tmp.path().join("tiny");
+    write_tiny_checkpoint(&dir, &corpus(), &TinySpec::default(), 7).expect("writes");
+    let file = dir.join("model.safetensors");
+    let mut tensors =
+        candle_core::safetensors::load(&file, &candle_core::Device::Cpu).expect("reads");
+    let name = "model.language_model.layers.0.mlp.up_proj.weight";
+    let t = &tensors[name];
+    let mut values: Vec<f32> = t
+        .to_dtype(candle_core::DType::F32)
+        .and_then(|t| t.flatten_all())
+        .and_then(|t| t.to_vec1())
+        .expect("values");
+    values[5] = f32::NAN;
+    let poisoned = candle_core::Tensor::from_vec(values, t.dims(), &candle_core::Device::Cpu)
+        .and_then(|p| p.to_dtype(t.dtype()))
+        .expect("tensor");
+    tensors.insert(name.to_string(), poisoned);
+    candle_core::safetensors::save(&tensors, &file).expect("saves");
+    let check = |e: &Qwen3VlError| match e {
+        Qwen3VlError::NonFinite {
+            name: n,
+            index,
+            value,
+            ..
+        } => assert_eq!((n.as_str(), *index, *value), (name, 5, "NaN"), "{e}"),
+        other => panic!("expected NonFinite, got {other}"),
+    };
+    check(&Checkpoint::load(&dir, &LoadOptions::default()).expect_err("refused"));
+    match FocusDriveModel::load(&dir, &ModelLoadOptions::default()) {
+        Err(focusdrive_model::model::ModelError::Vlm(e)) => check(&e),
+        Err(other) => panic!("expected a Vlm error, got {other}"),
+        Ok(_) => panic!("a model with a NaN weight loaded"),
+    }
+}
