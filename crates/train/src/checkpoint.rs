@@ -8,8 +8,11 @@
 //!
 //! A checkpoint is built in `<out>/.checkpoint-<step>.tmp/`, each file and the directory
 //! fsynced, then renamed into place, so a crash leaves either the old set or the new one; only
-//! then are older checkpoints beyond the last `keep` deleted. [`latest_checkpoint`] ignores temp
-//! directories and checkpoints missing a file. What it is not: a Hugging Face export — the
+//! then are older checkpoints beyond the last `keep` deleted, each renamed to
+//! `.checkpoint-<step>.deleting.tmp` before its files go, so a crash mid-deletion never leaves
+//! a half-deleted `checkpoint-<step>`; the next save removes such leftovers (and incomplete
+//! older checkpoints). [`latest_checkpoint`] ignores temp directories and checkpoints missing
+//! a file. What it is not: a Hugging Face export — the
 //! model file is the run's own parameter set (names as the caller gave them).
 
 use crate::adamw::AdamW;
@@ -126,6 +129,9 @@ mod non_finite_as_null {
     }
 }
 
+/// Suffix of a checkpoint directory being deleted (`.checkpoint-<step>.deleting.tmp`).
+const DELETING_SUFFIX: &str = ".deleting.tmp";
+
 fn checkpoint_name(step: u64) -> String {
     format!("checkpoint-{step}")
 }
@@ -189,7 +195,8 @@ fn remove_dir(path: &Path) -> Result<()> {
 
 /// Writes `checkpoint-<step>` under `out` (created if needed) atomically, then deletes the
 /// oldest other complete checkpoints so that at most `keep` remain (the new one always
-/// stays; incomplete directories are left alone). An existing `checkpoint-<step>` is
+/// stays), and the remains of interrupted deletions (incomplete checkpoints newer than
+/// `step` are left alone). An existing `checkpoint-<step>` is
 /// replaced. `state.step` must equal `step`; the timestamp and format version are set here.
 pub fn save_checkpoint(
     out: &Path,
@@ -258,16 +265,59 @@ pub fn save_checkpoint(
     }
     sync_path(out)?;
 
-    let others: Vec<PathBuf> = list_checkpoints(out)?
-        .into_iter()
-        .rev()
-        .filter(|(s, p)| *s != step && is_complete(p))
-        .map(|(_, p)| p)
-        .collect();
-    for stale in others.iter().skip(keep - 1) {
-        remove_dir(stale)?;
+    prune(out, step, keep).map(|()| dir)
+}
+
+/// Deletes a checkpoint directory without ever leaving a half-deleted `checkpoint-<step>`:
+/// renamed to `.checkpoint-<step>.deleting.tmp` (and the rename synced) first, then removed.
+fn discard(out: &Path, dir: &Path) -> Result<()> {
+    let name = dir
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let doomed = out.join(format!(".{name}{DELETING_SUFFIX}"));
+    if doomed.exists() {
+        remove_dir(&doomed)?;
     }
-    Ok(dir)
+    std::fs::rename(dir, &doomed).map_err(|e| TrainError::io(dir, e))?;
+    sync_path(out)?;
+    remove_dir(&doomed)
+}
+
+/// Removes what interrupted deletions left (`.…deleting.tmp` directories, and incomplete
+/// checkpoints older than `step` from before deletions were atomic), then the oldest
+/// complete checkpoints other than `step` beyond the last `keep`.
+fn prune(out: &Path, step: u64, keep: usize) -> Result<()> {
+    let entries = std::fs::read_dir(out).map_err(|e| TrainError::io(out, e))?;
+    for entry in entries {
+        let entry = entry.map_err(|e| TrainError::io(out, e))?;
+        let leftover = entry
+            .file_name()
+            .to_str()
+            .and_then(|n| n.strip_prefix('.')?.strip_suffix(DELETING_SUFFIX))
+            .is_some_and(|n| parse_step(n).is_some());
+        if leftover && entry.path().is_dir() {
+            tracing::info!(dir = %entry.path().display(), "removing a checkpoint whose deletion was interrupted");
+            remove_dir(&entry.path())?;
+        }
+    }
+    let mut complete = Vec::new();
+    for (s, p) in list_checkpoints(out)?.into_iter().rev() {
+        if s == step {
+            continue;
+        }
+        if is_complete(&p) {
+            complete.push(p);
+        } else if s < step {
+            // Checkpoints appear only by rename, complete: an incomplete older one is the
+            // remains of a deletion.
+            tracing::info!(dir = %p.display(), "removing an incomplete checkpoint");
+            discard(out, &p)?;
+        }
+    }
+    for stale in complete.iter().skip(keep - 1) {
+        discard(out, stale)?;
+    }
+    Ok(())
 }
 
 /// Reads and checks a checkpoint's `state.json` (field-level errors, format version, and the

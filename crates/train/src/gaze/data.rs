@@ -11,6 +11,7 @@
 use crate::error::TrainError;
 use crate::frame::{read_rgb, resize_rgb};
 use focusdrive_data::w3da::{describe_dropped, read_w3da, scene_before, DroppedFrame, W3daFrame};
+use focusdrive_imageio::{check_image, ReadLimits};
 use focusdrive_metrics::read_map;
 use image::RgbImage;
 use std::path::{Path, PathBuf};
@@ -92,7 +93,9 @@ pub fn list_frames(source: &GazeSource) -> Result<Vec<GazeFrame>, TrainError> {
     Ok(scan.frames)
 }
 
-/// The frames of `source` and the ones the loader drops (at least one frame must remain).
+/// The frames of `source` and the ones the loader drops (at least one frame must remain);
+/// every kept frame's image and ground-truth map is checked before any work
+/// ([`check_image`]: a PNG or JPEG, complete, within the read limits).
 pub fn scan_frames(source: &GazeSource) -> Result<FrameScan, TrainError> {
     let datasets = if source.datasets.is_empty() {
         let mut names: Vec<String> = std::fs::read_dir(&source.root)
@@ -155,6 +158,10 @@ pub fn scan_frames(source: &GazeSource) -> Result<FrameScan, TrainError> {
                 source.split, source.split
             ),
         });
+    }
+    for f in &out.frames {
+        check_image(&f.frame.image, None, &ReadLimits::default())?;
+        check_image(&f.frame.gaze_map, None, &ReadLimits::default())?;
     }
     Ok(out)
 }

@@ -1,7 +1,7 @@
 //! A planning split as the planning tasks read it: samples, PDM scenes and front images.
 //!
 //! What it is: `focusdrive_data::read_split` (samples paired with their PDM scenes by token,
-//! images checked) plus the two things every planning task needs from it — a sample's image as
+//! every image's header checked up front) plus the two things every planning task needs from it — a sample's image as
 //! the model processes it (read, resized to the model's frame when it has one, processed) and
 //! the list of files that make the split's identity.
 //! What it is not: the on-disk layout itself (`focusdrive_data::layout`).
@@ -10,6 +10,7 @@ use crate::error::{Result, TrainError};
 use crate::frame::{fit_frame, read_rgb};
 use focusdrive_data::layout::{SAMPLES_FILE, SCENES_FILE};
 use focusdrive_data::{read_split, PlanningSample, Split};
+use focusdrive_imageio::{check_image, check_size, ReadLimits};
 use focusdrive_model::model::ImageInput;
 use focusdrive_model::FocusDriveModel;
 use std::path::{Path, PathBuf};
@@ -22,7 +23,9 @@ pub struct PlanSet {
 }
 
 impl PlanSet {
-    /// Reads `<root>/<split>` (`navtrain`, `navtest`, …).
+    /// Reads `<root>/<split>` (`navtrain`, `navtest`, …) and checks every sample's image
+    /// before any work ([`check_image`]: a PNG or JPEG, complete, within the read limits and of
+    /// the sample's `image_width × image_height`).
     pub fn read(root: &Path, split: &str) -> Result<Self> {
         let dir = root.join(split);
         if !dir.is_dir() {
@@ -39,6 +42,13 @@ impl PlanSet {
                 path: dir.join(SAMPLES_FILE),
                 message: "holds no samples".into(),
             });
+        }
+        for sample in &split.samples {
+            check_image(
+                &split.image_path(sample),
+                Some((sample.image_width, sample.image_height)),
+                &ReadLimits::default(),
+            )?;
         }
         Ok(Self { split })
     }
@@ -66,21 +76,13 @@ impl PlanSet {
     /// Sample `i`'s image as `model` processes it.
     pub fn image(&self, model: &FocusDriveModel, i: usize) -> Result<ImageInput> {
         let sample = self.sample(i);
-        let img = read_rgb(&self.split.image_path(sample))?;
-        if img.dimensions() != (sample.image_width, sample.image_height) {
-            return Err(TrainError::Sample {
-                token: sample.token.clone(),
-                field: "image_width × image_height",
-                message: format!(
-                    "{} says {}×{} but the image is {}×{}",
-                    self.split.dir.join(SAMPLES_FILE).display(),
-                    sample.image_width,
-                    sample.image_height,
-                    img.width(),
-                    img.height()
-                ),
-            });
-        }
+        let path = self.split.image_path(sample);
+        let img = read_rgb(&path)?;
+        check_size(
+            &path,
+            img.dimensions(),
+            (sample.image_width, sample.image_height),
+        )?;
         Ok(model.codec.image(&fit_frame(model, img), model.device())?)
     }
 

@@ -170,6 +170,38 @@ fn keep_k_deletes_the_oldest_after_the_new_one_is_in_place() -> focusdrive_train
     Ok(())
 }
 
+#[test]
+fn a_later_save_removes_checkpoints_whose_deletion_was_interrupted() -> focusdrive_train::Result<()>
+{
+    let out = tempfile::tempdir().expect("temp dir");
+    let mlp = Mlp::new()?;
+    let mut opt = optimiser(&mlp)?;
+    for step in 1..=2 {
+        train(&mlp, &mut opt, step - 1, step)?;
+        save_checkpoint(out.path(), step, &mlp.groups, &opt, &state_at(step, &[]), 3)?;
+    }
+    // A kill while an older build deleted checkpoint-1 file by file: two of three files gone.
+    for f in ["model.safetensors", "optimizer.safetensors"] {
+        std::fs::remove_file(out.path().join("checkpoint-1").join(f)).expect("rm");
+    }
+    // A kill inside the atomic deletion: the renamed directory is still there.
+    let doomed = out.path().join(".checkpoint-0.deleting.tmp");
+    std::fs::create_dir(&doomed).expect("mkdir");
+    std::fs::write(doomed.join("state.json"), b"{}").expect("write");
+    // An incomplete checkpoint newer than the one being saved is not ours to remove.
+    let newer = out.path().join("checkpoint-9");
+    std::fs::create_dir(&newer).expect("mkdir");
+    train(&mlp, &mut opt, 2, 3)?;
+    save_checkpoint(out.path(), 3, &mlp.groups, &opt, &state_at(3, &[]), 3)?;
+    let mut names: Vec<String> = std::fs::read_dir(out.path())
+        .expect("read_dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["checkpoint-2", "checkpoint-3", "checkpoint-9"]);
+    Ok(())
+}
+
 fn saved(out: &Path) -> focusdrive_train::Result<(Mlp, std::path::PathBuf)> {
     let mlp = Mlp::new()?;
     let mut opt = optimiser(&mlp)?;

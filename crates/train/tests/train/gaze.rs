@@ -59,6 +59,30 @@ fn write_set(root: &Path, split: &str, n: usize, seed: u64) {
     }
 }
 
+/// Every frame and ground-truth map is checked when the frames are listed, before any step.
+#[test]
+fn a_cut_frame_or_gaze_map_is_refused_when_the_frames_are_listed() {
+    use focusdrive_imageio::ImageIoError;
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("w3da");
+    write_set(&root, "training", 3, 1);
+    let src = source(&root, "training");
+    let frames = list_frames(&src).unwrap();
+    for path in [&frames[2].frame.image, &frames[1].frame.gaze_map] {
+        let good = std::fs::read(path).unwrap();
+        std::fs::write(path, &good[..good.len() - 30]).unwrap();
+        match list_frames(&src) {
+            Err(focusdrive_train::TrainError::Image(ImageIoError::Truncated {
+                path: p, ..
+            })) => {
+                assert_eq!(&p, path)
+            }
+            other => panic!("expected a truncation refusal, got {other:?}"),
+        }
+        std::fs::write(path, good).unwrap();
+    }
+}
+
 pub(crate) struct Setup {
     _tmp: tempfile::TempDir,
     pub(crate) root: PathBuf,

@@ -81,3 +81,40 @@ pub fn planner(dir: &Path, variant: Variant) -> FocusDriveModel {
     )
     .unwrap()
 }
+
+/// Every sample's image is checked when the split is read, before any step: a wrong size, a
+/// cut file and a non-image are refused naming the file.
+#[test]
+fn a_bad_image_anywhere_in_the_split_is_refused_when_it_is_read() {
+    use focusdrive_imageio::ImageIoError;
+    use focusdrive_train::TrainError;
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("world");
+    write_split(&root, "navtrain", 0..3);
+    let set = PlanSet::read(&root, "navtrain").unwrap();
+    // The last sample's image, so that a lazy reader would meet it last.
+    let last = set.split.image_path(set.sample(2));
+    let good = std::fs::read(&last).unwrap();
+    image::RgbImage::new(100, 100).save(&last).unwrap();
+    match PlanSet::read(&root, "navtrain") {
+        Err(TrainError::Image(ImageIoError::Size {
+            path,
+            expected,
+            found,
+        })) => assert_eq!(
+            (path, expected, found),
+            (last.clone(), (256, 144), (100, 100))
+        ),
+        other => panic!("expected a size refusal, got {other:?}"),
+    }
+    std::fs::write(&last, &good[..good.len() / 2]).unwrap();
+    match PlanSet::read(&root, "navtrain") {
+        Err(TrainError::Image(ImageIoError::Truncated { path, .. })) => assert_eq!(path, last),
+        other => panic!("expected a truncation refusal, got {other:?}"),
+    }
+    std::fs::write(&last, b"GIF89a, or rather not").unwrap();
+    match PlanSet::read(&root, "navtrain") {
+        Err(TrainError::Image(ImageIoError::Decode { path, .. })) => assert_eq!(path, last),
+        other => panic!("expected a decode refusal, got {other:?}"),
+    }
+}
