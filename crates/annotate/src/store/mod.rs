@@ -27,7 +27,7 @@ pub use review::{
     Activity, AuditEntry, Decision, ItemState, ItemStatus, ItemView, Progress, Queue, QueueEntry,
     MAX_DESCRIPTION_CHARS,
 };
-pub use screening::{SceneFacts, ScreenCounts, ScreenedScene, StoredCandidate};
+pub use screening::{SceneFacts, SceneImage, ScreenCounts, ScreenedScene, StoredCandidate};
 
 use crate::error::AnnotateError;
 use rusqlite::{Connection, OpenFlags, OptionalExtension};

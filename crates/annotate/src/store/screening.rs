@@ -193,6 +193,9 @@ fn upsert_candidate(
     }
 }
 
+/// A scene's token, image path (relative to its split folder) and declared `(width, height)`.
+pub type SceneImage = (String, String, (u32, u32));
+
 impl Store {
     /// Writes one screening run of `split` (a folder of `data_root`) by `sources` (one
     /// transaction) and records it; a database screened from another data root is refused
@@ -311,10 +314,7 @@ impl Store {
 
     /// Every scene of `split` with its image path (relative to the split folder) and the
     /// image size its sample declared, `(width, height)`.
-    pub fn scene_images(
-        &self,
-        split: &str,
-    ) -> Result<Vec<(String, String, (u32, u32))>, AnnotateError> {
+    pub fn scene_images(&self, split: &str) -> Result<Vec<SceneImage>, AnnotateError> {
         self.query_all(
             "scenes",
             "SELECT token, image, image_width, image_height FROM scenes WHERE split = ?1 ORDER BY token",
