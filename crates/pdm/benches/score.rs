@@ -8,6 +8,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use focusdrive_pdm::geometry::Se2;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_pdm::prepare::PreparedScene;
+use focusdrive_pdm::sampling::Sampling;
 use focusdrive_pdm::scene::Scene;
 use focusdrive_pdm::score::{ScoreOptions, Scorer};
 use rayon::prelude::*;
@@ -35,7 +36,9 @@ fn load() -> Option<Vec<(Scene, Vec<Se2>)>> {
 fn bench(c: &mut Criterion) {
     let Some(cases) = load() else { return };
     let n = cases.len() as u64;
-    let opts = ScoreOptions::new(Version::V2);
+    // As the golden cases were scored: 0.5 s poses, any length.
+    let opts =
+        ScoreOptions::new(Version::V2).with_sampling(Sampling::new(0.5, None).expect("sampling"));
     let scorers: Vec<Scorer> = cases
         .iter()
         .map(|(s, _)| Scorer::new(PreparedScene::new(s.clone()).expect("valid")))

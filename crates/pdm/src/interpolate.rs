@@ -151,14 +151,16 @@ pub fn agent_key_times_us(t0_us: i64, n: usize, interval_s: f64) -> Vec<i64> {
     keys
 }
 
-/// The 41 global reference poses of a submitted trajectory (ego-frame poses at 0.5 s steps),
-/// composed onto the ego rear-axle pose (nuPlan `relative_to_absolute_poses`) and sampled.
-pub fn agent_reference(scene: &Scene, poses: &[Se2]) -> [Se2; N_STATES] {
+/// The 41 global reference poses of a submitted trajectory (ego-frame poses every `interval_s`
+/// seconds, the first at t0 + `interval_s`), composed onto the ego rear-axle pose (nuPlan
+/// `relative_to_absolute_poses`) and sampled at 0.1 s (navsim `transform_trajectory` +
+/// `get_trajectory_as_array`; see [`crate::sampling`]).
+pub fn agent_reference(scene: &Scene, poses: &[Se2], interval_s: f64) -> [Se2; N_STATES] {
     let origin = scene.ego.pose();
     let mut abs = Vec::with_capacity(poses.len() + 1);
     abs.push(origin);
     abs.extend(poses.iter().map(|p| origin.compose(*p)));
-    let keys = agent_key_times_us(scene.timestamp_us, poses.len(), 0.5);
+    let keys = agent_key_times_us(scene.timestamp_us, poses.len(), interval_s);
     PoseInterpolator::new(keys, &abs).sample_41(scene.timestamp_us)
 }
 

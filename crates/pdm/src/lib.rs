@@ -9,6 +9,8 @@
 //! - [`scene`]: the PDM scene model (serde types, validating JSONL reader with line/field errors,
 //!   writer) and trajectory lines.
 //! - [`geometry`]: SE2 poses, polygons and polylines with shapely's semantics (usable on their own).
+//! - [`sampling`]: a submitted trajectory's time sampling (NAVSIM's `TrajectorySampling`,
+//!   default 8 poses at 0.5 s), checked against its length.
 //! - [`interpolate`] → [`lqr`] + [`bicycle`] → [`simulate`]: trajectory to 41 reference poses,
 //!   LQR tracking and kinematic bicycle, 40 steps at 0.1 s.
 //! - [`prepare`]: per-scene structures built once ([`prepare::PreparedScene`]).
@@ -67,6 +69,7 @@ pub mod interpolate;
 pub mod lqr;
 pub mod metrics;
 pub mod prepare;
+pub mod sampling;
 pub mod savgol;
 pub mod scene;
 pub mod score;

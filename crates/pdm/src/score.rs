@@ -22,6 +22,7 @@ use crate::geometry::Se2;
 use crate::interpolate::{agent_reference, pdm_closed_reference, N_STATES};
 use crate::metrics::{evaluate, EvalOptions, RawMetrics, Version};
 use crate::prepare::PreparedScene;
+use crate::sampling::{Sampling, SamplingError};
 use crate::savgol::SavgolError;
 use crate::scene::{SceneType, FRAMES_V1};
 use crate::simulate::{simulate, State};
@@ -32,22 +33,30 @@ use std::sync::OnceLock;
 pub const PROGRESS_DISTANCE_THRESHOLD: f64 = 5.0;
 
 /// How to score.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScoreOptions {
     /// PDMS (v1.1) or EPDMS (v2).
     pub version: Version,
     /// v2: aggregate EPDMS from the unfiltered sub-scores, as NAVSIM did before issue #151 was
     /// fixed (the published pre-fix tables). The reported sub-scores are filtered either way.
     pub pre_151: bool,
+    /// The submitted trajectories' time sampling (NAVSIM's default: 8 poses at 0.5 s).
+    pub sampling: Sampling,
 }
 
 impl ScoreOptions {
-    /// Default options for `version` (post-#151 aggregation).
+    /// Default options for `version` (post-#151 aggregation, NAVSIM's sampling).
     pub fn new(version: Version) -> Self {
         Self {
             version,
             pre_151: false,
+            sampling: Sampling::NAVSIM,
         }
+    }
+
+    /// The same options for trajectories sampled as `sampling`.
+    pub fn with_sampling(self, sampling: Sampling) -> Self {
+        Self { sampling, ..self }
     }
 }
 
@@ -64,11 +73,13 @@ pub enum ScoreError {
         /// Frames needed.
         need: usize,
     },
-    /// A trajectory without poses.
-    #[error("scene `{token}`: the trajectory has no poses")]
-    EmptyTrajectory {
+    /// A trajectory that does not fit its sampling (or has no poses).
+    #[error("scene `{token}`: {source}")]
+    Sampling {
         /// Scene token.
         token: String,
+        /// What does not fit.
+        source: SamplingError,
     },
     /// The comfort filters rejected the series.
     #[error("scene `{token}`: {source}")]
@@ -287,7 +298,9 @@ impl Scorer {
             let pdm_multiplier = multiplier(&pdm_raw, version);
             let human = match (&sc.human, version, sc.scene_type) {
                 (Some(h), Version::V2, SceneType::Original) => {
-                    let states = simulate(&sc.ego, &agent_reference(sc, h));
+                    // NAVSIM's human trajectory: 8 poses at 0.5 s.
+                    let reference = agent_reference(sc, h, Sampling::NAVSIM.interval_s());
+                    let states = simulate(&sc.ego, &reference);
                     // Scored alone and without history: its EP is always 1 and its HC 1.
                     let r = self.raw(&states, version, false)?;
                     Some(SubScores {
@@ -313,17 +326,20 @@ impl Scorer {
         .map_err(Clone::clone)
     }
 
-    /// Scores one submitted trajectory (ego-frame rear-axle poses at 0.5 s steps).
+    /// Scores one submitted trajectory: ego-frame rear-axle poses sampled as
+    /// `opts.sampling` says (NAVSIM's default: 8 poses at 0.5 s), resampled to the scorer's
+    /// 0.1 s grid as NAVSIM does. A trajectory that does not fit its sampling is refused.
     pub fn score(&self, poses: &[Se2], opts: ScoreOptions) -> Result<ScoreResult, ScoreError> {
         let sc = &self.scene.scene;
-        if poses.is_empty() {
-            return Err(ScoreError::EmptyTrajectory {
+        opts.sampling
+            .check(poses.len())
+            .map_err(|source| ScoreError::Sampling {
                 token: sc.token.clone(),
-            });
-        }
+                source,
+            })?;
         let version = opts.version;
         let base = self.baseline(version)?;
-        let reference = agent_reference(sc, poses);
+        let reference = agent_reference(sc, poses, opts.sampling.interval_s());
         let states = simulate(&sc.ego, &reference);
         let raw = self.raw(&states, version, true)?;
         let mult = multiplier(&raw, version);

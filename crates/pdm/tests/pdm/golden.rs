@@ -55,7 +55,7 @@ fn check_states(cases: &[Value]) -> usize {
             continue;
         };
         let scene = scene_of(&c["scene"]);
-        let reference = agent_reference(&scene, &poses_of(&c["trajectory"]));
+        let reference = agent_reference(&scene, &poses_of(&c["trajectory"]), 0.5);
         let want_ref: Vec<[f64; 3]> = serde_json::from_value(c["ref_v2"].clone()).expect("ref");
         for (k, (got, want)) in reference.iter().zip(&want_ref).enumerate() {
             let g = [got.x, got.y, got.heading];
@@ -103,7 +103,14 @@ fn simulated_states_match_golden() {
 
 use focusdrive_pdm::metrics::Version;
 use focusdrive_pdm::prepare::PreparedScene;
+use focusdrive_pdm::sampling::Sampling;
 use focusdrive_pdm::score::{ScoreOptions, Scorer, SubScores};
+
+/// The harness scores a trajectory of any length as `TrajectorySampling(num_poses=len(poses),
+/// interval_length=0.5)`: the golden cases' sampling.
+fn golden_opts(version: Version) -> ScoreOptions {
+    ScoreOptions::new(version).with_sampling(Sampling::new(0.5, None).expect("sampling"))
+}
 
 /// `|got − want| ≤ tol`, false for NaN.
 fn near(got: f64, want: f64, tol: f64) -> bool {
@@ -129,7 +136,7 @@ fn check_single(cases: &[Value]) -> Vec<String> {
         let scorer = Scorer::new(PreparedScene::new(scene).expect("valid"));
         let exp = &c["expected"];
         // v1
-        match scorer.score(&poses, ScoreOptions::new(Version::V1)) {
+        match scorer.score(&poses, golden_opts(Version::V1)) {
             Ok(r) => {
                 for m in ["nc", "dac", "ddc", "ttc", "comfort", "ep"] {
                     let want = num(&exp["v1"][m]);
@@ -159,8 +166,8 @@ fn check_single(cases: &[Value]) -> Vec<String> {
             match scorer.score(
                 &poses,
                 ScoreOptions {
-                    version: Version::V2,
                     pre_151: pre,
+                    ..golden_opts(Version::V2)
                 },
             ) {
                 Ok(r) => {
@@ -309,11 +316,7 @@ fn check_pairs(cases: &[Value]) -> Vec<String> {
         ];
         let tp = poses_of(&c["prev"]["trajectory"]);
         let tc = poses_of(&c["cur"]["trajectory"]);
-        let rows = score_all(
-            &scorers,
-            &[Some(&tp), Some(&tc)],
-            ScoreOptions::new(Version::V2),
-        );
+        let rows = score_all(&scorers, &[Some(&tp), Some(&tc)], golden_opts(Version::V2));
         let exp = &c["expected"];
         for (row, key) in rows.iter().zip(["v2_prev", "v2_cur"]) {
             let Row::Scored(r) = row else {
@@ -384,7 +387,7 @@ fn check_unfiltered(cases: &[Value]) -> (usize, Vec<String>) {
         let id = c["id"].as_str().unwrap_or("?");
         let scorer = Scorer::new(PreparedScene::new(scene_of(&c["scene"])).expect("valid"));
         let mut r = scorer
-            .score(&poses_of(&c["trajectory"]), ScoreOptions::new(Version::V2))
+            .score(&poses_of(&c["trajectory"]), golden_opts(Version::V2))
             .expect("scored");
         changed += usize::from(!r.filter_changed.is_empty());
         r.disable_human_filter();
