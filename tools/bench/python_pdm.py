@@ -36,12 +36,12 @@ def main():
         g[:, :, 0] *= factors[:, None]
         groups.append(g)
     for s, g in zip(scenes, groups):  # warm the per-scene baselines, as the Rust bench does
-        scorer.score_group(s, g)
+        scorer.score_group(s, g, horizon=None)
     per_round = []
     for _ in range(args.rounds):
         start = time.perf_counter()
         for s, g in zip(scenes, groups):
-            scorer.score_group(s, g)
+            scorer.score_group(s, g, horizon=None)
         per_round.append((time.perf_counter() - start) / len(scenes))
     med = statistics.median(per_round)
     print(f"python score_group, G=16: {med * 1e6:.1f} µs per scene (median of {args.rounds} rounds over "

@@ -10,12 +10,20 @@ use focusdrive_format::{parse_planning as parse, FocusTarget};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+fn text_arg(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    crate::args::text(obj, "parse_planning(text: str)")
+}
+
 /// Parses a planning completion. Returns `{"focus": {"description", "reference" | "text2d"} |
 /// None, "plan": str | None, "waypoints": (8, 3) float64 array, "read": int}` where `read`
 /// counts the waypoints read before padding; raises `ValueError` when there is no `<answer>`
 /// or no complete `[x, y, heading]` in it.
 #[pyfunction]
-fn parse_planning<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyDict>> {
+fn parse_planning<'py>(
+    py: Python<'py>,
+    #[pyo3(from_py_with = text_arg)] text: String,
+) -> PyResult<Bound<'py, PyDict>> {
+    let text = text.as_str();
     let parsed = parse(text).map_err(value_error)?;
     let d = PyDict::new(py);
     let focus = match &parsed.focus {

@@ -11,6 +11,7 @@
 //! Tests: `crates/python/tests` (pytest on the built wheel; `crates/python/run-tests.sh`).
 #![deny(missing_docs)]
 
+mod args;
 mod arrays;
 mod errors;
 mod format;

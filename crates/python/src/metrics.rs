@@ -8,8 +8,9 @@
 //! float32 maps (the reference's tensors are float32; other dtypes are converted).
 //! Reference: LLada `utils/sal_metrics.py`, `../shared/spec/gaze-metrics-and-data.md` §1.
 
+use crate::args;
 use crate::arrays;
-use crate::errors::{os_error, value_error};
+use crate::errors::{os_error, type_error, value_error};
 use focusdrive_metrics::dataset::{DatasetError, Groups};
 use focusdrive_metrics::folders::{evaluate_folders, FolderError, FolderOptions};
 use focusdrive_metrics::{
@@ -24,6 +25,49 @@ use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
 use std::path::PathBuf;
 
+fn seed_arg(obj: &Bound<'_, PyAny>) -> PyResult<u32> {
+    // NumPy's legacy seed range.
+    Ok(args::int_in(obj, "seed: int", 0, u64::from(u32::MAX))? as u32)
+}
+
+fn splits_arg(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    Ok(args::int_in(obj, "splits: int", 1, 1_000_000)? as usize)
+}
+
+fn variant_arg(obj: &Bound<'_, PyAny>) -> PyResult<Variant> {
+    parse_variant(&args::text(obj, "variant: str")?)
+}
+
+fn allow_missing_arg(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    args::flag(obj, "evaluate_dirs(allow_missing: bool)")
+}
+
+/// `size`: `(width, height)` of positive ints, or None for the maps' own size.
+fn size_arg(obj: &Bound<'_, PyAny>) -> PyResult<Option<(usize, usize)>> {
+    if obj.is_none() {
+        return Ok(None);
+    }
+    let sig = "size: tuple[int, int] | None";
+    let items: Vec<Bound<'_, PyAny>> = match obj.extract() {
+        Ok(items) if !obj.is_instance_of::<pyo3::types::PyString>() => items,
+        _ => {
+            return Err(type_error(format!(
+                "{sig}: expected (width, height) or None, got {}",
+                obj.get_type().name()?
+            )))
+        }
+    };
+    if items.len() != 2 {
+        return Err(value_error(format!(
+            "{sig}: expected (width, height), got {} values",
+            items.len()
+        )));
+    }
+    let w = args::int_in(&items[0], "size: width", 1, 1 << 20)? as usize;
+    let h = args::int_in(&items[1], "size: height", 1, 1 << 20)? as usize;
+    Ok(Some((w, h)))
+}
+
 fn parse_variant(variant: &str) -> PyResult<Variant> {
     match variant {
         "benchmark" => Ok(Variant::Benchmark),
@@ -34,14 +78,11 @@ fn parse_variant(variant: &str) -> PyResult<Variant> {
     }
 }
 
-fn options(variant: &str, splits: usize) -> PyResult<MetricOptions> {
-    if splits == 0 {
-        return Err(value_error("splits: AUC-Borji needs at least one split"));
-    }
-    Ok(MetricOptions {
-        variant: parse_variant(variant)?,
+fn options(variant: Variant, splits: usize) -> MetricOptions {
+    MetricOptions {
+        variant,
         borji_splits: splits,
-    })
+    }
 }
 
 /// A (prediction, ground truth) pair as maps of the same size.
@@ -91,14 +132,16 @@ fn cc(py: Python<'_>, pred: &Bound<'_, PyAny>, gt: &Bound<'_, PyAny>) -> PyResul
 /// Similarity (histogram intersection). `benchmark`: the prediction min-max normalised, the
 /// ground truth only divided by its sum (the W3DA code's quirk); `mit`: both min-max normalised.
 #[pyfunction]
-#[pyo3(signature = (pred, gt, *, variant = "benchmark"))]
+#[pyo3(
+    signature = (pred, gt, *, variant = Variant::Benchmark),
+    text_signature = "(pred, gt, *, variant='benchmark')"
+)]
 fn sim(
     py: Python<'_>,
     pred: &Bound<'_, PyAny>,
     gt: &Bound<'_, PyAny>,
-    variant: &str,
+    #[pyo3(from_py_with = variant_arg)] variant: Variant,
 ) -> PyResult<f64> {
-    let variant = parse_variant(variant)?;
     let (p, g) = pair(pred, gt)?;
     // As `evaluate_pair`: the benchmark SIM takes mm(P) and the raw GT.
     Ok(py.detach(|| match variant {
@@ -124,16 +167,19 @@ fn auc_j(py: Python<'_>, pred: &Bound<'_, PyAny>, gt: &Bound<'_, PyAny>) -> PyRe
 /// AUC-Borji over `splits` random splits drawn from NumPy's legacy MT19937 seeded with `seed`:
 /// the value the reference's `AUC_B` gives right after `np.random.seed(seed)`.
 #[pyfunction]
-#[pyo3(signature = (pred, gt, *, seed = 0, splits = 100, variant = "benchmark"))]
+#[pyo3(
+    signature = (pred, gt, *, seed = 0, splits = 100, variant = Variant::Benchmark),
+    text_signature = "(pred, gt, *, seed=0, splits=100, variant='benchmark')"
+)]
 fn auc_b(
     py: Python<'_>,
     pred: &Bound<'_, PyAny>,
     gt: &Bound<'_, PyAny>,
-    seed: u32,
-    splits: usize,
-    variant: &str,
+    #[pyo3(from_py_with = seed_arg)] seed: u32,
+    #[pyo3(from_py_with = splits_arg)] splits: usize,
+    #[pyo3(from_py_with = variant_arg)] variant: Variant,
 ) -> PyResult<f64> {
-    let opts = options(variant, splits)?;
+    let opts = options(variant, splits);
     let flavour = match opts.variant {
         Variant::Benchmark => BorjiFlavour::Benchmark,
         Variant::Mit => BorjiFlavour::Mit,
@@ -152,16 +198,19 @@ fn auc_b(
 /// The six metrics of one pair: `{"kld", "cc", "sim", "nss", "auc_j", "auc_b"}`; NaN marks a
 /// value the reference skips when averaging. AUC-Borji draws from `seed` as `auc_b` does.
 #[pyfunction]
-#[pyo3(signature = (pred, gt, *, seed = 0, splits = 100, variant = "benchmark"))]
+#[pyo3(
+    signature = (pred, gt, *, seed = 0, splits = 100, variant = Variant::Benchmark),
+    text_signature = "(pred, gt, *, seed=0, splits=100, variant='benchmark')"
+)]
 fn evaluate<'py>(
     py: Python<'py>,
     pred: &Bound<'py, PyAny>,
     gt: &Bound<'py, PyAny>,
-    seed: u32,
-    splits: usize,
-    variant: &str,
+    #[pyo3(from_py_with = seed_arg)] seed: u32,
+    #[pyo3(from_py_with = splits_arg)] splits: usize,
+    #[pyo3(from_py_with = variant_arg)] variant: Variant,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = options(variant, splits)?;
+    let opts = options(variant, splits);
     let (p, g) = pair(pred, gt)?;
     let s = py
         .detach(|| evaluate_pair(&p, &g, &opts, &mut NumpyLegacyRng::new(seed)))
@@ -172,16 +221,19 @@ fn evaluate<'py>(
 /// Many pairs in parallel: pair `i` draws AUC-Borji from `seed + i`, as `focusdrive eval gaze`
 /// does (so any pair reproduces alone). Returns a dict of float64 arrays, one per metric.
 #[pyfunction]
-#[pyo3(signature = (preds, gts, *, seed = 0, splits = 100, variant = "benchmark"))]
+#[pyo3(
+    signature = (preds, gts, *, seed = 0, splits = 100, variant = Variant::Benchmark),
+    text_signature = "(preds, gts, *, seed=0, splits=100, variant='benchmark')"
+)]
 fn evaluate_many<'py>(
     py: Python<'py>,
     preds: Vec<Bound<'py, PyAny>>,
     gts: Vec<Bound<'py, PyAny>>,
-    seed: u32,
-    splits: usize,
-    variant: &str,
+    #[pyo3(from_py_with = seed_arg)] seed: u32,
+    #[pyo3(from_py_with = splits_arg)] splits: usize,
+    #[pyo3(from_py_with = variant_arg)] variant: Variant,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = options(variant, splits)?;
+    let opts = options(variant, splits);
     if preds.len() != gts.len() {
         return Err(value_error(format!(
             "evaluate_many: {} predictions for {} ground-truth maps",
@@ -249,15 +301,6 @@ fn dataset_means<'py>(
     mean_report(py, &means.report())
 }
 
-fn parse_size(size: Option<(usize, usize)>) -> PyResult<Option<(usize, usize)>> {
-    match size {
-        Some((w, h)) if w == 0 || h == 0 => Err(value_error(format!(
-            "size: expected (width, height) > 0 or None for the maps' own size, got ({w}, {h})"
-        ))),
-        other => Ok(other),
-    }
-}
-
 /// The error and its causes, `: `-joined (as the CLI prints an error chain).
 fn chain(e: &dyn std::error::Error) -> String {
     let mut text = e.to_string();
@@ -281,13 +324,15 @@ fn map_read_error(e: MapReadError) -> PyErr {
 /// with BT.601, Pillow-bilinear resize to `size` = (width, height) unless None). Returns a
 /// float32 array of shape (height, width).
 #[pyfunction]
-#[pyo3(signature = (path, *, size = Some((256, 256))))]
+#[pyo3(
+    signature = (path, *, size = Some((256, 256))),
+    text_signature = "(path, *, size=(256, 256))"
+)]
 fn read_map<'py>(
     py: Python<'py>,
     path: PathBuf,
-    size: Option<(usize, usize)>,
+    #[pyo3(from_py_with = size_arg)] size: Option<(usize, usize)>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let size = parse_size(size)?;
     let (map, _) = py
         .detach(|| read_map_file(&path, size))
         .map_err(map_read_error)?;
@@ -309,22 +354,25 @@ fn folder_error(e: FolderError) -> PyErr {
 /// group `All`). Returns `{"groups": {name: means}, "pairs": [{"key", "group", <metrics>}],
 /// "variant", "seed", "size", "paired", "missing": {"pred_only", "gt_only", "unreadable"}}`.
 #[pyfunction]
-#[pyo3(signature = (pred, gt, *, groups = None, seed = 0, size = Some((256, 256)), variant = "benchmark", allow_missing = false))]
+#[pyo3(
+    signature = (pred, gt, *, groups = None, seed = 0, size = Some((256, 256)), variant = Variant::Benchmark, allow_missing = false),
+    text_signature = "(pred, gt, *, groups=None, seed=0, size=(256, 256), variant='benchmark', allow_missing=False)"
+)]
 #[allow(clippy::too_many_arguments)]
 fn evaluate_dirs<'py>(
     py: Python<'py>,
     pred: PathBuf,
     gt: PathBuf,
     groups: Option<&Bound<'py, PyAny>>,
-    seed: u32,
-    size: Option<(usize, usize)>,
-    variant: &str,
-    allow_missing: bool,
+    #[pyo3(from_py_with = seed_arg)] seed: u32,
+    #[pyo3(from_py_with = size_arg)] size: Option<(usize, usize)>,
+    #[pyo3(from_py_with = variant_arg)] variant: Variant,
+    #[pyo3(from_py_with = allow_missing_arg)] allow_missing: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let options = FolderOptions {
-        metrics: options(variant, MetricOptions::default().borji_splits)?,
+        metrics: options(variant, MetricOptions::default().borji_splits),
         seed,
-        size: parse_size(size)?,
+        size,
         allow_missing,
     };
     let groups = match groups {
@@ -365,7 +413,13 @@ fn evaluate_dirs<'py>(
         pairs.append(row)?;
     }
     d.set_item("pairs", pairs)?;
-    d.set_item("variant", variant)?;
+    d.set_item(
+        "variant",
+        match variant {
+            Variant::Benchmark => "benchmark",
+            Variant::Mit => "mit",
+        },
+    )?;
     d.set_item("seed", seed)?;
     d.set_item("size", size)?;
     d.set_item("paired", report.paired)?;

@@ -4,20 +4,27 @@
 //! baselines cached per version), [`PyScorer`] (version, human filter, pre-#151 aggregation)
 //! that scores one trajectory, a GRPO group of proposals or a batch of scenes in parallel with
 //! the GIL released, and [`PyBatch`], the scored rows with NAVSIM's dataset table.
+//! Trajectories carry their sampling (`interval`, `horizon`: NAVSIM's `TrajectorySampling`,
+//! default 8 poses at 0.5 s) and are resampled to the scorer's 0.1 s grid as NAVSIM does; one
+//! that does not fit its sampling is refused before any scoring. A missing number (EC without
+//! a previous frame, a failed row's columns) is NaN in every return.
 //! What it is not: a second scorer — every number comes from `focusdrive_pdm`; result names
 //! and the table are `focusdrive_pdm::dataset`'s, as `focusdrive pdm score` prints them.
 //! Reference: `../shared/spec/navsim-pdm.md`, `../shared/spec/pdm-scene-format.md`.
 
+use crate::args;
 use crate::arrays;
 use crate::errors::{os_error, type_error, value_error};
 use focusdrive_format::parse_planning;
-use focusdrive_pdm::dataset::{
-    column_value, columns, result_line, score_rows, summarize, Row, Summary,
-};
+use focusdrive_format::waypoint::NUM_WAYPOINTS;
+use focusdrive_pdm::dataset::{column_value, columns, score_rows, summarize, Row, Summary};
 use focusdrive_pdm::geometry::Se2;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_pdm::prepare::PreparedScene;
-use focusdrive_pdm::scene::{read_scenes_numbered, read_trajectories, Scene, SceneError};
+use focusdrive_pdm::sampling::{Sampling, NAVSIM_HORIZON_S, NAVSIM_INTERVAL_S};
+use focusdrive_pdm::scene::{
+    read_scenes_numbered, read_trajectories, FieldError, Scene, SceneError,
+};
 use focusdrive_pdm::score::{ScoreOptions, ScoreResult, Scorer};
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -44,20 +51,67 @@ impl PyScene {
     }
 }
 
-/// A scene's JSON text: a `str` as it is, anything else through `json.dumps` (NaN kept as the
-/// `NaN` literal, so that the scene reader names the field).
-fn scene_json(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+/// A scene's JSON text and whether the user gave a dict: a `str` as it is, anything else
+/// through `json.dumps` (NaN kept as the `NaN` literal, so that the scene reader names the
+/// field).
+fn scene_json(obj: &Bound<'_, PyAny>) -> PyResult<(String, bool)> {
     if obj.is_instance_of::<PyString>() {
-        return obj.extract::<String>();
+        return Ok((obj.extract::<String>()?, false));
+    }
+    if !obj.is_instance_of::<PyDict>() {
+        return Err(type_error(format!(
+            "Scene(scene: dict | str): expected a scene dict or one JSON line, got {}",
+            obj.get_type().name()?
+        )));
     }
     let json = obj.py().import("json")?;
     json.call_method1("dumps", (obj,))
         .and_then(|s| s.extract::<String>())
-        .map_err(|e| type_error(format!("scene: expected a scene dict or JSON line ({e})")))
+        .map(|s| (s, true))
+        .map_err(|e| type_error(format!("Scene(scene: dict): not JSON-serialisable ({e})")))
 }
 
-fn prepare(line: &str) -> PyResult<PyScene> {
-    let scene = Scene::from_json_line(line).map_err(value_error)?;
+/// A reader path (`frames[3].objects[0].type`) as the user wrote it in a dict:
+/// `scene["frames"][3]["objects"][0]["type"]`.
+fn key_path(field: &str) -> String {
+    let mut out = String::from("scene");
+    for part in field.split('.').filter(|p| !p.is_empty()) {
+        let (name, indices) = part.split_at(part.find('[').unwrap_or(part.len()));
+        if !name.is_empty() {
+            out.push_str(&format!("[{name:?}]"));
+        }
+        out.push_str(indices);
+    }
+    out
+}
+
+/// A scene dict's problem in the dict's terms: the key path as written, no column of the
+/// internal JSON text, serde's "missing field" as a missing key.
+fn dict_error(e: &FieldError) -> String {
+    let mut problem = e.problem.clone();
+    if let (Some(start), Some(end)) = (problem.find(" (column "), problem.find(')')) {
+        if end > start {
+            problem.replace_range(start..=end, "");
+        }
+    }
+    if problem.starts_with("expected value") {
+        problem = "expected a finite number (NaN and infinities are not allowed)".into();
+    }
+    if let Some(rest) = problem.strip_prefix("missing field `") {
+        let key = rest.split('`').next().unwrap_or(rest);
+        return format!("{}: missing key {key:?}", key_path(&e.field));
+    }
+    format!("{}: {problem}", key_path(&e.field))
+}
+
+fn prepare(line: &str, from_dict: bool) -> PyResult<PyScene> {
+    let scene = Scene::from_json_line(line).map_err(|e| {
+        if from_dict {
+            value_error(dict_error(&e))
+        } else {
+            value_error(e)
+        }
+    })?;
     let prepared = PreparedScene::new(scene).map_err(value_error)?;
     Ok(PyScene {
         scorer: Arc::new(Scorer::new(prepared)),
@@ -66,11 +120,13 @@ fn prepare(line: &str) -> PyResult<PyScene> {
 
 #[pymethods]
 impl PyScene {
-    /// Validates and prepares a scene from a dict or a JSON line.
+    /// Validates and prepares a scene from a dict or a JSON line; a problem names the key path
+    /// as written (`scene["frames"][3]["objects"][0]["type"]`) or, for a line, its field and
+    /// column.
     #[new]
     fn new(py: Python<'_>, scene: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let line = scene_json(scene)?;
-        py.detach(|| prepare(&line))
+        let (line, from_dict) = scene_json(scene)?;
+        py.detach(|| prepare(&line, from_dict))
     }
 
     /// The scene token.
@@ -122,14 +178,66 @@ impl PyScene {
     }
 }
 
-fn parse_version(version: &str) -> PyResult<Version> {
-    match version {
+fn version_arg(obj: &Bound<'_, PyAny>) -> PyResult<Version> {
+    match args::text(obj, "Scorer(version: str)")?.as_str() {
         "v1" => Ok(Version::V1),
         "v2" => Ok(Version::V2),
         other => Err(value_error(format!(
-            "version: expected `v1` (PDMS, NAVSIM v1.1) or `v2` (EPDMS, NAVSIM v2), got `{other}`"
+            "Scorer(version: str): expected `v1` (PDMS, NAVSIM v1.1) or `v2` (EPDMS, NAVSIM v2), got `{other}`"
         ))),
     }
+}
+
+fn human_filter_arg(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    args::flag(obj, "Scorer(human_filter: bool)")
+}
+
+fn pre_151_arg(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    args::flag(obj, "Scorer(pre_151: bool)")
+}
+
+fn details_arg(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    args::flag(obj, "Scorer.score(details: bool)")
+}
+
+fn interval_arg(obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    args::real(obj, "interval: float")
+}
+
+fn horizon_arg(obj: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {
+    if obj.is_none() {
+        return Ok(None);
+    }
+    args::real(obj, "horizon: float | None").map(Some)
+}
+
+fn failure_arg(obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    args::real(obj, "Scorer.rewards(failure: float)")
+}
+
+fn column_arg(obj: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
+    if obj.is_none() {
+        return Ok(None);
+    }
+    args::text(obj, "column: str | None").map(Some)
+}
+
+/// The trajectories' sampling from `interval` and `horizon`, as a `ValueError` naming both when
+/// it cannot be.
+fn sampling(interval: f64, horizon: Option<f64>) -> PyResult<Sampling> {
+    Sampling::new(interval, horizon).map_err(|e| {
+        value_error(format!(
+            "interval={interval:?}, horizon={}: {e}",
+            horizon.map_or("None".to_string(), |h| format!("{h:?}"))
+        ))
+    })
+}
+
+/// `check` of one trajectory of `n` poses, naming `what` (the scene token, the group).
+fn check_sampling(sampling: &Sampling, n: usize, what: &str) -> PyResult<()> {
+    sampling
+        .check(n)
+        .map_err(|e| value_error(format!("{what}: {e}")))
 }
 
 fn version_name(version: Version) -> &'static str {
@@ -155,6 +263,13 @@ struct Settings {
 }
 
 impl Settings {
+    fn with_sampling(self, sampling: Sampling) -> Self {
+        Self {
+            options: self.options.with_sampling(sampling),
+            ..self
+        }
+    }
+
     fn score(&self, scorer: &Scorer, poses: &[Se2]) -> Result<ScoreResult, String> {
         let mut r = scorer
             .score(poses, self.options)
@@ -183,8 +298,9 @@ impl PyScorer {
     }
 }
 
-fn float_or_none(v: Option<f64>) -> Option<f64> {
-    v.filter(|x| !x.is_nan())
+/// A missing value (EC without a previous frame) as NaN, the one missing-value convention.
+fn or_nan(v: Option<f64>) -> f64 {
+    v.unwrap_or(f64::NAN)
 }
 
 /// The sub-scores of a [`focusdrive_pdm::score::SubScores`] under the version's names.
@@ -211,7 +327,7 @@ fn result_dict<'py>(
     let d = PyDict::new(py);
     d.set_item("token", &r.token)?;
     for col in settings.columns() {
-        d.set_item(*col, float_or_none(column_value(r, col)))?;
+        d.set_item(*col, or_nan(column_value(r, col)))?;
     }
     if details {
         let version = settings.options.version;
@@ -236,12 +352,16 @@ fn result_dict<'py>(
 fn batch_trajectories(
     trajectories: &Bound<'_, PyAny>,
     scenes: &[Arc<Scorer>],
+    sampling: &Sampling,
 ) -> PyResult<Vec<Option<Vec<Se2>>>> {
     let one = |obj: Option<Bound<'_, PyAny>>, token: &str| -> PyResult<Option<Vec<Se2>>> {
         match obj {
-            Some(o) if !o.is_none() => arrays::trajectory(&o)
-                .map(Some)
-                .map_err(|e| value_error(format!("token `{token}`: {}", e.value(o.py())))),
+            Some(o) if !o.is_none() => {
+                let poses = arrays::trajectory(&o)
+                    .map_err(|e| value_error(format!("token `{token}`: {}", e.value(o.py()))))?;
+                check_sampling(sampling, poses.len(), &format!("token `{token}`"))?;
+                Ok(Some(poses))
+            }
             _ => Ok(None),
         }
     };
@@ -256,7 +376,7 @@ fn batch_trajectories(
     }
     let items: Vec<Bound<'_, PyAny>> = trajectories.extract().map_err(|_| {
         type_error(
-            "trajectories: expected a sequence aligned with the scenes or a dict token → poses",
+            "Scorer.score_batch(trajectories: Sequence | Mapping): expected a sequence aligned with the scenes or a dict token → poses",
         )
     })?;
     if items.len() != scenes.len() {
@@ -273,8 +393,66 @@ fn batch_trajectories(
         .collect()
 }
 
-fn arcs(scenes: &[PyRef<'_, PyScene>]) -> Vec<Arc<Scorer>> {
-    scenes.iter().map(|s| Arc::clone(&s.scorer)).collect()
+/// A `Scene` argument (its scorer).
+fn scene_arg(obj: &Bound<'_, PyAny>) -> PyResult<Arc<Scorer>> {
+    obj.cast::<PyScene>()
+        .map(|s| Arc::clone(&s.get().scorer))
+        .map_err(|_| {
+            type_error(format!(
+                "scene: Scene: expected a focusdrive.pdm.Scene (build one with pdm.Scene(scene_dict)), got {}",
+                obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+            ))
+        })
+}
+
+/// A sequence of `Scene`s (their scorers), naming the first item that is none.
+fn scene_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<Arc<Scorer>>> {
+    let items = sequence(obj, "scenes: Sequence[Scene]")?;
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, item)| {
+            item.cast::<PyScene>()
+                .map(|s| Arc::clone(&s.get().scorer))
+                .map_err(|_| {
+                    type_error(format!(
+                        "scenes: Sequence[Scene]: item {i} is {}, expected a focusdrive.pdm.Scene",
+                        item.get_type()
+                            .name()
+                            .map(|n| n.to_string())
+                            .unwrap_or_default()
+                    ))
+                })
+        })
+        .collect()
+}
+
+/// A sequence of `str` completions, naming the first item that is none.
+fn completion_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+    let items = sequence(obj, "completions: Sequence[str]")?;
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, item)| args::text(item, &format!("completions: Sequence[str]: item {i}")))
+        .collect()
+}
+
+/// The items of a list or tuple (a `str` is refused: it is no sequence of items here).
+fn sequence<'py>(obj: &Bound<'py, PyAny>, sig: &str) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    if obj.is_instance_of::<PyString>() {
+        return Err(type_error(format!("{sig}: expected a sequence, got str")));
+    }
+    obj.try_iter()
+        .map_err(|_| {
+            type_error(format!(
+                "{sig}: expected a sequence, got {}",
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
+            ))
+        })?
+        .collect()
 }
 
 #[pymethods]
@@ -285,14 +463,23 @@ impl PyScorer {
     /// NAVSIM's default config does; `pre_151` (v2): aggregate EPDMS from the unfiltered
     /// sub-scores, as NAVSIM did before its issue #151 was fixed.
     #[new]
-    #[pyo3(signature = (version = "v2", *, human_filter = true, pre_151 = false))]
-    fn new(version: &str, human_filter: bool, pre_151: bool) -> PyResult<Self> {
-        let version = parse_version(version)?;
+    #[pyo3(
+        signature = (version = Version::V2, *, human_filter = true, pre_151 = false),
+        text_signature = "(version='v2', *, human_filter=True, pre_151=False)"
+    )]
+    fn new(
+        #[pyo3(from_py_with = version_arg)] version: Version,
+        #[pyo3(from_py_with = human_filter_arg)] human_filter: bool,
+        #[pyo3(from_py_with = pre_151_arg)] pre_151: bool,
+    ) -> PyResult<Self> {
         if pre_151 && version == Version::V1 {
             return Err(value_error("pre_151 applies to EPDMS (version `v2`) only"));
         }
         Ok(Self {
-            options: ScoreOptions { version, pre_151 },
+            options: ScoreOptions {
+                pre_151,
+                ..ScoreOptions::new(version)
+            },
             human_filter,
         })
     }
@@ -321,21 +508,38 @@ impl PyScorer {
         self.settings().columns().to_vec()
     }
 
-    /// Scores one trajectory: `poses` is an `(N, 3)` array of ego-frame `[x, y, heading]` at
-    /// 0.5 s steps. Returns `{"token", <columns>}` (`ec` is None: one frame has no previous
-    /// frame); with `details`, also `unfiltered`, `human`, `filter_changed`, the raw progress
-    /// of the agent and of PDM-Closed (m), the 41 `reference` poses and simulated `states`.
-    #[pyo3(signature = (scene, poses, *, details = false))]
+    /// Scores one trajectory: `poses` is an `(N, 3)` array of ego-frame rear-axle
+    /// `[x, y, heading]` every `interval` seconds (the first one interval after t0) over
+    /// `horizon` seconds — NAVSIM's `TrajectorySampling(time_horizon, interval_length)`,
+    /// default 8 poses at 0.5 s; `horizon=None` takes any number of poses, as NAVSIM's
+    /// `pdm_score` does. The poses are resampled to the scorer's 0.1 s grid as NAVSIM does; a
+    /// trajectory whose length does not fit raises `ValueError` naming both. Returns
+    /// `{"token", <columns>}` (`ec` is NaN: one frame has no previous frame); with `details`,
+    /// also `unfiltered`, `human` (None without a logged human), `filter_changed`, the raw
+    /// progress of the agent and of PDM-Closed (m), the 41 `reference` poses and simulated
+    /// `states`.
+    #[pyo3(
+        signature = (scene, poses, *, interval = NAVSIM_INTERVAL_S, horizon = Some(NAVSIM_HORIZON_S), details = false),
+        text_signature = "($self, scene, poses, *, interval=0.5, horizon=4.0, details=False)"
+    )]
     fn score<'py>(
         &self,
         py: Python<'py>,
-        scene: &PyScene,
+        #[pyo3(from_py_with = scene_arg)] scene: Arc<Scorer>,
         poses: &Bound<'py, PyAny>,
-        details: bool,
+        #[pyo3(from_py_with = interval_arg)] interval: f64,
+        #[pyo3(from_py_with = horizon_arg)] horizon: Option<f64>,
+        #[pyo3(from_py_with = details_arg)] details: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let sampling = sampling(interval, horizon)?;
         let poses = arrays::trajectory(poses)?;
-        let settings = self.settings();
-        let scorer = Arc::clone(&scene.scorer);
+        check_sampling(
+            &sampling,
+            poses.len(),
+            &format!("scene `{}`", scene.scene().scene.token),
+        )?;
+        let settings = self.settings().with_sampling(sampling);
+        let scorer = scene;
         let r = py
             .detach(|| settings.score(&scorer, &poses))
             .map_err(value_error)?;
@@ -343,17 +547,28 @@ impl PyScorer {
     }
 
     /// Scores a group of proposals on one scene in parallel (the GRPO group of one prompt):
-    /// `proposals` is a `(G, N, 3)` array. Returns a dict of float64 arrays of length G, one
-    /// per column (`ec` is NaN).
+    /// `proposals` is a `(G, N, 3)` array, each proposal sampled as `interval` and `horizon`
+    /// say (see `score`). Returns a dict of float64 arrays of length G, one per column (`ec`
+    /// is NaN).
+    #[pyo3(
+        signature = (scene, proposals, *, interval = NAVSIM_INTERVAL_S, horizon = Some(NAVSIM_HORIZON_S)),
+        text_signature = "($self, scene, proposals, *, interval=0.5, horizon=4.0)"
+    )]
     fn score_group<'py>(
         &self,
         py: Python<'py>,
-        scene: &PyScene,
+        #[pyo3(from_py_with = scene_arg)] scene: Arc<Scorer>,
         proposals: &Bound<'py, PyAny>,
+        #[pyo3(from_py_with = interval_arg)] interval: f64,
+        #[pyo3(from_py_with = horizon_arg)] horizon: Option<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let sampling = sampling(interval, horizon)?;
         let proposals = arrays::proposals(proposals)?;
-        let settings = self.settings();
-        let scorer = Arc::clone(&scene.scorer);
+        if let Some(first) = proposals.first() {
+            check_sampling(&sampling, first.len(), "proposals")?;
+        }
+        let settings = self.settings().with_sampling(sampling);
+        let scorer = scene;
         let columns = settings.columns();
         let table: Vec<Vec<f64>> = py
             .detach(|| {
@@ -378,17 +593,25 @@ impl PyScorer {
 
     /// Scores many scenes in parallel, as `focusdrive pdm score` does: one trajectory per
     /// scene (a sequence aligned with `scenes`, None for a missing one, or a dict token →
-    /// poses), failures as failed rows, and (v2) extended comfort from the previous frame of
-    /// the same log within 0.55 s. Returns a `Batch`.
+    /// poses), each sampled as `interval` and `horizon` say (see `score`; a trajectory that
+    /// does not fit raises before any scoring), failures as failed rows, and (v2) extended
+    /// comfort from the previous frame of the same log within 0.55 s. Returns a `Batch`.
+    #[pyo3(
+        signature = (scenes, trajectories, *, interval = NAVSIM_INTERVAL_S, horizon = Some(NAVSIM_HORIZON_S)),
+        text_signature = "($self, scenes, trajectories, *, interval=0.5, horizon=4.0)"
+    )]
     fn score_batch(
         &self,
         py: Python<'_>,
-        scenes: Vec<PyRef<'_, PyScene>>,
+        #[pyo3(from_py_with = scene_list)] scenes: Vec<Arc<Scorer>>,
         trajectories: &Bound<'_, PyAny>,
+        #[pyo3(from_py_with = interval_arg)] interval: f64,
+        #[pyo3(from_py_with = horizon_arg)] horizon: Option<f64>,
     ) -> PyResult<PyBatch> {
-        let scorers = arcs(&scenes);
-        let trajectories = batch_trajectories(trajectories, &scorers)?;
-        let settings = self.settings();
+        let sampling = sampling(interval, horizon)?;
+        let scorers = scenes;
+        let trajectories = batch_trajectories(trajectories, &scorers, &sampling)?;
+        let settings = self.settings().with_sampling(sampling);
         let rows = py.detach(|| {
             let refs: Vec<Option<&[Se2]>> = trajectories.iter().map(|t| t.as_deref()).collect();
             let mut rows = score_rows(&scorers, &refs, settings.options, &|| {});
@@ -405,19 +628,32 @@ impl PyScorer {
         })
     }
 
-    /// GRPO rewards: completion `i` is parsed with the FocusDrive answer parser (an incomplete
-    /// answer padded by repeating its last waypoint) and scored on `scenes[i]`; the reward is
-    /// `column` (default: the aggregate, PDMS or EPDMS). A completion that cannot be parsed or
-    /// scored gets `failure` (0.0). Returns a float64 array; scoring runs in parallel.
-    #[pyo3(signature = (scenes, completions, *, column = None, failure = 0.0))]
+    /// GRPO rewards: completion `i` is parsed with the FocusDrive answer parser (its 8
+    /// waypoints, an incomplete answer padded by repeating its last waypoint) and scored on
+    /// `scenes[i]`, the waypoints sampled as `interval` and `horizon` say (see `score`; the
+    /// protocol's are NAVSIM's 8 at 0.5 s); the reward is `column` (default: the aggregate,
+    /// PDMS or EPDMS). A completion that cannot be parsed or scored gets `failure` (0.0).
+    /// Settings that cannot be (a column the version lacks, a sampling of other than 8
+    /// waypoints) raise `ValueError` before any parsing, even for empty lists. Returns a
+    /// float64 array; scoring runs in parallel.
+    #[pyo3(
+        signature = (scenes, completions, *, column = None, failure = 0.0, interval = NAVSIM_INTERVAL_S, horizon = Some(NAVSIM_HORIZON_S)),
+        text_signature = "($self, scenes, completions, *, column=None, failure=0.0, interval=0.5, horizon=4.0)"
+    )]
+    #[allow(clippy::too_many_arguments)]
     fn rewards<'py>(
         &self,
         py: Python<'py>,
-        scenes: Vec<PyRef<'py, PyScene>>,
-        completions: Vec<String>,
-        column: Option<&str>,
-        failure: f64,
+        #[pyo3(from_py_with = scene_list)] scenes: Vec<Arc<Scorer>>,
+        #[pyo3(from_py_with = completion_list)] completions: Vec<String>,
+        #[pyo3(from_py_with = column_arg)] column: Option<String>,
+        #[pyo3(from_py_with = failure_arg)] failure: f64,
+        #[pyo3(from_py_with = interval_arg)] interval: f64,
+        #[pyo3(from_py_with = horizon_arg)] horizon: Option<f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let sampling = sampling(interval, horizon)?;
+        check_sampling(&sampling, NUM_WAYPOINTS, "the answer parser's 8 waypoints")?;
+        let column = column.as_deref();
         if scenes.len() != completions.len() {
             return Err(value_error(format!(
                 "rewards: {} scenes for {} completions; give one scene per completion",
@@ -425,8 +661,13 @@ impl PyScorer {
                 completions.len()
             )));
         }
-        let settings = self.settings();
+        let settings = self.settings().with_sampling(sampling);
         let columns = settings.columns();
+        if column == Some("ec") {
+            return Err(value_error(
+                "column: `ec` (extended comfort) compares a frame's trajectory with the previous frame's, which a single completion has not; use the aggregate or another column",
+            ));
+        }
         let column = match column {
             None => columns[columns.len() - 1],
             Some(c) => *columns.iter().find(|k| **k == c).ok_or_else(|| {
@@ -437,7 +678,7 @@ impl PyScorer {
                 ))
             })?,
         };
-        let scorers = arcs(&scenes);
+        let scorers = scenes;
         let rewards = py.detach(|| {
             scorers
                 .par_iter()
@@ -477,6 +718,10 @@ impl PyScorer {
     }
 }
 
+fn batch_column_arg(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    args::text(obj, "Batch.column(name: str)")
+}
+
 /// Scored rows of a batch, in the scenes' order, with NAVSIM's dataset table.
 #[pyclass(name = "Batch", module = "focusdrive.pdm", frozen)]
 pub struct PyBatch {
@@ -490,13 +735,9 @@ impl PyBatch {
     }
 }
 
-fn json_to_py<'py>(py: Python<'py>, value: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
-    py.import("json")?
-        .call_method1("loads", (value.to_string(),))
-}
-
 #[pymethods]
 impl PyBatch {
+    /// The number of rows (one per scene).
     fn __len__(&self) -> usize {
         self.rows.len()
     }
@@ -508,19 +749,36 @@ impl PyBatch {
     }
 
     /// One dict per scene, as the lines of `focusdrive pdm score --out`: `token`, `valid`,
-    /// the columns (None when failed, and for `ec` without a previous frame) and, for a
-    /// failed row, `error`.
+    /// the columns (NaN when failed, and for `ec` without a previous frame, where the lines
+    /// hold `null`) and, for a failed row, `error`.
     fn rows<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        let rows: Vec<Bound<'py, PyAny>> = self
-            .rows
-            .iter()
-            .map(|r| json_to_py(py, &result_line(r, self.version)))
-            .collect::<PyResult<_>>()?;
-        PyList::new(py, rows)
+        let list = PyList::empty(py);
+        for r in &self.rows {
+            let d = PyDict::new(py);
+            d.set_item("token", r.token())?;
+            d.set_item("valid", matches!(r, Row::Scored(_)))?;
+            for col in columns(self.version) {
+                let v = match r {
+                    Row::Scored(s) => column_value(s, col),
+                    Row::Failed { .. } => None,
+                };
+                d.set_item(*col, or_nan(v))?;
+            }
+            if let Row::Failed { reason, .. } = r {
+                d.set_item("error", reason)?;
+            }
+            list.append(d)?;
+        }
+        Ok(list)
     }
 
     /// One column over all rows as a float64 array (NaN where failed or absent).
-    fn column<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn column<'py>(
+        &self,
+        py: Python<'py>,
+        #[pyo3(from_py_with = batch_column_arg)] name: String,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let name = name.as_str();
         let cols = columns(self.version);
         if !cols.contains(&name) {
             return Err(value_error(format!(
@@ -596,6 +854,7 @@ fn scene_read_error(e: SceneError) -> PyErr {
 
 /// Reads and prepares every scene of a JSONL file in parallel; errors name the file and line.
 #[pyfunction]
+#[pyo3(text_signature = "(path)")]
 fn read_scenes(py: Python<'_>, path: PathBuf) -> PyResult<Vec<PyScene>> {
     py.detach(|| {
         let scenes = read_scenes_numbered(&path).map_err(scene_read_error)?;
@@ -615,6 +874,7 @@ fn read_scenes(py: Python<'_>, path: PathBuf) -> PyResult<Vec<PyScene>> {
 
 /// Reads a trajectory JSONL file (`{"token", "poses"}` per line): token → `(N, 3)` array.
 #[pyfunction]
+#[pyo3(name = "read_trajectories", text_signature = "(path)")]
 fn read_trajectories_file<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let lines = py
         .detach(|| read_trajectories(&path))

@@ -196,9 +196,9 @@ def test_bad_options_raise(tmp_path):
     m = np.eye(8)
     with pytest.raises(ValueError, match="variant: expected `benchmark`"):
         metrics.evaluate(m, m, variant="paper")
-    with pytest.raises(ValueError, match="splits: AUC-Borji needs at least one split"):
+    with pytest.raises(ValueError, match=r"splits: int: expected an integer in \[1, 1000000\], got 0"):
         metrics.auc_b(m, m, splits=0)
-    with pytest.raises(OverflowError):
+    with pytest.raises(ValueError, match=r"seed: int: expected an integer in \[0, 4294967295\], got -1"):
         metrics.auc_b(m, m, seed=-1)
     with pytest.raises(OSError, match="cannot open"):
         metrics.read_map(tmp_path / "missing.png")

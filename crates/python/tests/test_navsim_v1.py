@@ -60,7 +60,7 @@ def test_golden_scenes_round_trip_through_real_v11_metric_caches(up, tmp_path):
         # (recorded in the golden file): discrete scores equal, EP and PDMS within 1e-9.
         poses = c["trajectory"]["poses"]
         upstream_values = up.v1_values(up.pdm_score(up.metric_cache(exported), up.trajectory(poses)))
-        ours = scorer.score(pdm.Scene(exported), np.array(poses))
+        ours = scorer.score(pdm.Scene(exported), np.array(poses), horizon=None)  # 1–8 poses at 0.5 s, as the harness
         for m in V1:
             want_m = c["expected"]["v1"][m]
             for who, got_m in (("upstream", upstream_values[m]), ("ours", ours[m])):

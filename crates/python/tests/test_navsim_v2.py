@@ -88,7 +88,7 @@ def test_golden_scenes_round_trip_through_real_metric_caches(up, tmp_path):
             n_scenes += 1
         upstream_values, _ = up.score_units(exported_units)
         ours = scorer.score_batch([pdm.Scene(e) for _, e, _ in exported_units],
-                                  {t: np.array(p) for t, _, p in exported_units}).rows()
+                                  {t: np.array(p) for t, _, p in exported_units}, horizon=None).rows()
         for row in ours:
             for m in V2:
                 want = expected[row["token"]][m]

@@ -36,11 +36,10 @@ def num(v):
 
 
 def assert_value(what, got, want):
-    want = num(want)
-    got = math.nan if got is None else got
+    want = num(want)  # the golden files hold JSON null where the package returns NaN
     tol = 1e-9 if what.split()[-1] in CONTINUOUS else 0.0
     if math.isnan(want):
-        assert math.isnan(got), f"{what}: expected NaN/None, got {got}"
+        assert math.isnan(got), f"{what}: expected NaN, got {got}"
     else:
         assert abs(got - want) <= tol, f"{what}: got {got!r}, expected {want!r}"
 
@@ -53,6 +52,11 @@ SCORERS = {
 }
 
 
+# The golden cases hold 1–8 poses at 0.5 s, which upstream scores as
+# `TrajectorySampling(num_poses=len(poses), interval_length=0.5)`: any length.
+ANY = dict(horizon=None)
+
+
 @pytest.mark.parametrize("which", ["subset", "golden"])
 def test_single_frame_cases(which):
     cases = single_cases(which)
@@ -60,10 +64,10 @@ def test_single_frame_cases(which):
         scene = pdm.Scene(c["scene"])
         poses = np.array(c["trajectory"]["poses"], dtype=np.float64)
         exp = c["expected"]
-        r1 = SCORERS["v1"].score(scene, poses)
+        r1 = SCORERS["v1"].score(scene, poses, **ANY)
         for m in V1:
             assert_value(f"{c['id']} v1 {m}", r1[m], exp["v1"][m])
-        r2 = SCORERS["v2"].score(scene, poses, details=True)
+        r2 = SCORERS["v2"].score(scene, poses, details=True, **ANY)
         for m in V2:
             assert_value(f"{c['id']} v2 {m}", r2[m], exp["v2"][m])
         dbg = exp["debug"]["v2"]
@@ -76,9 +80,9 @@ def test_single_frame_cases(which):
         else:
             assert r2["human"] is None, c["id"]
         unfiltered = dbg["unfiltered"]
-        pre = SCORERS["v2_pre151"].score(scene, poses)
+        pre = SCORERS["v2_pre151"].score(scene, poses, **ANY)
         assert_value(f"{c['id']} pre-151 epdms", pre["epdms"], unfiltered["epdms"])
-        off = SCORERS["v2_unfiltered"].score(scene, poses)
+        off = SCORERS["v2_unfiltered"].score(scene, poses, **ANY)
         for m in ["nc", "dac", "ddc", "tlc", "ep", "ttc", "lk", "hc", "epdms"]:
             assert_value(f"{c['id']} unfiltered {m}", off[m], unfiltered[m])
         if "states_v2" in c:
@@ -94,13 +98,13 @@ def test_groups_equal_single_scores_bit_for_bit(which):
         scene = pdm.Scene(json.dumps(c["scene"]))
         base = np.array(c["trajectory"]["poses"], dtype=np.float64)
         group = np.stack([base * f for f in (1.0, 0.9, 1.1, 0.5)])
-        scores = scorer.score_group(scene, group)
+        scores = scorer.score_group(scene, group, **ANY)
         assert list(scores) == V2
         for g in range(len(group)):
-            one = scorer.score(scene, group[g])
+            one = scorer.score(scene, group[g], **ANY)
             for m in V2:
                 got, want = scores[m][g], one[m]
-                assert (math.isnan(got) and want is None) or got == want, f"{c['id']} proposal {g} {m}"
+                assert (math.isnan(got) and math.isnan(want)) or got == want, f"{c['id']} proposal {g} {m}"
         for m in V2:  # proposal 0 is the golden trajectory
             assert_value(f"{c['id']} group {m}", scores[m][0], c["expected"]["v2"][m])
 
@@ -111,7 +115,7 @@ def test_extended_comfort_pairs_through_batches(which):
     for c in pair_cases(which):
         scenes = [pdm.Scene(c[k]["scene"]) for k in ("prev", "cur")]
         trajs = {c[k]["scene"]["token"]: np.array(c[k]["trajectory"]["poses"]) for k in ("prev", "cur")}
-        batch = scorer.score_batch(scenes, trajs)
+        batch = scorer.score_batch(scenes, trajs, **ANY)
         rows = batch.rows()
         for row, key in zip(rows, ["v2_prev", "v2_cur"]):
             assert row["valid"], (c["id"], row)
@@ -126,7 +130,7 @@ def test_batch_table_is_navsims_means():
     scenes = [pdm.Scene(c["scene"]) for c in cases]
     trajs = [np.array(c["trajectory"]["poses"]) for c in cases]
     trajs[2] = None  # a missing trajectory is a failed row, left out of the means
-    batch = pdm.Scorer("v1").score_batch(scenes, trajs)
+    batch = pdm.Scorer("v1").score_batch(scenes, trajs, **ANY)
     s = batch.summary_dict()
     assert (s["rows"], s["failed"]) == (7, 1)
     assert list(batch.errors()) == [cases[2]["scene"]["token"]]
@@ -150,7 +154,7 @@ def test_read_files_like_the_cli(tmp_path):
     scenes = pdm.read_scenes(scenes_file)
     trajs = pdm.read_trajectories(traj_file)
     assert [s.token for s in scenes] == [c["scene"]["token"] for c in cases]
-    rows = pdm.Scorer("v2").score_batch(scenes, trajs).rows()
+    rows = pdm.Scorer("v2").score_batch(scenes, trajs, **ANY).rows()
     for row, c in zip(rows, cases):
         assert_value(f"{c['id']} epdms", row["epdms"], c["expected"]["v2"]["epdms"])
 
@@ -190,9 +194,13 @@ def test_bad_poses_raise(scene, poses, error, message):
 
 def test_integer_and_float32_poses_are_converted(scene):
     scorer = pdm.Scorer("v2")
+    def same(a, b):  # equal, NaN (ec: no previous frame) equal to NaN
+        return a.keys() == b.keys() and all(
+            a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k])) for k in a)
+
     as_float = scorer.score(scene, np.array([[5.0 * k, 0.0, 0.0] for k in range(1, 9)]))
-    assert scorer.score(scene, [[5 * k, 0, 0] for k in range(1, 9)]) == as_float
-    assert scorer.score(scene, np.array([[5.0 * k, 0, 0] for k in range(1, 9)], dtype=np.float32)) == as_float
+    assert same(scorer.score(scene, [[5 * k, 0, 0] for k in range(1, 9)]), as_float)
+    assert same(scorer.score(scene, np.array([[5.0 * k, 0, 0] for k in range(1, 9)], dtype=np.float32)), as_float)
 
 
 def test_bad_groups_raise(scene):
@@ -210,28 +218,39 @@ def test_bad_groups_raise(scene):
 def test_malformed_scenes_raise_with_the_field(scene_dict):
     bad = json.loads(json.dumps(scene_dict))
     bad["ego"]["vx"] = float("nan")
-    with pytest.raises(ValueError, match=r"^field `ego.vx`: expected value .*NaN and Infinity are not allowed"):
+    with pytest.raises(ValueError, match=r'^scene\["ego"\]\["vx"\]: expected a finite number \(NaN and infinities are not allowed\)$'):
         pdm.Scene(bad)
+    with pytest.raises(ValueError, match=r"^field `ego.vx`: expected value \(column \d+\).*NaN and Infinity are not allowed"):
+        pdm.Scene(json.dumps(bad))  # a JSON line: the CLI's words, with the column of the user's own text
     bad = json.loads(json.dumps(scene_dict))
     bad["pdm_closed"] = bad["pdm_closed"][:40]
-    with pytest.raises(ValueError, match=r"^field `pdm_closed`: expected 41 poses \(t0 \+ 0.0 … 4.0 s at 0.1 s\), got 40$"):
+    with pytest.raises(ValueError, match=r'^scene\["pdm_closed"\]: expected 41 poses \(t0 \+ 0.0 … 4.0 s at 0.1 s\), got 40$'):
         pdm.Scene(bad)
     bad = json.loads(json.dumps(scene_dict))
     bad["frames"][3]["objects"] = [{"token": "a", "type": "truck", "x": 0, "y": 0, "heading": 0, "length": 1,
                                     "width": 1, "vx": 0, "vy": 0}]
-    with pytest.raises(ValueError, match=r"^field `frames\[3\].objects\[0\].type`: unknown variant `truck`"):
+    with pytest.raises(ValueError, match=r'^scene\["frames"\]\[3\]\["objects"\]\[0\]\["type"\]: unknown variant `truck`'):
         pdm.Scene(bad)
     bad = {k: v for k, v in scene_dict.items() if k != "centerline"}
-    with pytest.raises(ValueError, match="missing field `centerline`"):
+    with pytest.raises(ValueError, match='^scene: missing key "centerline"$'):
         pdm.Scene(bad)
+    bad = json.loads(json.dumps(scene_dict))
+    bad["frames"][2]["objects"] = [{"token": "a", "type": "vehicle", "x": 0, "y": 0, "heading": 0, "length": 1,
+                                    "vx": 0, "vy": 0}]
+    with pytest.raises(ValueError, match=r'^scene\["frames"\]\[2\]\["objects"\]\[0\]: missing key "width"$'):
+        pdm.Scene(bad)
+    with pytest.raises(ValueError, match='^scene: missing key "token"$'):
+        pdm.Scene({})
     with pytest.raises(ValueError, match=r"^field ``: trailing characters"):
         pdm.Scene(json.dumps(scene_dict) + " {}")
-    with pytest.raises(TypeError, match="scene: expected a scene dict or JSON line"):
+    with pytest.raises(TypeError, match=r"^Scene\(scene: dict\): not JSON-serialisable"):
         pdm.Scene({"token": object()})
+    with pytest.raises(TypeError, match=r"^Scene\(scene: dict \| str\): expected a scene dict or one JSON line, got int$"):
+        pdm.Scene(3)
 
 
 def test_bad_options_and_versions_raise(scene_dict):
-    with pytest.raises(ValueError, match="version: expected `v1` .* got `v3`"):
+    with pytest.raises(ValueError, match=r"^Scorer\(version: str\): expected `v1` .* got `v3`"):
         pdm.Scorer("v3")
     with pytest.raises(ValueError, match="pre_151 applies to EPDMS"):
         pdm.Scorer("v1", pre_151=True)

@@ -92,7 +92,7 @@ def test_reward_misuse_raises(cases, scenes):
         reward(["x"], token=["nope"])
     with pytest.raises(ValueError, match="2 completions for 1 tokens"):
         reward(["x", "y"], token=[cases[0]["scene"]["token"]])
-    with pytest.raises(TypeError, match="expected a string or a list of messages"):
+    with pytest.raises(TypeError, match="expected a string or a list of chat messages"):
         reward([42], token=[cases[0]["scene"]["token"]])
     with pytest.raises(ValueError, match="column: `pdms` is not a v2 column"):
         PdmReward(scenes, column="pdms")(["x"], token=[cases[0]["scene"]["token"]])

@@ -53,6 +53,22 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 from . import _focusdrive
 from .pdm import Scene, Scorer
 
+__all__ = [
+    "ConversionError",
+    "ExportSummary",
+    "PdmReward",
+    "box_from_corners",
+    "completion_text",
+    "export",
+    "log_name_of_cache_path",
+    "main",
+    "make_scene_loader",
+    "metric_cache_paths",
+    "read_metric_cache",
+    "sample_from_scene",
+    "scene_from_metric_cache",
+]
+
 log = logging.getLogger("focusdrive.navsim")
 
 RED_LIGHT_PREFIX = "red_light_"
@@ -369,7 +385,7 @@ def make_scene_loader(logs: Path, sensor_blobs: Path, synthetic_scenes: Optional
     sensor_config = SensorConfig.build_no_sensors()
     sensor_config.cam_f0 = [3]  # the current frame (index num_history_frames - 1)
     synthetic = synthetic_scenes is not None
-    filter_args = dict(num_history_frames=4, num_future_frames=10, has_route=True)
+    filter_args: Dict[str, Any] = dict(num_history_frames=4, num_future_frames=10, has_route=True)
     if synthetic:
         filter_args.update(include_synthetic_scenes=True, synthetic_scene_tokens=tokens)
     scene_filter = SceneFilter(**filter_args)
@@ -508,35 +524,111 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 # ------------------------------------------------------------------------------------------ GRPO reward
-class PdmReward:
-    """A GRPO reward function: completions -> PDMS / EPDMS of their parsed waypoints, failures -> 0.
+def _part_text(part: Any) -> str:
+    if isinstance(part, str):
+        return part
+    if isinstance(part, Mapping) and isinstance(part.get("text"), str) and part.get("type", "text") == "text":
+        return part["text"]
+    return ""  # an image or other non-text part
 
-    Called as TRL calls a reward function, ``reward(completions, **columns)``: completion ``i`` is parsed
-    with the FocusDrive answer parser (the same as the Rust side's, an incomplete tail padded) and scored on
-    the scene of ``columns[token_column][i]``; a completion without a readable answer, or one that cannot be
-    scored, gets ``failure``. Conversational completions (lists of messages) use the last message's content.
-    Scoring runs in Rust, in parallel, with the GIL released.
+
+def completion_text(completion: Any, index: int = 0) -> str:
+    """The text of one completion as TRL passes it: a string as it is; for a conversational completion (a list
+    of chat messages), the content of the last ``assistant`` message, a list of content parts joined from its
+    text parts (``{"type": "text", "text": ...}``; images and other parts skipped).
+
+    Raises ``ValueError`` for an empty list or one without an assistant message, ``TypeError`` for anything
+    else, naming ``completions[index]``.
+    """
+    where = f"completions[{index}]"
+    if isinstance(completion, str):
+        return completion
+    if not isinstance(completion, (list, tuple)):
+        raise TypeError(f"{where}: expected a string or a list of chat messages, got {type(completion).__name__}")
+    if not completion:
+        raise ValueError(f"{where}: an empty list of messages; expected a string or a list of chat messages "
+                         "holding the assistant's reply, e.g. [{{'role': 'assistant', 'content': '...'}}]")
+    for i, m in enumerate(completion):
+        if not isinstance(m, Mapping):
+            raise TypeError(f"{where}[{i}]: expected a message dict with `role` and `content`, got {type(m).__name__}")
+    replies = [m for m in completion if m.get("role") == "assistant"]
+    if not replies:
+        roles = ", ".join(str(m.get("role")) for m in completion)
+        raise ValueError(f"{where}: no `assistant` message (roles: {roles}); expected the assistant's reply")
+    content = replies[-1].get("content")
+    if content is None:
+        return ""
+    if isinstance(content, str):
+        return content
+    if isinstance(content, (list, tuple)):
+        return "".join(_part_text(p) for p in content)
+    raise TypeError(f"{where}: the assistant's `content` is {type(content).__name__}; expected a string or a "
+                    "list of content parts")
+
+
+class PdmReward:
+    """A GRPO reward function: completions -> PDMS / EPDMS of their parsed waypoints, failures -> ``failure``.
+
+    Called as TRL calls a reward function, ``reward(completions, **columns)``: completion ``i`` is parsed with the
+    FocusDrive answer parser (the same as the Rust side's: 8 waypoints, an incomplete tail padded by repeating the
+    last) and scored on the scene of ``columns[token_column][i]``; a completion without a readable answer, or one
+    that cannot be scored, gets ``failure``. Conversational completions read the last assistant message (see
+    `completion_text`). Scoring runs in Rust, in parallel, with the GIL released.
+
+    The waypoints are sampled as ``interval`` and ``horizon`` say (NAVSIM's ``TrajectorySampling``; the FocusDrive
+    protocol's answers are NAVSIM's 8 poses at 0.5 s, the default) and resampled to the scorer's 0.1 s grid as NAVSIM
+    does; a sampling that is not of 8 waypoints raises ``ValueError`` here, as does a ``column`` the scorer's version
+    lacks.
+
+    **EC is left out.** Extended comfort compares a frame's trajectory with the one chosen at the previous frame of
+    the log, which a completion does not have (its group's other completions are alternatives, not its past), so
+    the v2 reward is EPDMS of the one frame: the weighted mean over EP, TTC, LK and HC (weights 5, 5, 2, 2; 14 in
+    all), as NAVSIM's ``pdm_score`` gives for a frame without a previous one and as ``Scorer.score`` returns it.
+    ``focusdrive pdm score`` (and ``Scorer.score_batch``) pair consecutive frames of a log and add EC with weight 2
+    (16 in all), so on log frames the two differ: the reward is higher by ``multiplier · (S/14 − (S + 2·EC)/16)``
+    for the weighted sum ``S``, at most 0.125 (EC = 0, everything else 1); measured on 33 consecutive log frames of
+    a synthetic world with the logged human's trajectories: up to 0.125 (0.9993 vs 0.8744). ``column="ec"`` is
+    refused. PDMS (v1) has no EC and equals ``pdm score --version v1``.
     """
 
     def __init__(self, scenes: Union[Mapping[str, Scene], Iterable[Scene]], scorer: Optional[Scorer] = None, *,
                  token_column: str = "token", column: Optional[str] = None, failure: float = 0.0,
-                 name: str = "pdm_reward"):
-        self.scenes: Dict[str, Scene] = dict(scenes) if isinstance(scenes, Mapping) else {s.token: s for s in scenes}
+                 name: str = "pdm_reward", interval: float = 0.5, horizon: Optional[float] = 4.0):
+        """``scenes``: the PDM scenes of the prompts (a dict token -> `Scene` or any iterable of them); ``scorer``:
+        the `Scorer` to use (default ``Scorer("v2")``: EPDMS, human filter on); ``token_column``: the dataset column
+        holding each prompt's scene token; ``column``: the reward (default the aggregate, PDMS or EPDMS; any other
+        sub-score but ``ec``); ``failure``: the reward of an unreadable or unscorable completion; ``name``: the
+        ``__name__`` TRL logs it under; ``interval``, ``horizon``: the waypoints' sampling (see `Scorer.score`)."""
+        if not isinstance(token_column, str):
+            raise TypeError(f"PdmReward(token_column: str): expected str, got {type(token_column).__name__}")
+        if not isinstance(name, str):
+            raise TypeError(f"PdmReward(name: str): expected str, got {type(name).__name__}")
+        if isinstance(failure, bool) or not isinstance(failure, (int, float)):
+            raise TypeError(f"PdmReward(failure: float): expected float, got {type(failure).__name__}")
+        if scorer is not None and not isinstance(scorer, Scorer):
+            raise TypeError(f"PdmReward(scorer: Scorer | None): expected a focusdrive.pdm.Scorer, got "
+                            f"{type(scorer).__name__}")
+        expected = "expected a dict token -> focusdrive.pdm.Scene or an iterable of Scenes"
+        if isinstance(scenes, (str, bytes)) or not isinstance(scenes, Iterable):
+            raise TypeError(f"PdmReward(scenes): {expected}, got {type(scenes).__name__}")
+        items = list(scenes.values()) if isinstance(scenes, Mapping) else list(scenes)
+        for i, s in enumerate(items):
+            if not isinstance(s, Scene):
+                raise TypeError(f"PdmReward(scenes): {expected}; item {i} is {type(s).__name__}")
+        self.scenes: Dict[str, Scene] = dict(scenes) if isinstance(scenes, Mapping) else {s.token: s for s in items}
         self.scorer = scorer if scorer is not None else Scorer("v2")
         self.token_column = token_column
         self.column = column
         self.failure = float(failure)
+        self.interval = interval
+        self.horizon = horizon
+        # Checks column and sampling now, before any training step.
+        self.scorer.rewards([], [], column=column, failure=self.failure, interval=interval, horizon=horizon)
         self.__name__ = name  # TRL logs each reward under its function's name
 
-    @staticmethod
-    def _text(completion: Any) -> str:
-        if isinstance(completion, str):
-            return completion
-        if isinstance(completion, list) and completion and isinstance(completion[-1], dict):
-            return str(completion[-1].get("content", ""))
-        raise TypeError(f"completion: expected a string or a list of messages, got {type(completion).__name__}")
-
     def __call__(self, completions: Sequence[Any], **columns: Any) -> List[float]:
+        """The rewards of ``completions`` (strings or lists of chat messages), one float each; ``columns`` are the
+        dataset columns TRL passes (``prompts`` and the rest), of which ``token_column`` is read."""
         if self.token_column not in columns:
             raise KeyError(f"reward needs the dataset column `{self.token_column}` (the scene token of each prompt)")
         tokens = list(columns[self.token_column])
@@ -544,8 +636,8 @@ class PdmReward:
             raise ValueError(f"{len(completions)} completions for {len(tokens)} tokens")
         missing = sorted({t for t in tokens if t not in self.scenes})
         if missing:
-            raise KeyError(f"no PDM scene for token(s) {', '.join(missing[:5])}")
-        texts = [self._text(c) for c in completions]
+            raise KeyError(f"no PDM scene for token(s) {', '.join(map(str, missing[:5]))}")
+        texts = [completion_text(c, i) for i, c in enumerate(completions)]
         rewards = self.scorer.rewards([self.scenes[t] for t in tokens], texts, column=self.column,
-                                      failure=self.failure)
+                                      failure=self.failure, interval=self.interval, horizon=self.horizon)
         return [float(r) for r in rewards]

@@ -14,11 +14,26 @@ proposals or a batch of scenes in parallel, with the GIL released::
     batch = scorer.score_batch(scenes, pdm.read_trajectories("trajectories.jsonl"))
     print(batch.table())                                   # the table `focusdrive pdm score` prints
 
-Poses are ego-frame rear-axle ``[x, y, heading]`` (m, rad) at 0.5 s steps, like NAVSIM's ``Trajectory``.
-Bad input raises ``ValueError`` (or ``TypeError`` for wrong types) with the CLI's message.
+Poses are ego-frame rear-axle ``[x, y, heading]`` (m, rad). Every scoring call takes their sampling as NAVSIM's
+``Trajectory`` carries it (``TrajectorySampling(time_horizon, interval_length)``): ``interval`` (s between poses,
+the first one interval after t0; default 0.5) and ``horizon`` (s the poses span; default 4.0, so 8 poses; ``None``
+takes any number, as NAVSIM's ``pdm_score`` does). The poses are resampled to the scorer's 41 states at 0.1 s with
+NAVSIM's own interpolation (``transform_trajectory`` + ``get_trajectory_as_array``: linear, the last pose held past
+the end); a trajectory whose length does not fit its sampling raises ``ValueError`` naming both, e.g. 10 Hz poses
+need ``interval=0.1``::
+
+    scorer.score(scenes[0], poses_10hz, interval=0.1)                # 40 poses over 4 s
+    scorer.score(scenes[0], short_poses, horizon=None)               # any length, the last pose held
+
+Missing values: a number that does not exist (EC of a frame without a previous one, every column of a failed
+row) is NaN in every return (dicts, arrays, ``Batch.rows()``, ``summary_dict()``), as in NAVSIM's score
+dataframe; ``None`` only stands for an absent object (``details["human"]`` without a logged human).
+
+Bad input raises ``ValueError`` (a malformed scene dict names the key path as written, e.g.
+``scene["frames"][3]["objects"][0]["type"]``; a JSON line names its field and column as the CLI does) or
+``TypeError`` naming the argument and the type expected (``Scorer(version: str): expected str, got int``).
 """
 
-from ._focusdrive import Batch, Scene, Scorer, read_scenes
-from ._focusdrive import read_trajectories_file as read_trajectories
+from ._focusdrive import Batch, Scene, Scorer, read_scenes, read_trajectories
 
 __all__ = ["Batch", "Scene", "Scorer", "read_scenes", "read_trajectories"]
