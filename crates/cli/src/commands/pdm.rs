@@ -16,6 +16,7 @@ use focusdrive_pdm::dataset::{
 use focusdrive_pdm::geometry::Se2;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_pdm::prepare::PreparedScene;
+use focusdrive_pdm::sampling::{Sampling, NAVSIM_HORIZON_S, NAVSIM_INTERVAL_S};
 use focusdrive_pdm::scene::{read_scenes_numbered, read_trajectories};
 use focusdrive_pdm::score::{ScoreOptions, Scorer};
 use rayon::prelude::*;
@@ -54,6 +55,15 @@ pub struct ScoreArgs {
     /// PDMS (v1) or EPDMS (v2).
     #[arg(long, value_enum, default_value = "v2")]
     version: VersionArg,
+    /// Seconds between the trajectories' poses (the first lies one interval after t0), as in
+    /// NAVSIM's `TrajectorySampling`; they are resampled to the scorer's 0.1 s grid as NAVSIM
+    /// does. 0.1 for 10 Hz poses.
+    #[arg(long, value_name = "SECONDS", default_value_t = NAVSIM_INTERVAL_S)]
+    interval: f64,
+    /// Seconds the poses span: every trajectory must have horizon / interval poses (NAVSIM's
+    /// `Trajectory`); `any` takes any number, as NAVSIM's `pdm_score` does.
+    #[arg(long, value_name = "SECONDS|any", default_value = "4", value_parser = parse_horizon)]
+    horizon: Horizon,
     /// v2: aggregate EPDMS as NAVSIM did before issue #151 was fixed (unfiltered final score).
     #[arg(long = "pre-151")]
     pre_151: bool,
@@ -67,6 +77,19 @@ pub struct ScoreArgs {
     /// of the means (NAVSIM's); `plan eval` counts unparseable completions this way.
     #[arg(long)]
     failed_as_zero: bool,
+}
+
+/// `--horizon`: seconds, or any.
+#[derive(Debug, Clone, Copy)]
+pub struct Horizon(Option<f64>);
+
+fn parse_horizon(text: &str) -> Result<Horizon, String> {
+    if text == "any" {
+        return Ok(Horizon(None));
+    }
+    text.parse::<f64>().map(|h| Horizon(Some(h))).map_err(|_| {
+        format!("expected seconds (NAVSIM's: {NAVSIM_HORIZON_S}) or `any`, got `{text}`")
+    })
 }
 
 /// Reference agent on the command line.
@@ -103,12 +126,20 @@ pub fn run(cmd: PdmCommand) -> Result<()> {
 }
 
 fn score(args: ScoreArgs) -> Result<()> {
+    let sampling = Sampling::new(args.interval, args.horizon.0).map_err(|e| {
+        anyhow::anyhow!(
+            "--interval {} --horizon {}: {e}",
+            args.interval,
+            args.horizon.0.map_or("any".to_string(), |h| h.to_string())
+        )
+    })?;
     let opts = ScoreOptions {
         version: match args.version {
             VersionArg::V1 => Version::V1,
             VersionArg::V2 => Version::V2,
         },
         pre_151: args.pre_151,
+        sampling,
     };
     if opts.pre_151 && opts.version == Version::V1 {
         bail!("--pre-151 applies to EPDMS (--version v2) only");
@@ -118,6 +149,17 @@ fn score(args: ScoreArgs) -> Result<()> {
     }
     let scenes = read_scenes_numbered(&args.scenes).context("reading scenes")?;
     let trajs = read_trajectories(&args.trajectories).context("reading trajectories")?;
+    for t in &trajs {
+        sampling.check(t.poses.len()).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: token `{}`: {e} (--interval {} --horizon {})",
+                args.trajectories.display(),
+                t.token,
+                args.interval,
+                args.horizon.0.map_or("any".to_string(), |h| h.to_string())
+            )
+        })?;
+    }
     let by_token: HashMap<&str, &[Se2]> = trajs
         .iter()
         .map(|t| (t.token.as_str(), t.poses.as_slice()))

@@ -54,7 +54,16 @@ fn score_reproduces_golden_values_for_both_versions() {
     for (version, key, agg) in [("v2", "v2", "epdms"), ("v1", "v1", "pdms")] {
         let out = dir.path().join(format!("r_{version}.jsonl"));
         let o = run(bin()
-            .args(["pdm", "score", "--version", version, "--scenes"])
+            // The golden trajectories have 1–8 poses at 0.5 s, scored as upstream scores any length.
+            .args([
+                "pdm",
+                "score",
+                "--horizon",
+                "any",
+                "--version",
+                version,
+                "--scenes",
+            ])
             .arg(&scenes)
             .arg("--trajectories")
             .arg(&trajs)
@@ -93,7 +102,7 @@ fn pre_151_reports_the_unfiltered_final_score() {
     let (scenes, trajs) = write_inputs(dir.path(), &cases);
     let out = dir.path().join("r.jsonl");
     let o = run(bin()
-        .args(["pdm", "score", "--pre-151", "--scenes"])
+        .args(["pdm", "score", "--pre-151", "--horizon", "any", "--scenes"])
         .arg(&scenes)
         .arg("--trajectories")
         .arg(&trajs)
@@ -173,7 +182,7 @@ fn missing_trajectory_is_an_error_unless_allowed() {
     let kept: String = all.lines().skip(1).map(|l| format!("{l}\n")).collect();
     std::fs::write(&trajs, kept).expect("write");
     let o = run(bin()
-        .args(["pdm", "score", "--scenes"])
+        .args(["pdm", "score", "--horizon", "any", "--scenes"])
         .arg(&scenes)
         .arg("--trajectories")
         .arg(&trajs));
@@ -186,7 +195,14 @@ fn missing_trajectory_is_an_error_unless_allowed() {
 
     let out = dir.path().join("r.jsonl");
     let o = run(bin()
-        .args(["pdm", "score", "--allow-missing", "--scenes"])
+        .args([
+            "pdm",
+            "score",
+            "--allow-missing",
+            "--horizon",
+            "any",
+            "--scenes",
+        ])
         .arg(&scenes)
         .arg("--trajectories")
         .arg(&trajs)
@@ -207,6 +223,132 @@ fn missing_trajectory_is_an_error_unless_allowed() {
     assert_eq!(rows[0]["valid"], Value::Bool(false));
     assert!(rows[0]["epdms"].is_null());
     assert_eq!(rows[1]["valid"], Value::Bool(true));
+}
+
+/// The golden cases of `tests/fixtures/pdm/sampling.jsonl` (`tools/golden/pdm_sampling.py`):
+/// upstream's scores of trajectories at 10, 4 and 2 Hz on the subset's scenes.
+fn sampling_cases() -> Vec<Value> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../pdm/tests/fixtures/pdm/sampling.jsonl");
+    std::fs::read_to_string(p)
+        .expect("fixture")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect()
+}
+
+#[test]
+fn ten_hz_trajectories_score_as_upstream_with_their_interval() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (scenes, _) = write_inputs(dir.path(), &fixture_cases());
+    let cases: Vec<Value> = sampling_cases()
+        .into_iter()
+        .filter(|c| c["interval"].as_f64() == Some(0.1))
+        .collect();
+    assert!(cases.len() >= 7, "a 10 Hz case per scene");
+    // One trajectory per scene per run: the 10 Hz PDM-Closed cases first, then the others.
+    for name in ["pdm_closed_10hz", "golden_10hz"] {
+        let these: Vec<&Value> = cases
+            .iter()
+            .filter(|c| c["id"].as_str().is_some_and(|id| id.ends_with(name)))
+            .collect();
+        let trajs = dir.path().join(format!("{name}.jsonl"));
+        let text_: String = these
+            .iter()
+            .map(|c| {
+                format!(
+                    "{}\n",
+                    serde_json::json!({"token": c["token"], "poses": c["poses"]})
+                )
+            })
+            .collect();
+        std::fs::write(&trajs, text_).expect("write");
+        let out = dir.path().join(format!("{name}.out.jsonl"));
+        let o = run(bin()
+            .args([
+                "pdm",
+                "score",
+                "--interval",
+                "0.1",
+                "--allow-missing",
+                "--scenes",
+            ])
+            .arg(&scenes)
+            .arg("--trajectories")
+            .arg(&trajs)
+            .arg("--out")
+            .arg(&out));
+        assert!(o.status.success(), "{}", text(&o).1);
+        let rows = read_lines(&out);
+        for c in &these {
+            let row = rows
+                .iter()
+                .find(|r| r["token"] == c["token"])
+                .expect("scored row");
+            let want = c["expected"]["v2"]["epdms"].as_f64().expect("expected");
+            let got = row["epdms"].as_f64().expect("scored");
+            assert!((got - want).abs() < 1e-9, "{}: {got} vs {want}", c["id"]);
+        }
+        // Read as NAVSIM's default 2 Hz, the same poses are refused, naming both.
+        let o = run(bin()
+            .args(["pdm", "score", "--allow-missing", "--scenes"])
+            .arg(&scenes)
+            .arg("--trajectories")
+            .arg(&trajs));
+        assert_eq!(o.status.code(), Some(1));
+        let err = text(&o).1;
+        assert!(
+            err.contains("40 poses (20 s at 0.5 s)")
+                && err.contains("says 8 poses")
+                && err.contains("--interval 0.5 --horizon 4"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn a_trajectory_that_does_not_fit_the_sampling_is_refused_before_scoring() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let cases = fixture_cases();
+    let (scenes, trajs) = write_inputs(dir.path(), &cases[..2]);
+    // pub-0000 has 2 poses: not NAVSIM's 8 at 0.5 s.
+    let o = run(bin()
+        .args(["pdm", "score", "--scenes"])
+        .arg(&scenes)
+        .arg("--trajectories")
+        .arg(&trajs));
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o).1;
+    assert!(
+        err.contains(&format!(
+            "token `{}`",
+            cases[1]["scene"]["token"].as_str().expect("token")
+        )) && err.contains("2 poses (1 s at 0.5 s)")
+            && err.contains("says 8 poses"),
+        "{err}"
+    );
+    for (args, needle) in [
+        (
+            ["--interval", "0"],
+            "interval 0 s: expected a positive number",
+        ),
+        (
+            ["--interval", "0.3"],
+            "horizon 4 s: expected a positive whole multiple of the interval 0.3 s",
+        ),
+        (
+            ["--horizon", "soon"],
+            "expected seconds (NAVSIM's: 4) or `any`",
+        ),
+    ] {
+        let o = run(bin()
+            .args(["pdm", "score", "--scenes"])
+            .arg(&scenes)
+            .arg("--trajectories")
+            .arg(&trajs)
+            .args(args));
+        assert_ne!(o.status.code(), Some(0));
+        assert!(text(&o).1.contains(needle), "{needle}: {}", text(&o).1);
+    }
 }
 
 #[test]

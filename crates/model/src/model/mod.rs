@@ -18,7 +18,9 @@
 //! A model directory:
 //! ```text
 //! config.json tokenizer.json [tokenizer_config.json] preprocessor_config.json|processor_config.json
-//! [generation_config.json] [chat_template.jinja]     the Qwen3-VL part, as transformers writes it
+//! [generation_config.json] chat_template.jinja|.json  the Qwen3-VL part, as transformers writes it
+//!                                                    (an export without a source template writes
+//!                                                    the Qwen3-VL Instruct one, `qwen3vl::chat`)
 //! model.safetensors                                  VLM (transformers' names), vis_norm.*, vis_proj.*,
 //!                                                    [vrt_id_embed.weight], [gaze_adapter.*]
 //! focusdrive.json                                    ModelDescription
@@ -47,7 +49,7 @@ use std::path::{Path, PathBuf};
 
 /// Files of a model directory that describe (not weigh) its Qwen3-VL part; copied along with
 /// every export and checkpoint.
-pub const CONFIG_FILES: [&str; 7] = [
+pub const CONFIG_FILES: [&str; 8] = [
     "config.json",
     "tokenizer.json",
     "tokenizer_config.json",
@@ -55,6 +57,7 @@ pub const CONFIG_FILES: [&str; 7] = [
     "processor_config.json",
     "generation_config.json",
     "chat_template.jinja",
+    "chat_template.json",
 ];
 
 /// The weights file an export writes.
@@ -376,13 +379,20 @@ impl FocusDriveModel {
     }
 
     /// Writes the files that describe the model into `dest`: the Qwen3-VL config files of the
-    /// directory it was loaded from and `focusdrive.json`.
+    /// directory it was loaded from (the Qwen3-VL Instruct chat template as
+    /// `chat_template.jinja` where it has none, so that transformers' `apply_chat_template`
+    /// works on every export) and `focusdrive.json`.
     pub fn write_description(&self, dest: &Path) -> Result<()> {
         for name in CONFIG_FILES {
             let from = self.dir.join(name);
             if from.is_file() {
                 std::fs::copy(&from, dest.join(name)).map_err(|e| ModelError::io(&from, e))?;
             }
+        }
+        if !has_chat_template(&self.dir) {
+            let path = dest.join("chat_template.jinja");
+            std::fs::write(&path, crate::qwen3vl::chat::CHAT_TEMPLATE)
+                .map_err(|e| ModelError::io(&path, e))?;
         }
         let path = dest.join(DESCRIPTION_FILE);
         std::fs::write(&path, self.description.to_json()).map_err(|e| ModelError::io(&path, e))
@@ -442,6 +452,18 @@ impl FocusDriveModel {
             parameters: counts.into_iter().collect(),
         }
     }
+}
+
+/// Whether a checkpoint directory carries a chat template where transformers looks for one
+/// (`chat_template.jinja`, `chat_template.json`, or `chat_template` in `tokenizer_config.json`).
+fn has_chat_template(dir: &Path) -> bool {
+    if dir.join("chat_template.jinja").is_file() || dir.join("chat_template.json").is_file() {
+        return true;
+    }
+    std::fs::read_to_string(dir.join("tokenizer_config.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v.get("chat_template").is_some())
 }
 
 /// What [`FocusDriveModel::describe`] reports.

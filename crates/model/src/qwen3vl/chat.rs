@@ -4,7 +4,9 @@
 //! Qwen3-VL Instruct template for `[image, text]` user content with the generation prompt and
 //! no system turn, and the expansion of `<|image_pad|>` to the image's merged-token count
 //! (as `Qwen3VLProcessor.replace_image_token` does before tokenising).
-//! What it is not: a Jinja engine — multi-turn, system and tool messages are not rendered.
+//! [`CHAT_TEMPLATE`] is the same format as the Jinja text transformers reads (an export writes it
+//! as `chat_template.jinja` when the source directory has none).
+//! What it is not: a Jinja engine — multi-turn, system and tool messages are not rendered here.
 
 use super::config::Config;
 use super::error::{Qwen3VlError, Result};
@@ -13,6 +15,65 @@ use tokenizers::Tokenizer;
 
 /// `<|image_pad|>`, the placeholder the processor expands.
 pub const IMAGE_PAD: &str = "<|image_pad|>";
+
+/// The Qwen3-VL Instruct chat template (Jinja, as in `chat_template.jinja` of a transformers
+/// checkpoint) without the tool-calling branches: system, user (text, images, videos) and
+/// assistant turns and the generation prompt; [`render_user_image_turn`] is its output for one
+/// `[image, text]` user turn.
+pub const CHAT_TEMPLATE: &str = r#"{%- if messages[0].role == 'system' %}
+    {{- '<|im_start|>system\n' }}
+    {%- if messages[0].content is string %}
+        {{- messages[0].content }}
+    {%- else %}
+        {%- for content in messages[0].content %}
+            {%- if 'text' in content %}
+                {{- content.text }}
+            {%- endif %}
+        {%- endfor %}
+    {%- endif %}
+    {{- '<|im_end|>\n' }}
+{%- endif %}
+{%- set image_count = namespace(value=0) %}
+{%- set video_count = namespace(value=0) %}
+{%- for message in messages %}
+    {%- if message.role == "user" %}
+        {{- '<|im_start|>' + message.role + '\n' }}
+        {%- if message.content is string %}
+            {{- message.content }}
+        {%- else %}
+            {%- for content in message.content %}
+                {%- if content.type == 'image' or 'image' in content or 'image_url' in content %}
+                    {%- set image_count.value = image_count.value + 1 %}
+                    {%- if add_vision_id %}Picture {{ image_count.value }}: {% endif -%}
+                    <|vision_start|><|image_pad|><|vision_end|>
+                {%- elif content.type == 'video' or 'video' in content %}
+                    {%- set video_count.value = video_count.value + 1 %}
+                    {%- if add_vision_id %}Video {{ video_count.value }}: {% endif -%}
+                    <|vision_start|><|video_pad|><|vision_end|>
+                {%- elif 'text' in content %}
+                    {{- content.text }}
+                {%- endif %}
+            {%- endfor %}
+        {%- endif %}
+        {{- '<|im_end|>\n' }}
+    {%- elif message.role == "assistant" %}
+        {{- '<|im_start|>' + message.role + '\n' }}
+        {%- if message.content is string %}
+            {{- message.content }}
+        {%- else %}
+            {%- for content_item in message.content %}
+                {%- if 'text' in content_item %}
+                    {{- content_item.text }}
+                {%- endif %}
+            {%- endfor %}
+        {%- endif %}
+        {{- '<|im_end|>\n' }}
+    {%- endif %}
+{%- endfor %}
+{%- if add_generation_prompt %}
+    {{- '<|im_start|>assistant\n' }}
+{%- endif %}
+"#;
 
 /// The template text for one user turn `[image, text]` and the generation prompt.
 pub fn render_user_image_turn(prompt: &str) -> String {
@@ -128,5 +189,21 @@ impl ChatTokenizer {
             .into_iter()
             .chain(self.endoftext_id)
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The committed tiny checkpoint's template was written by transformers
+    /// (`tools/golden/qwen3vl.py`).
+    #[test]
+    fn chat_template_is_the_one_transformers_wrote() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures/qwen3vl-tiny/model/chat_template.jinja");
+        let written = std::fs::read_to_string(path).expect("fixture");
+        assert_eq!(CHAT_TEMPLATE, written);
+        assert!(CHAT_TEMPLATE.contains("<|vision_start|><|image_pad|><|vision_end|>"));
     }
 }
