@@ -586,9 +586,10 @@ class PdmReward:
     all), as NAVSIM's ``pdm_score`` gives for a frame without a previous one and as ``Scorer.score`` returns it.
     ``focusdrive pdm score`` (and ``Scorer.score_batch``) pair consecutive frames of a log and add EC with weight 2
     (16 in all), so on log frames the two differ: the reward is higher by ``multiplier · (S/14 − (S + 2·EC)/16)``
-    for the weighted sum ``S``, at most 0.125 (EC = 0, everything else 1); measured on 33 consecutive log frames of
-    a synthetic world with the logged human's trajectories: up to 0.125 (0.9993 vs 0.8744). ``column="ec"`` is
-    refused. PDMS (v1) has no EC and equals ``pdm score --version v1``.
+    for the weighted sum ``S``, at most 0.125 (EC = 0, everything else 1). Measured on the 33 paired frames of a
+    synthetic world of 11 logs x 4 frames (``focusdrive world generate --scenes 11 --seed 7 --log-share 1
+    --log-frames 4 --test-every 0``) with the logged human's trajectories: largest difference 0.125 (1.0 vs 0.875
+    where EC = 0), mean +0.012. ``column="ec"`` is refused. PDMS (v1) has no EC and equals ``pdm score --version v1``.
     """
 
     def __init__(self, scenes: Union[Mapping[str, Scene], Iterable[Scene]], scorer: Optional[Scorer] = None, *,
