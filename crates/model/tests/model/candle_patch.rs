@@ -4,8 +4,8 @@
 //! and both sides of a subtraction equal the analytic ones exactly, and are contiguous, as
 //! upstream's are); the blockwise sum over leading or middle dimensions (the same terms in the
 //! same order as a plain loop, so equal bit for bit); the matmul that does not zero-fill its
-//! output; the row-wise strided copy of transposed tensors; float-only unary ops refusing integer
-//! tensors with an error.
+//! output and that sums k in the same blocks on every CPU; the row-wise strided copy of
+//! transposed tensors; float-only unary ops refusing integer tensors with an error.
 
 use candle_core::{Device, Tensor, Var};
 
@@ -158,6 +158,63 @@ fn matmuls_write_every_element_of_their_uninitialised_output() {
         got.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
         rows.flatten_all().unwrap().to_vec1::<f32>().unwrap()
     );
+}
+
+/// `ceil(k / ceil(k / 512))`: the k-block size of the patched CPU matmul.
+fn k_block(k: usize) -> usize {
+    k.div_ceil(k.div_ceil(512))
+}
+
+#[test]
+fn matmuls_sum_k_in_the_same_blocks_on_every_cpu() {
+    // Without the patch gemm sizes its k blocks from the L1 cache (1024 on a 48 KiB 12-way L1d,
+    // 512 on a 32 KiB 8-way one, for its AVX2 kernels), so these products depended on the CPU.
+    // The patched matmul is the products of k blocks of at most 512 (each one gemm call that
+    // keeps its k whole), added into the output one after the other; the expectation builds
+    // exactly that from separate matmuls of contiguous blocks and candle's addition. Shapes
+    // above 64 rows and columns take gemm's blocked path; one has a transposed (n, k) weight.
+    let dev = Device::Cpu;
+    for &(batch, m, k, n, transposed) in &[
+        (1, 96, 1536, 80, false),
+        (1, 70, 1100, 65, true),
+        (2, 72, 700, 90, false),
+    ] {
+        let lhs = Tensor::from_vec(values(batch * m * k, 6), (batch, m, k), &dev).unwrap();
+        let rhs = if transposed {
+            Tensor::from_vec(values(batch * n * k, 7), (batch, n, k), &dev)
+                .unwrap()
+                .transpose(1, 2)
+                .unwrap()
+        } else {
+            Tensor::from_vec(values(batch * k * n, 7), (batch, k, n), &dev).unwrap()
+        };
+        let got = lhs.matmul(&rhs).unwrap();
+        let kc = k_block(k);
+        let mut want: Option<Tensor> = None;
+        for k0 in (0..k).step_by(kc) {
+            let kb = kc.min(k - k0);
+            let part = lhs
+                .narrow(2, k0, kb)
+                .unwrap()
+                .contiguous()
+                .unwrap()
+                .matmul(&rhs.narrow(1, k0, kb).unwrap().contiguous().unwrap())
+                .unwrap();
+            want = Some(match want {
+                None => part,
+                Some(sum) => (sum + part).unwrap(),
+            });
+        }
+        let bits = |t: &Tensor| -> Vec<u32> {
+            let v = t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+            v.iter().map(|x| x.to_bits()).collect()
+        };
+        assert_eq!(
+            bits(&got),
+            bits(&want.unwrap()),
+            "({batch}, {m}, {k}) x ({batch}, {k}, {n}), transposed {transposed}, blocks of {kc}"
+        );
+    }
 }
 
 #[test]

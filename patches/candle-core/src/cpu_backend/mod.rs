@@ -1550,32 +1550,45 @@ impl Map2 for MatMul {
             // over itself, so a stride-zero batch on lhs goes through the loop below.
             (b, m, n, k)
         };
+        // FocusDrive patch (patches/candle-core/PATCH.md): the sum over k in blocks of at most
+        // 512, split here, so that the result does not depend on the CPU. gemm splits k into
+        // blocks sized from the L1 cache it reads from /sys (512 on a 32 KiB 8-way L1d, 1024 on a
+        // 48 KiB 12-way one) and adds the blocks' sums into dst one after the other; given k <= 512
+        // it keeps k whole on every CPU. The blocks are balanced as gemm balances its own
+        // (ceil(k / ceil(k / 512)) each), so on a 32 KiB L1d the sums are the ones gemm makes there.
+        const K_BLOCK: usize = 512;
+        let k_blocks = k.div_ceil(K_BLOCK).max(1);
+        let kc = k.div_ceil(k_blocks);
         for step in 0..b {
             let lhs_p = &lhs[step * a_skip..];
             let rhs_p = &rhs[step * b_skip..];
             let dst_p = &mut dst[step * c_skip..];
-            unsafe {
-                gemm(
-                    /* m: usize = */ m,
-                    /* n: usize = */ n,
-                    /* k: usize = */ k,
-                    /* dst: *mut T = */ dst_p.as_mut_ptr(),
-                    /* dst_cs: isize = */ dst_cs as isize,
-                    /* dst_rs: isize = */ dst_rs as isize,
-                    /* read_dst: bool = */ false,
-                    /* lhs: *const T = */ lhs_p.as_ptr(),
-                    /* lhs_cs: isize = */ lhs_cs as isize,
-                    /* lhs_rs: isize = */ lhs_rs as isize,
-                    /* rhs: *const T = */ rhs_p.as_ptr(),
-                    /* rhs_cs: isize = */ rhs_cs as isize,
-                    /* rhs_rs: isize = */ rhs_rs as isize,
-                    /* alpha: T = */ T::zero(),
-                    /* beta: T = */ T::one(),
-                    /* conj_dst: bool = */ false,
-                    /* conj_lhs: bool = */ false,
-                    /* conj_rhs: bool = */ false,
-                    parallelism,
-                )
+            for block in 0..k_blocks {
+                let k0 = block * kc;
+                let first = block == 0;
+                unsafe {
+                    gemm(
+                        /* m: usize = */ m,
+                        /* n: usize = */ n,
+                        /* k: usize = */ kc.min(k - k0),
+                        /* dst: *mut T = */ dst_p.as_mut_ptr(),
+                        /* dst_cs: isize = */ dst_cs as isize,
+                        /* dst_rs: isize = */ dst_rs as isize,
+                        /* read_dst: bool = */ !first,
+                        /* lhs: *const T = */ lhs_p.as_ptr().wrapping_add(k0 * lhs_cs),
+                        /* lhs_cs: isize = */ lhs_cs as isize,
+                        /* lhs_rs: isize = */ lhs_rs as isize,
+                        /* rhs: *const T = */ rhs_p.as_ptr().wrapping_add(k0 * rhs_rs),
+                        /* rhs_cs: isize = */ rhs_cs as isize,
+                        /* rhs_rs: isize = */ rhs_rs as isize,
+                        /* alpha: T = */ if first { T::zero() } else { T::one() },
+                        /* beta: T = */ T::one(),
+                        /* conj_dst: bool = */ false,
+                        /* conj_lhs: bool = */ false,
+                        /* conj_rhs: bool = */ false,
+                        parallelism,
+                    )
+                }
             }
         }
         Ok(dst)
