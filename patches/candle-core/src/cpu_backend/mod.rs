@@ -1555,7 +1555,8 @@ impl Map2 for MatMul {
         // blocks sized from the L1 cache it reads from /sys (512 on a 32 KiB 8-way L1d, 1024 on a
         // 48 KiB 12-way one) and adds the blocks' sums into dst one after the other; given k <= 512
         // it keeps k whole on every CPU. The blocks are balanced as gemm balances its own
-        // (ceil(k / ceil(k / 512)) each), so on a 32 KiB L1d the sums are the ones gemm makes there.
+        // (ceil(k / ceil(k / 512)) each). Also split: the shapes for which gemm did not size its
+        // blocks from the cache (m, n <= 64: 512 + the rest; one row or column: k whole).
         const K_BLOCK: usize = 512;
         let k_blocks = k.div_ceil(K_BLOCK).max(1);
         let kc = k.div_ceil(k_blocks);
