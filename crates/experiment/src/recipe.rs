@@ -101,8 +101,10 @@ pub struct PlanStages {
     pub frame: [u32; 2],
     /// Generated-token limit of the evaluations and the GRPO rollouts.
     pub max_new_tokens: usize,
-    /// GRPO steps (one scene's group each).
+    /// GRPO steps.
     pub grpo_steps: u64,
+    /// Scenes (groups) per GRPO step, their losses averaged.
+    pub grpo_scenes_per_step: usize,
     /// GRPO completions per scene G.
     pub grpo_group: usize,
     /// GRPO's learning rate.
@@ -132,16 +134,19 @@ pub struct Recipe {
 }
 
 impl Recipe {
-    /// `focusdrive demo`: one seed, 200 scenes (40 navtest), the gaze model, FocusDrive and
-    /// text CoT through SFT and GRPO.
+    /// `focusdrive demo`: one seed, 200 single-frame scenes (40 navtest), the gaze model,
+    /// FocusDrive and text CoT through SFT and GRPO.
     pub fn demo() -> Self {
         Self {
             name: "demo".into(),
             seeds: vec![0],
+            // Single frames: in the world with logs the demo's SFT planners write degenerate
+            // waypoints (history comfort 0 on every scene; docs/experiments.md), so the demo keeps
+            // the world its figures have always come from; `reproduce` writes logs (EC measured).
             world: WorldSettings {
                 scenes: 200,
                 test_every: 5,
-                log_share: 0.25,
+                log_share: 0.0,
                 log_frames: 4,
             },
             gaze: Some(GazeStage {
@@ -170,9 +175,13 @@ impl Recipe {
                 lr: 1e-3,
                 frame: [256, 144],
                 max_new_tokens: 256,
-                grpo_steps: 16,
+                // Chosen on validation worlds (other world seeds, never navtest): at the old
+                // 16 steps of one scene at lr 1e-4 GRPO lost 4.0 validation PDMS and the focus
+                // spans; 32 steps of 2 scenes at 3e-5 were about neutral (docs/planner.md).
+                grpo_steps: 32,
+                grpo_scenes_per_step: 2,
                 grpo_group: 8,
-                grpo_lr: 1e-4,
+                grpo_lr: 3e-5,
                 grpo_eval_scenes: 16,
             }),
             overlays: 4,
@@ -181,7 +190,7 @@ impl Recipe {
     }
 
     /// `focusdrive reproduce`: three seeds of the demo's settings with every Table 5 variant, on
-    /// worlds of 400 scenes (80 navtest scenes per seed, 240 paired scenes per difference: the
+    /// worlds of 400 scenes with logs (a quarter of the scenes, so EC is measured) (80 navtest scenes per seed, 240 paired scenes per difference: the
     /// demo's 40 give paired intervals about ±2 EPDMS points wide, and the width shrinks with
     /// the square root of the scenes).
     pub fn reproduce() -> Self {
@@ -190,6 +199,7 @@ impl Recipe {
         r.name = "reproduce".into();
         r.seeds = vec![0, 1, 2];
         r.world.scenes = 400;
+        r.world.log_share = 0.25;
         if let Some(plan) = &mut r.plan {
             plan.planners = vec![
                 PlannerSpec::new(TEXT_COT_SFT, Variant::TextCot, false, true),
@@ -286,6 +296,9 @@ impl Recipe {
                     format!("{} (eval scenes {})", p.max_new_tokens, p.grpo_eval_scenes),
                     "at least 1",
                 );
+            }
+            if p.grpo_scenes_per_step == 0 {
+                return bad("plan.grpo_scenes_per_step", "0".into(), "at least 1");
             }
             if p.grpo_group < 2 {
                 return bad(

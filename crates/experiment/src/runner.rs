@@ -773,6 +773,7 @@ fn train_grpo(
     let config = focusdrive_train::RunConfig {
         steps: Some(p.grpo_steps),
         epochs: None,
+        batch_size: p.grpo_scenes_per_step,
         seed,
         ..GrpoTask::preset()
     };

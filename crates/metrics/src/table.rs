@@ -98,3 +98,18 @@ pub fn rows_json(rows: &[(String, MeanReport)]) -> Value {
             .collect(),
     )
 }
+
+/// One JSON line per scored map (`--per-map`): its key, group and the six values (`null` where
+/// a value was skipped), in the order given.
+pub fn per_map_jsonl<'a>(
+    maps: impl IntoIterator<Item = (&'a str, &'a str, &'a crate::Scores)>,
+) -> String {
+    let mut lines = String::new();
+    for (key, group, s) in maps {
+        let row = serde_json::json!({"key": key, "group": group, "kld": s.kld, "cc": s.cc,
+            "sim": s.sim, "auc_j": s.auc_j, "auc_b": s.auc_b, "nss": s.nss});
+        lines.push_str(&row.to_string());
+        lines.push('\n');
+    }
+    lines
+}

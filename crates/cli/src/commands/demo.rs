@@ -51,6 +51,9 @@ pub struct RecipeArgs {
     /// GRPO steps (one scene's group each) from each SFT planner (demo setting).
     #[arg(long)]
     grpo_steps: Option<u64>,
+    /// Scenes (groups) per GRPO step (demo setting).
+    #[arg(long)]
+    grpo_scenes_per_step: Option<usize>,
     /// GRPO completions per scene G (demo setting; the paper's is 16).
     #[arg(long)]
     grpo_group: Option<usize>,
@@ -120,6 +123,7 @@ impl RecipeArgs {
             set(&mut p.lr, self.lr_plan);
             set(&mut p.grpo_steps, self.grpo_steps);
             set(&mut p.grpo_group, self.grpo_group);
+            set(&mut p.grpo_scenes_per_step, self.grpo_scenes_per_step);
             set(&mut p.grpo_lr, self.lr_grpo);
             set(&mut p.grpo_eval_scenes, self.grpo_eval_scenes);
             set(&mut p.max_new_tokens, self.max_new_tokens);
@@ -161,6 +165,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "plan.lr" => "--lr-plan",
         "plan.grpo_steps" => "--grpo-steps",
         "plan.grpo_group" => "--grpo-group",
+        "plan.grpo_scenes_per_step" => "--grpo-scenes-per-step",
         "plan.grpo_lr" => "--lr-grpo",
         "plan.max_new_tokens" => "--max-new-tokens / --grpo-eval-scenes",
         "seeds" => "--seeds",

@@ -443,14 +443,12 @@ fn eval(a: EvalArgs) -> Result<()> {
         write_atomic(path, text.as_bytes())?;
     }
     if let Some(path) = &a.per_map {
-        let mut lines = String::new();
-        for f in &report.frames {
-            let s = &f.scores;
-            let row = json!({"key": f.key, "group": f.group, "kld": s.kld, "cc": s.cc, "sim": s.sim,
-                             "auc_j": s.auc_j, "auc_b": s.auc_b, "nss": s.nss});
-            lines.push_str(&row.to_string());
-            lines.push('\n');
-        }
+        let lines = focusdrive_metrics::table::per_map_jsonl(
+            report
+                .frames
+                .iter()
+                .map(|f| (f.key.as_str(), f.group.as_str(), &f.scores)),
+        );
         write_atomic(path, lines.as_bytes())?;
     }
     Ok(())

@@ -249,7 +249,14 @@ fn demo_beats_the_centre_bias_baseline_on_cc() {
         .iter()
         .find(|c| c["spec"]["metric"] == "gaze_cc")
         .expect("the gaze claim");
-    assert!((claim["ours"]["mean"].as_f64().expect("Δ") - (model - base)).abs() < 1e-9);
+    // The claim's paired mean difference is the difference of the table's means up to the
+    // reference's `sum / (count + 1e-5)` in the latter.
+    let paired = claim["ours"]["mean"].as_f64().expect("Δ");
+    assert!(
+        (paired - (model - base)).abs() < 1e-5,
+        "{paired} vs {}",
+        model - base
+    );
     assert!(out.join("report.md").is_file() && out.join("recipe.json").is_file());
     let overlays: Vec<_> = std::fs::read_dir(out.join("seed-0/overlays"))
         .expect("overlays")

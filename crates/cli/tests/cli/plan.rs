@@ -3,9 +3,10 @@
 //! refuse another run in the same folder.
 
 use crate::common::{focusdrive, ok, read_json, s};
+use std::path::Path;
 
 #[test]
-fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
+fn warmup_sft_grpo_screen_predict_eval_chain() {
     let tmp = tempfile::tempdir().expect("tmp");
     let world = tmp.path().join("world");
     ok(&focusdrive(&[
@@ -261,50 +262,6 @@ fn warmup_sft_predict_eval_chain_and_eval_equals_pdm_score() {
         table.contains(&format!("{scenes} scenes:")) && table.contains("unparseable"),
         "{table}"
     );
-    // `plan eval`'s model row is `pdm score` of the trajectories it wrote (unparseable
-    // completions have none: missing, counted as 0), column by column, for both versions.
-    let doc = read_json(&eval.join("eval.json"));
-    for (version, key) in [("v1", "pdms"), ("v2", "epdms")] {
-        let scored = ok(&focusdrive(&[
-            "pdm",
-            "score",
-            "--scenes",
-            s(&world.join("navtest/pdm_scenes.jsonl")),
-            "--trajectories",
-            s(&eval.join("trajectories.jsonl")),
-            "--version",
-            version,
-            "--allow-missing",
-            "--failed-as-zero",
-        ]));
-        let means = doc["methods"][0][key]["means"]
-            .as_object()
-            .unwrap_or_else(|| panic!("{key} means in {doc}"));
-        let mut compared = 0;
-        for line in scored.lines() {
-            let cells: Vec<&str> = line.split_whitespace().collect();
-            let [col, mean, _n] = cells[..] else { continue };
-            let Some(theirs) = means.get(col).map(|m| &m["mean"]) else {
-                continue;
-            };
-            match (mean.parse::<f64>(), theirs.as_f64()) {
-                (Ok(m), Some(t)) if m.is_finite() => {
-                    assert!(
-                        (m - t).abs() < 5e-5,
-                        "{version} {col}: pdm score {m}, plan eval {t}"
-                    )
-                }
-                (Ok(m), None) => assert!(m.is_nan(), "{version} {col}: {m} vs null"),
-                (Ok(_), Some(t)) => panic!("{version} {col}: pdm score NaN, plan eval {t}"),
-                (Err(_), _) => continue,
-            }
-            compared += 1;
-        }
-        assert!(
-            compared >= 7,
-            "{version}: {compared} columns compared in\n{scored}"
-        );
-    }
 }
 
 /// The demo's planning settings (`demo --planner-sft-only`: the demo's world, warm-up and SFT,
@@ -351,10 +308,61 @@ fn demo_planner_parses_and_beats_constant_velocity_on_epdms() {
     assert!(plans.iter().all(|p| p["row"] != "Text CoT SFT"));
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(report.contains("Constant velocity") && report.contains("FocusDrive SFT"));
+    assert_eval_equals_pdm_score(
+        &out.join("seed-0/world"),
+        &out.join("seed-0/plan/eval-sft-focusdrive-warmup"),
+    );
     assert!(
         std::fs::read_dir(out.join("seed-0/overlays"))
             .expect("overlays")
             .count()
             >= 4
     );
+}
+
+/// `plan eval`'s model row equals `pdm score` of the trajectories it wrote (unparseable
+/// completions have none: missing, counted as 0), column by column, for both versions.
+fn assert_eval_equals_pdm_score(world: &Path, eval: &Path) {
+    let doc = read_json(&eval.join("eval.json"));
+    for (version, key) in [("v1", "pdms"), ("v2", "epdms")] {
+        let scored = ok(&focusdrive(&[
+            "pdm",
+            "score",
+            "--scenes",
+            s(&world.join("navtest/pdm_scenes.jsonl")),
+            "--trajectories",
+            s(&eval.join("trajectories.jsonl")),
+            "--version",
+            version,
+            "--allow-missing",
+            "--failed-as-zero",
+        ]));
+        let means = doc["methods"][0][key]["means"]
+            .as_object()
+            .unwrap_or_else(|| panic!("{key} means in {doc}"));
+        let mut compared = 0;
+        for line in scored.lines() {
+            let cells: Vec<&str> = line.split_whitespace().collect();
+            let [col, mean, _n] = cells[..] else { continue };
+            let Some(theirs) = means.get(col).map(|m| &m["mean"]) else {
+                continue;
+            };
+            match (mean.parse::<f64>(), theirs.as_f64()) {
+                (Ok(m), Some(t)) if m.is_finite() => {
+                    assert!(
+                        (m - t).abs() < 5e-5,
+                        "{version} {col}: pdm score {m}, plan eval {t}"
+                    )
+                }
+                (Ok(m), None) => assert!(m.is_nan(), "{version} {col}: {m} vs null"),
+                (Ok(_), Some(t)) => panic!("{version} {col}: pdm score NaN, plan eval {t}"),
+                (Err(_), _) => continue,
+            }
+            compared += 1;
+        }
+        assert!(
+            compared >= 7,
+            "{version}: {compared} columns compared in\n{scored}"
+        );
+    }
 }

@@ -21,6 +21,7 @@ fn small_recipe() -> Recipe {
         p.warmup_epochs = 1;
         p.sft_epochs = 1;
         p.grpo_steps = 2;
+        p.grpo_scenes_per_step = 1;
         p.grpo_group = 2;
         p.grpo_eval_scenes = 2;
         p.max_new_tokens = 40;
@@ -102,7 +103,10 @@ fn a_small_recipe_runs_end_to_end_and_resumes_to_the_same_report() {
     let keep = std::fs::read_dir(&sft)
         .expect("the SFT run")
         .map(|e| e.expect("entry").path())
-        .find(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("checkpoint-")))
+        .find(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("checkpoint-"))
+        })
         .expect("a checkpoint")
         .join(focusdrive_train::STATE_FILE);
     let kept = modified(&keep);

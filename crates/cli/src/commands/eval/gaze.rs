@@ -139,14 +139,12 @@ pub fn run(args: GazeArgs) -> Result<()> {
         );
     }
     if let Some(path) = &args.per_map {
-        let mut lines = String::new();
-        for p in &report.pairs {
-            let s = &p.scores;
-            let row = json!({"key": p.key, "group": p.group, "kld": s.kld, "cc": s.cc, "sim": s.sim,
-                             "auc_j": s.auc_j, "auc_b": s.auc_b, "nss": s.nss});
-            lines.push_str(&row.to_string());
-            lines.push('\n');
-        }
+        let lines = focusdrive_metrics::table::per_map_jsonl(
+            report
+                .pairs
+                .iter()
+                .map(|p| (p.key.as_str(), p.group.as_str(), &p.scores)),
+        );
         write_atomic(path, lines.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
         eprintln!("wrote {}", path.display());
