@@ -7,6 +7,10 @@
 //! * Text-2D: the focus as `Ego should focus on the {description} at ({x}, {y}).` with
 //!   normalised image coordinates, 2 decimals (wording ours; the paper prints none);
 //! * text-CoT: the same completion without a focus span;
+//! * multi-focus (beyond the paper): the planning completion with one FocusDrive span per
+//!   focus, most relevant first, back to back:
+//!   `<think><focus>… <|VRT_i|>.</focus><focus>… <|VRT_j|>.</focus><plan>…` (wording ours: each
+//!   span is the paper's, so single focus reads exactly as FocusDrive);
 //! * gaze training: `<think><focus>Ego should focus on the safety-critical object <|VRT_j|>.</focus><plan>{explanation}</plan></think>`,
 //!   and the test scaffold, which ends with a space;
 //! * warm-up: objects `There is a {description}, {relative position} <|VRT_k|>.` joined by
@@ -60,11 +64,17 @@ impl Focus {
     }
 }
 
-/// A planning completion: optional focus, the plan sentence and the waypoints.
+/// A planning completion: optional focus (multi-focus: further foci after it), the plan
+/// sentence and the waypoints.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanningCompletion {
-    /// The focus span, when the scene is focus-annotated (never for text-CoT).
+    /// The focus span, when the scene is focus-annotated (never for text-CoT); with
+    /// multi-focus the most relevant one.
     pub focus: Option<Focus>,
+    /// Multi-focus only: the further focus spans, in order, after [`Self::focus`] (empty for
+    /// every single-focus variant, and then not serialised).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra_foci: Vec<Focus>,
     /// The plan sentence, e.g. `Ego should slow down and go straight.`
     pub plan: String,
     /// Ego-frame waypoints (normally 8).
@@ -72,9 +82,14 @@ pub struct PlanningCompletion {
 }
 
 impl PlanningCompletion {
-    /// The completion text.
+    /// Every focus in order: [`Self::focus`], then [`Self::extra_foci`].
+    pub fn foci(&self) -> impl Iterator<Item = &Focus> {
+        self.focus.iter().chain(&self.extra_foci)
+    }
+
+    /// The completion text, its focus spans in [`Self::foci`] order.
     pub fn text(&self) -> String {
-        let focus = self.focus.as_ref().map(Focus::text).unwrap_or_default();
+        let focus: String = self.foci().map(Focus::text).collect();
         format!(
             "<think>{focus}<plan>{}</plan></think>\n<answer>{}</answer>",
             self.plan,
@@ -86,6 +101,7 @@ impl PlanningCompletion {
     pub fn text_cot(&self) -> String {
         Self {
             focus: None,
+            extra_foci: Vec::new(),
             ..self.clone()
         }
         .text()
@@ -138,6 +154,7 @@ mod tests {
                 description: "red traffic light".into(),
                 target: FocusTarget::Reference(812),
             }),
+            extra_foci: Vec::new(),
             plan: "Ego should slow down and go straight.".into(),
             waypoints: vec![
                 Waypoint::new(2.5, 0.0, 0.0),
@@ -151,6 +168,34 @@ mod tests {
         assert_eq!(
             c.text_cot(),
             "<think><plan>Ego should slow down and go straight.</plan></think>\n<answer>[2.50, 0.00, 0.00], [4.75, -0.12, -0.02]</answer>"
+        );
+    }
+
+    #[test]
+    fn multi_focus_text() {
+        let span = |description: &str, j| Focus {
+            description: description.into(),
+            target: FocusTarget::Reference(j),
+        };
+        let mut c = PlanningCompletion {
+            focus: Some(span("red traffic light", 812)),
+            extra_foci: vec![span("white car", 40)],
+            plan: "Ego should stop.".into(),
+            waypoints: vec![Waypoint::new(1.0, 0.0, 0.0)],
+        };
+        assert_eq!(
+            c.text(),
+            "<think><focus>Ego should focus on the red traffic light <|VRT_812|>.</focus><focus>Ego should focus on the white car <|VRT_40|>.</focus><plan>Ego should stop.</plan></think>\n<answer>[1.00, 0.00, 0.00]</answer>"
+        );
+        assert_eq!(
+            c.text_cot(),
+            "<think><plan>Ego should stop.</plan></think>\n<answer>[1.00, 0.00, 0.00]</answer>"
+        );
+        c.extra_foci.clear();
+        assert_eq!(
+            c.text(),
+            "<think><focus>Ego should focus on the red traffic light <|VRT_812|>.</focus><plan>Ego should stop.</plan></think>\n<answer>[1.00, 0.00, 0.00]</answer>",
+            "one focus reads as FocusDrive"
         );
     }
 

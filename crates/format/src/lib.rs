@@ -9,9 +9,11 @@
 //! Overview:
 //! * [`DrivingCommand`] and [`EgoDynamics`] fill the planning prompt ([`planning_prompt`]);
 //!   [`gaze_prompt`] is the gaze task's user message;
-//! * [`PlanningCompletion`] (with an optional [`Focus`]) is the planning target; the
-//!   gaze, warm-up, Text-2D and text-CoT targets sit beside it in [`completion`];
-//! * [`parse_planning`] reads any text back, never panicking, padding short answers;
+//! * [`PlanningCompletion`] (with an optional [`Focus`], and for multi-focus further ones) is
+//!   the planning target; the gaze, warm-up, Text-2D and text-CoT targets sit beside it in
+//!   [`completion`];
+//! * [`parse_planning`] reads any text back, never panicking, padding short answers
+//!   ([`parse_foci`] reads every focus span);
 //! * [`MetaAction`] labels a future trajectory with a speed and a direction action;
 //! * [`PatchGrid`] maps locations and boxes to merged cells (`<|VRT_n|>`) and back.
 //!
@@ -24,6 +26,7 @@
 //! let plan = MetaAction::from_future(&future).unwrap().plan_text();
 //! let completion = PlanningCompletion {
 //!     focus: Some(Focus { description: "red traffic light".into(), target: FocusTarget::Reference(cell) }),
+//!     extra_foci: Vec::new(),
 //!     plan,
 //!     waypoints: future.clone(),
 //! };
@@ -55,7 +58,8 @@ pub use error::FormatError;
 pub use grid::{PatchGrid, PixelBox};
 pub use meta_action::{DirectionAction, MetaAction, SpeedAction};
 pub use parse::{
-    parse_focus, parse_planning, parse_warmup, parse_waypoints, ParsedCompletion, ParsedFocus,
+    parse_foci, parse_focus, parse_planning, parse_warmup, parse_waypoints, ParsedCompletion,
+    ParsedFocus,
 };
 pub use prompt::{gaze_prompt, planning_prompt, warmup_prompt};
 pub use variant::Variant;

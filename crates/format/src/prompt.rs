@@ -2,7 +2,8 @@
 //!
 //! What it is: the user messages of App. A.3.2 (planning) and App. A.2.2 (gaze), word for
 //! word as the paper prints them, plus the two ablation prompts the paper describes but
-//! does not print (Text-2D and text-CoT; their wording is ours and says so below).
+//! does not print (Text-2D and text-CoT) and the multi-focus prompt beyond the paper (their
+//! wording is ours and says so below).
 //! `<image>` ([`IMAGE_PLACEHOLDER`]) marks where the chat template puts the image; the
 //! line breaks are those of the paper's box.
 //! What it is not: the chat template (system/user/assistant markers belong to the model crate).
@@ -34,6 +35,9 @@ pub fn planning_prompt(command: DrivingCommand, ego: &EgoDynamics, variant: Vari
         // Ours: the paper says Text-2D "expresses the selected location as ordinary text
         // coordinates" and does not print its prompt.
         Variant::Text2d => "Before the trajectory, output a required <plan>Ego should ...</plan> inside <think></think>. When a safety-critical object needs attention, prepend <focus>Ego should focus on the object at (x, y).</focus> with its normalised image location, x and y in [0, 1] with 2 decimals. Do not emit a focus slot otherwise. Output the predicted trajectory in <answer></answer>.\n",
+        // Ours, beyond the paper: FocusDrive's instruction with one span per object, the most
+        // critical first; the count is the labels' (the world's `max_foci`), not the prompt's.
+        Variant::MultiFocus => "Before the trajectory, output a required <plan>Ego should ...</plan> inside <think></think>. When safety-critical objects need attention, prepend one <focus>Ego should focus on the object <|VRT_n|>.</focus> for each, the most critical first, each with exactly one VRT reference. Do not emit a focus slot otherwise. Output the predicted trajectory in <answer></answer>.\n",
         // Ours: the text-CoT baseline reasons in language only, with no focus slot.
         Variant::TextCot => "Before the trajectory, output a required <plan>Ego should ...</plan> inside <think></think>. Output the predicted trajectory in <answer></answer>.\n",
     };
@@ -76,6 +80,15 @@ Output exactly 8 waypoints in the format [x, y, heading], with numbers in decima
         assert_eq!(p, expected);
         let learned = planning_prompt(DrivingCommand::GoStraight, &ego, Variant::LearnedId);
         assert_eq!(learned, expected);
+        let multi = planning_prompt(DrivingCommand::GoStraight, &ego, Variant::MultiFocus);
+        assert_eq!(
+            multi,
+            expected.replace(
+                "When a safety-critical object needs attention, prepend <focus>Ego should focus on the object <|VRT_n|>.</focus> with exactly one VRT reference.",
+                "When safety-critical objects need attention, prepend one <focus>Ego should focus on the object <|VRT_n|>.</focus> for each, the most critical first, each with exactly one VRT reference."
+            )
+        );
+        assert_ne!(multi, expected);
     }
 
     #[test]

@@ -1,10 +1,15 @@
-//! The four completion formats of the paper's planner and its ablations, as one enum.
+//! The four completion formats of the paper's planner and its ablations, and one beyond the
+//! paper, as one enum.
 //!
 //! What it is: FocusDrive (a focus span with a `<|VRT_n|>` reference whose input embedding is
 //! the image's patch prototype), the learned reference-ID control (the same text; the
 //! reference's input embedding is a learned row shared across images, App. A.3.2 "Learned
 //! reference-ID control"), Text-2D (the focus location as normalised text coordinates) and the
-//! text-CoT baseline (plan and waypoints only). Paper Sec. 4.3, Tables 4–5. Every part of the
+//! text-CoT baseline (plan and waypoints only). Paper Sec. 4.3, Tables 4–5. Beyond the paper,
+//! multi-focus: FocusDrive's spans and references, but as many spans as the sample has ordered
+//! focus labels (the paper's closing "future work will examine whether multiple explicit
+//! references help in more complex interactions"); K, the most spans, is a setting of the
+//! labels (the world's `max_foci`, default 2), and single focus stays the paper's default. Every part of the
 //! system that depends on the format — the prompt, the completion, whether the model has a
 //! reference head, how a reference embeds — asks this enum.
 //! What it is not: the prompt or completion text themselves ([`crate::prompt`],
@@ -28,10 +33,13 @@ pub enum Variant {
     Text2d,
     /// Text-CoT baseline: plan and waypoints, no focus span.
     TextCot,
+    /// Multi-focus (beyond the paper): one FocusDrive focus span, with its prototype-embedded
+    /// `<|VRT_n|>`, per ordered focus label of the sample, the most relevant first.
+    MultiFocus,
 }
 
 impl Variant {
-    /// Every variant, in the order of the paper's tables.
+    /// Every variant of the paper's tables, in their order (multi-focus is not one of them).
     pub const ALL: [Variant; 4] = [
         Variant::TextCot,
         Variant::Text2d,
@@ -39,9 +47,15 @@ impl Variant {
         Variant::FocusDrive,
     ];
 
+    /// The variants beyond the paper.
+    pub const BEYOND_PAPER: [Variant; 1] = [Variant::MultiFocus];
+
     /// Whether completions carry `<|VRT_n|>` references (and the model a reference head).
     pub fn has_references(self) -> bool {
-        matches!(self, Variant::FocusDrive | Variant::LearnedId)
+        matches!(
+            self,
+            Variant::FocusDrive | Variant::LearnedId | Variant::MultiFocus
+        )
     }
 
     /// Whether a reference's input embedding is a learned table row.
@@ -54,14 +68,20 @@ impl Variant {
         self != Variant::TextCot
     }
 
+    /// Whether completions may carry more than one focus span (multi-focus).
+    pub fn multi_focus(self) -> bool {
+        self == Variant::MultiFocus
+    }
+
     /// The name used in files and on the command line (`focusdrive`, `learned-id`, `text-2d`,
-    /// `text-cot`).
+    /// `text-cot`, `multi-focus`).
     pub fn name(self) -> &'static str {
         match self {
             Variant::FocusDrive => "focusdrive",
             Variant::LearnedId => "learned-id",
             Variant::Text2d => "text-2d",
             Variant::TextCot => "text-cot",
+            Variant::MultiFocus => "multi-focus",
         }
     }
 
@@ -72,6 +92,7 @@ impl Variant {
             Variant::LearnedId => "Learned reference-ID",
             Variant::Text2d => "Text-2D",
             Variant::TextCot => "Text CoT",
+            Variant::MultiFocus => "Multi-focus",
         }
     }
 }
@@ -105,6 +126,12 @@ mod tests {
             let back: Variant = serde_json::from_str(&serde_json::to_string(&v).unwrap()).unwrap();
             assert_eq!(back, v);
         }
+        let multi = Variant::MultiFocus;
+        assert_eq!(serde_json::to_string(&multi).unwrap(), "\"multi_focus\"");
+        assert_eq!((multi.name(), multi.label()), ("multi-focus", "Multi-focus"));
+        let back: Variant = serde_json::from_str("\"multi_focus\"").unwrap();
+        assert_eq!(back, multi);
+        assert!(!Variant::ALL.contains(&multi), "the paper's tables stay four rows");
     }
 
     #[test]
@@ -112,5 +139,8 @@ mod tests {
         assert!(Variant::FocusDrive.has_references() && Variant::LearnedId.has_references());
         assert!(!Variant::Text2d.has_references() && !Variant::TextCot.has_references());
         assert!(!Variant::TextCot.has_focus() && Variant::Text2d.has_focus());
+        let multi = Variant::MultiFocus;
+        assert!(multi.has_references() && multi.has_focus() && !multi.learned_ids());
+        assert!(Variant::ALL.iter().all(|v| !v.multi_focus()) && multi.multi_focus());
     }
 }

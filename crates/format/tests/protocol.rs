@@ -92,7 +92,51 @@ proptest! {
         if let Ok(p) = parse_planning(&s) {
             prop_assert_eq!(p.waypoints.len(), NUM_WAYPOINTS);
             prop_assert!(p.read >= 1 && p.read <= NUM_WAYPOINTS);
+            // The spans of the reasoning, in order: the first is the focus, the rest extras.
+            let foci = parse_foci(s.split("<answer>").next().unwrap_or(&s));
+            prop_assert_eq!(p.focus_count(), foci.len());
+            prop_assert_eq!(p.focus.as_ref(), foci.first());
+            prop_assert_eq!(p.extra_foci.as_slice(), foci.get(1..).unwrap_or_default());
         }
+        prop_assert_eq!(parse_focus(&s), parse_foci(&s).into_iter().next());
+    }
+
+    #[test]
+    fn multi_focus_round_trip(
+        poses in proptest::collection::vec(arb_waypoint(), 1..=8),
+        foci in proptest::collection::vec((arb_description(), 0u32..2040), 0..=4),
+    ) {
+        let foci: Vec<Focus> = foci
+            .into_iter()
+            .map(|(description, cell)| Focus { description, target: FocusTarget::Reference(cell) })
+            .collect();
+        let c = PlanningCompletion {
+            focus: foci.first().cloned(),
+            extra_foci: foci.get(1..).unwrap_or_default().to_vec(),
+            plan: "Ego should slow down and turn left.".into(),
+            waypoints: poses.clone(),
+        };
+        let p = parse_planning(&c.text()).expect("own output parses");
+        prop_assert_eq!(p.focus_count(), foci.len());
+        let read: Vec<(String, Option<FocusTarget>)> = p
+            .focus
+            .iter()
+            .chain(&p.extra_foci)
+            .map(|f| (f.description.clone(), f.target))
+            .collect();
+        let want: Vec<(String, Option<FocusTarget>)> =
+            foci.iter().map(|f| (f.description.clone(), Some(f.target))).collect();
+        prop_assert_eq!(read, want);
+        prop_assert_eq!(p.plan.as_deref(), Some(c.plan.as_str()));
+        prop_assert_eq!(p.read, poses.len());
+        for (got, want) in p.waypoints.iter().zip(&poses) {
+            prop_assert_eq!(*got, want.rounded());
+        }
+        // The completion serialises and reads back (extras skipped when empty).
+        let json = serde_json::to_string(&c).expect("plain data");
+        prop_assert_eq!(json.contains("extra_foci"), foci.len() > 1);
+        let back: PlanningCompletion = serde_json::from_str(&json).expect("reads back");
+        prop_assert_eq!((back.focus, back.extra_foci), (c.focus, c.extra_foci));
     }
 
     #[test]
@@ -104,6 +148,7 @@ proptest! {
     ) {
         let c = PlanningCompletion {
             focus: with_focus.then(|| Focus { description: description.clone(), target: FocusTarget::Reference(cell) }),
+            extra_foci: Vec::new(),
             plan: "Ego should keep speed and go straight.".into(),
             waypoints: poses.clone(),
         };
