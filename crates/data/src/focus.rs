@@ -3,7 +3,8 @@
 //! What it is: the fixed list of focus categories in the order of the paper's Table 6
 //! (App. A.3.1: vehicle, traffic light, stop sign, pedestrian, bicycle, other) with their
 //! file names and printed names, and a JSON Lines file of reviewed labels,
-//! one `{"token", "focus"}` object per labelled token, that can be applied to any split
+//! one `{"token", "focus"[, "extra_foci"]}` object per labelled token (the extra foci, in
+//! order, for the multi-focus variant; absent when there are none), that can be applied to any split
 //! holding those tokens (the annotation export writes it beside `samples.jsonl`, so labels
 //! travel without the NAVSIM data they annotate). Applying labels replaces every sample's
 //! focus: labelled tokens get theirs, the others none, as the paper trains (scenes without a
@@ -67,8 +68,11 @@ impl FocusCategory {
 pub struct FocusRecord {
     /// Sample token.
     pub token: String,
-    /// The focus of that sample.
+    /// The focus of that sample (the most relevant one).
     pub focus: FocusLabel,
+    /// Further reviewed foci, in decreasing relevance (multi-focus; absent when empty).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra_foci: Vec<FocusLabel>,
 }
 
 /// Focus records as JSON Lines text (one line each, trailing newline).
@@ -83,15 +87,18 @@ pub fn parse_focus_labels(text: &str, path: &Path) -> Result<Vec<FocusRecord>, D
         path,
         |r: &FocusRecord| &r.token,
         |r| {
-            let location = r.focus.object.location;
-            if location.iter().all(|v| (0.0..=1.0).contains(v)) {
-                Ok(())
-            } else {
-                Err((
-                    "focus.object.location".into(),
-                    format!("expected normalised coordinates in [0, 1], got {location:?}"),
-                ))
+            let all = std::iter::once(("focus", &r.focus))
+                .chain(r.extra_foci.iter().map(|f| ("extra_foci[]", f)));
+            for (name, f) in all {
+                let location = f.object.location;
+                if !location.iter().all(|v| (0.0..=1.0).contains(v)) {
+                    return Err((
+                        format!("{name}.object.location"),
+                        format!("expected normalised coordinates in [0, 1], got {location:?}"),
+                    ));
+                }
             }
+            Ok(())
         },
     )
 }
@@ -102,7 +109,7 @@ pub fn read_focus_labels(path: &Path) -> Result<Vec<FocusRecord>, DataError> {
     parse_focus_labels(&text, path)
 }
 
-/// Sets every sample's focus from `records` (none where a token has no record) and returns
+/// Sets every sample's foci from `records` (none where a token has no record) and returns
 /// how many samples got one. A record whose token is not among the samples is an error
 /// naming `source` (the label file) and the token; the samples are then left unchanged.
 pub fn apply_focus_labels(
@@ -110,10 +117,8 @@ pub fn apply_focus_labels(
     records: &[FocusRecord],
     source: &Path,
 ) -> Result<usize, DataError> {
-    let by_token: HashMap<&str, &FocusLabel> = records
-        .iter()
-        .map(|r| (r.token.as_str(), &r.focus))
-        .collect();
+    let by_token: HashMap<&str, &FocusRecord> =
+        records.iter().map(|r| (r.token.as_str(), r)).collect();
     let tokens: HashSet<&str> = samples.iter().map(|s| s.token.as_str()).collect();
     if let Some(r) = records.iter().find(|r| !tokens.contains(r.token.as_str())) {
         return Err(DataError::Token {
@@ -124,7 +129,9 @@ pub fn apply_focus_labels(
     }
     let mut labelled = 0;
     for s in samples.iter_mut() {
-        s.focus = by_token.get(s.token.as_str()).map(|f| (*f).clone());
+        let record = by_token.get(s.token.as_str());
+        s.focus = record.map(|r| r.focus.clone());
+        s.extra_foci = record.map_or_else(Vec::new, |r| r.extra_foci.clone());
         labelled += usize::from(s.focus.is_some());
     }
     Ok(labelled)

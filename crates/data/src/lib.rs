@@ -22,7 +22,7 @@
 //!     driving_command: [0, 1, 0, 0], ego: EgoStatus { vx: 5.0, vy: 0.0, ax: 0.0, ay: 0.0 },
 //!     history: vec![HistoryPose { t: 0.0, x: 0.0, y: 0.0, heading: 0.0 }],
 //!     future: (1..=8).map(|k| Waypoint::new(2.5 * k as f64, 0.0, 0.0)).collect(),
-//!     meta_action: None, focus: None, objects: vec![],
+//!     meta_action: None, focus: None, extra_foci: vec![], objects: vec![],
 //! };
 //! let back = parse_samples(&samples_to_jsonl(&[s.clone()]), "samples.jsonl".as_ref()).unwrap();
 //! assert_eq!(back, vec![s]);

@@ -3,7 +3,8 @@
 //! What it is: the record of `samples.jsonl` in the planning layout ([`crate::layout`]):
 //! the front-camera image (a path relative to the split folder), the NAVSIM command, the
 //! ego status, the ego history and future, and the optional labels (meta-action plan,
-//! driving focus, warm-up objects). Frames and units follow NAVSIM
+//! driving focus — with, for the multi-focus variant beyond the paper, further ordered foci —
+//! warm-up objects). Frames and units follow NAVSIM
 //! (`../shared/spec/gaze-metrics-and-data.md` §4): poses are of the rear axle in the ego
 //! frame at t0 (x forward, y left, metres; heading radians), velocity and acceleration in
 //! the ego body frame (m/s, m/s²); image boxes are pixels of the stored image (u right, v
@@ -133,13 +134,23 @@ pub struct PlanningSample {
     pub future: Vec<Waypoint>,
     /// Meta-action plan of the future, when labelled.
     pub meta_action: Option<MetaAction>,
-    /// Driving focus, when the scene is focus-annotated.
+    /// Driving focus, when the scene is focus-annotated (the most relevant one).
     pub focus: Option<FocusLabel>,
+    /// Further foci after [`Self::focus`], in decreasing relevance (the multi-focus variant's
+    /// labels; only with a focus). Absent from a file when empty, so single-focus files read
+    /// and write unchanged.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra_foci: Vec<FocusLabel>,
     /// Objects for the reference warm-up (may be empty).
     pub objects: Vec<ObjectLabel>,
 }
 
 impl PlanningSample {
+    /// Every focus in order: [`Self::focus`], then [`Self::extra_foci`].
+    pub fn foci(&self) -> impl Iterator<Item = &FocusLabel> {
+        self.focus.iter().chain(&self.extra_foci)
+    }
+
     /// The command, checked.
     pub fn command(&self) -> Result<DrivingCommand, focusdrive_format::FormatError> {
         let v: Vec<f64> = self.driving_command.iter().map(|&x| x as f64).collect();
@@ -147,7 +158,8 @@ impl PlanningSample {
     }
 
     /// Checks counts and values: 8 finite future poses, history times ≤ 0 and increasing,
-    /// a one-hot command, normalised locations in [0, 1]. Returns the field and problem.
+    /// a one-hot command, normalised locations in [0, 1], extra foci only after a focus.
+    /// Returns the field and problem.
     pub fn validate(&self) -> Result<(), (String, String)> {
         let bad = |f: &str, p: String| Err((f.to_string(), p));
         if self.token.is_empty() {
@@ -177,10 +189,20 @@ impl PlanningSample {
         if let Err(e) = self.command() {
             return bad("driving_command", e.to_string());
         }
+        if self.focus.is_none() && !self.extra_foci.is_empty() {
+            return bad(
+                "extra_foci",
+                format!(
+                    "{} extra foci but no `focus`: the most relevant focus comes first",
+                    self.extra_foci.len()
+                ),
+            );
+        }
         for (name, o) in self
             .focus
             .iter()
             .map(|f| ("focus.object", &f.object))
+            .chain(self.extra_foci.iter().map(|f| ("extra_foci[].object", &f.object)))
             .chain(self.objects.iter().map(|o| ("objects[]", o)))
         {
             if !o.location.iter().all(|v| (0.0..=1.0).contains(v)) {

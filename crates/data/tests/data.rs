@@ -8,6 +8,7 @@ use focusdrive_data::w3da::{
     describe_dropped, frame_paths, read_w3da, scene_before, scene_from_question, DropReason,
     W3daRecord, QUESTION_TEMPLATE,
 };
+use focusdrive_data::sample::{FocusCategory, FocusLabel, ObjectLabel};
 use focusdrive_data::DataError;
 use std::path::{Path, PathBuf};
 
@@ -34,6 +35,44 @@ fn world_split_fixture_reads() {
     // Serialising what was read gives the file back.
     let text = std::fs::read_to_string(fixture("split").join(SAMPLES_FILE)).expect("read");
     assert_eq!(samples_to_jsonl(&split.samples), text);
+}
+
+/// Files written before multi-focus read and write back byte for byte (no `extra_foci` key
+/// appears), and a sample's extra foci survive a round trip.
+#[test]
+fn samples_without_extra_foci_write_unchanged() {
+    let text = std::fs::read_to_string(fixture("split").join(SAMPLES_FILE)).expect("fixture");
+    let path = Path::new(SAMPLES_FILE);
+    let samples = parse_samples(&text, path).expect("parses");
+    assert!(samples.iter().all(|s| s.extra_foci.is_empty()));
+    assert_eq!(samples_to_jsonl(&samples), text);
+    let mut with = samples.clone();
+    let focus = FocusLabel {
+        object: ObjectLabel {
+            token: "veh_1".into(),
+            category: FocusCategory::Vehicle,
+            description: "white car".into(),
+            relative_position: "ahead in the ego lane, 9 m away".into(),
+            image_box: [10.0, 12.0, 20.0, 18.0],
+            location: [0.25, 0.4],
+        },
+        rule: "ttc".into(),
+        risk: 0.7,
+        ttc_s: Some(2.0),
+        safety_field: 3.0,
+    };
+    with[0].focus = Some(focus.clone());
+    with[0].extra_foci = vec![focus];
+    let written = samples_to_jsonl(&with);
+    assert!(written.lines().next().unwrap().contains("\"extra_foci\""));
+    assert_eq!(parse_samples(&written, path).expect("parses"), with);
+    // Extra foci need a first focus.
+    with[0].focus = None;
+    let err = parse_samples(&samples_to_jsonl(&with), path).expect_err("no first focus");
+    assert!(
+        matches!(&err, DataError::Line { line: 1, field, .. } if field == "extra_foci"),
+        "{err}"
+    );
 }
 
 fn first_line() -> String {
@@ -241,6 +280,7 @@ mod focus_labels {
                 ttc_s: Some(1.5),
                 safety_field: 12.0,
             },
+            extra_foci: Vec::new(),
         }
     }
 
@@ -280,6 +320,44 @@ mod focus_labels {
         // The labelled sample has the record's focus, the other lost the world's own.
         assert_eq!(split.samples[1].focus.as_ref(), Some(&records[0].focus));
         assert_eq!(split.samples[0].focus, None);
+    }
+
+    /// Multi-focus: a record's extra foci travel with it and apply in order; a record without
+    /// them is written exactly as before (no `extra_foci` key) and clears a sample's extras.
+    #[test]
+    fn extra_foci_round_trip_and_apply_in_order() {
+        let mut split = read_split(&fixture("split")).expect("fixture reads");
+        let (t0, t1) = (split.samples[0].token.clone(), split.samples[1].token.clone());
+        let mut multi = label(&t0, [0.25, 0.5]);
+        let (mut second, mut third) = (label("x", [0.75, 0.5]), label("x", [0.1, 0.9]));
+        second.focus.object.description = "red traffic light".into();
+        third.focus.object.description = "cyclist".into();
+        multi.extra_foci = vec![second.focus.clone(), third.focus.clone()];
+        let single = label(&t1, [0.5, 0.5]);
+        let text = focus_labels_to_jsonl(&[multi.clone(), single.clone()]);
+        let lines: Vec<&str> = text.lines().collect();
+        assert!(lines[0].contains("\"extra_foci\""));
+        assert!(!lines[1].contains("extra_foci"), "single focus writes as before");
+        let back = parse_focus_labels(&text, Path::new("f.jsonl")).expect("parses");
+        assert_eq!(back, vec![multi.clone(), single]);
+        split.samples[1].extra_foci = vec![second.focus.clone()];
+        apply_focus_labels(&mut split.samples, &back, Path::new("f.jsonl")).expect("applies");
+        let order: Vec<&str> = split.samples[0]
+            .foci()
+            .map(|f| f.object.description.as_str())
+            .collect();
+        assert_eq!(order, ["white car", "red traffic light", "cyclist"]);
+        assert!(split.samples[1].extra_foci.is_empty());
+        assert_eq!(split.samples[1].foci().count(), 1);
+        // An extra focus outside the image is named by its field.
+        let mut bad = multi;
+        bad.extra_foci[1].object.location = [0.5, 1.5];
+        let err = parse_focus_labels(&focus_labels_to_jsonl(&[bad]), Path::new("f.jsonl"))
+            .expect_err("outside the image");
+        assert!(
+            matches!(&err, DataError::Line { line: 1, field, .. } if field == "extra_foci[].object.location"),
+            "{err}"
+        );
     }
 
     #[test]
