@@ -96,7 +96,8 @@ pub struct ObjectLabel {
 pub struct FocusLabel {
     /// The object.
     pub object: ObjectLabel,
-    /// The screening rule that fired: `ttc`, `safety_field` or `traffic_light`.
+    /// The screening rule that fired: `ttc`, `safety_field` or `traffic_light` (the world's
+    /// extra foci also `risk`: no rule fired, relevant by the risk score).
     pub rule: String,
     /// Risk score in [0, 1] used to rank candidates.
     pub risk: f64,
@@ -202,7 +203,11 @@ impl PlanningSample {
             .focus
             .iter()
             .map(|f| ("focus.object", &f.object))
-            .chain(self.extra_foci.iter().map(|f| ("extra_foci[].object", &f.object)))
+            .chain(
+                self.extra_foci
+                    .iter()
+                    .map(|f| ("extra_foci[].object", &f.object)),
+            )
             .chain(self.objects.iter().map(|o| ("objects[]", o)))
         {
             if !o.location.iter().all(|v| (0.0..=1.0).contains(v)) {

@@ -4,11 +4,11 @@
 use focusdrive_data::layout::{
     parse_samples, read_split, samples_to_jsonl, SAMPLES_FILE, SCENES_FILE,
 };
+use focusdrive_data::sample::{FocusCategory, FocusLabel, ObjectLabel};
 use focusdrive_data::w3da::{
     describe_dropped, frame_paths, read_w3da, scene_before, scene_from_question, DropReason,
     W3daRecord, QUESTION_TEMPLATE,
 };
-use focusdrive_data::sample::{FocusCategory, FocusLabel, ObjectLabel};
 use focusdrive_data::DataError;
 use std::path::{Path, PathBuf};
 
@@ -327,7 +327,10 @@ mod focus_labels {
     #[test]
     fn extra_foci_round_trip_and_apply_in_order() {
         let mut split = read_split(&fixture("split")).expect("fixture reads");
-        let (t0, t1) = (split.samples[0].token.clone(), split.samples[1].token.clone());
+        let (t0, t1) = (
+            split.samples[0].token.clone(),
+            split.samples[1].token.clone(),
+        );
         let mut multi = label(&t0, [0.25, 0.5]);
         let (mut second, mut third) = (label("x", [0.75, 0.5]), label("x", [0.1, 0.9]));
         second.focus.object.description = "red traffic light".into();
@@ -337,7 +340,10 @@ mod focus_labels {
         let text = focus_labels_to_jsonl(&[multi.clone(), single.clone()]);
         let lines: Vec<&str> = text.lines().collect();
         assert!(lines[0].contains("\"extra_foci\""));
-        assert!(!lines[1].contains("extra_foci"), "single focus writes as before");
+        assert!(
+            !lines[1].contains("extra_foci"),
+            "single focus writes as before"
+        );
         let back = parse_focus_labels(&text, Path::new("f.jsonl")).expect("parses");
         assert_eq!(back, vec![multi.clone(), single]);
         split.samples[1].extra_foci = vec![second.focus.clone()];

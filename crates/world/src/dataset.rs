@@ -4,8 +4,8 @@
 //! here, once), its validation, and [`write_world`], which generates the scenes in parallel and
 //! writes, under the output folder,
 //! * `navtrain/` and `navtest/` in the planning layout of `focusdrive-data` (samples, PDM
-//!   scenes, images; navtest samples carry no focus or warm-up labels, as the paper annotates
-//!   navtrain only), and
+//!   scenes, images; navtrain samples carry at most [`WorldConfig::max_foci`] ordered foci,
+//!   navtest samples no focus or warm-up labels, as the paper annotates navtrain only), and
 //! * `w3da/SYNTH/{training,test}/<vid>/…`, every frame with its gaze map and W3DA record.
 //!
 //! Scene `i` has seed `seed + i` and goes to navtest when `i % test_every == test_every − 1`.
@@ -21,7 +21,7 @@
 //! What it is not: the scene pipeline ([`crate::scene`]).
 
 use crate::error::WorldError;
-use crate::scene::{generate_log, SceneOptions, WorldScene, MAX_LOG_FRAMES};
+use crate::scene::{generate_log, SceneOptions, WorldScene, MAX_FOCI, MAX_LOG_FRAMES};
 use focusdrive_data::layout::{samples_to_jsonl, SAMPLES_FILE, SCENES_FILE};
 use focusdrive_data::w3da::{frame_paths, W3daRecord, QUESTION_TEMPLATE};
 use focusdrive_format::PatchGrid;
@@ -61,11 +61,19 @@ pub struct WorldConfig {
     pub log_share: f64,
     /// Frames per log, 2 ..= [`MAX_LOG_FRAMES`] (0.5 s apart).
     pub log_frames: usize,
+    /// K: the most foci a navtrain sample keeps (its focus and `K − 1` extra foci, by
+    /// decreasing risk), 1 ..= [`MAX_FOCI`]; the multi-focus variant's labels. Single-focus
+    /// variants read only the first.
+    pub max_foci: usize,
 }
+
+/// K of [`WorldConfig::max_foci`] by default.
+pub const DEFAULT_MAX_FOCI: usize = 2;
 
 impl Default for WorldConfig {
     /// 100 scenes from seed 0 at 512×288, every 5th in navtest, a quarter of them logs of 4
-    /// frames (so ~175 frames, ~75 of them with a previous frame for extended comfort).
+    /// frames (so ~175 frames, ~75 of them with a previous frame for extended comfort), at
+    /// most [`DEFAULT_MAX_FOCI`] foci per sample.
     fn default() -> Self {
         Self {
             scenes: 100,
@@ -75,6 +83,7 @@ impl Default for WorldConfig {
             test_every: 5,
             log_share: 0.25,
             log_frames: 4,
+            max_foci: DEFAULT_MAX_FOCI,
         }
     }
 }
@@ -150,6 +159,13 @@ impl WorldConfig {
                 "log_frames",
                 self.log_frames.to_string(),
                 format!("expected 2 ..= {MAX_LOG_FRAMES} frames per log (0.5 s apart, within the 10 s between two seeds' timestamps)"),
+            ));
+        }
+        if !(1..=MAX_FOCI).contains(&self.max_foci) {
+            return Err(bad(
+                "max_foci",
+                self.max_foci.to_string(),
+                format!("expected 1 ..= {MAX_FOCI} foci per sample"),
             ));
         }
         Ok(())
@@ -353,8 +369,10 @@ fn write_scene(
         if p.split == Split::Test {
             // The paper provides no focus annotations for navtest.
             sample.focus = None;
+            sample.extra_foci.clear();
             sample.objects.clear();
         }
+        sample.extra_foci.truncate(cfg.max_foci - 1);
         lines.push(FrameLines {
             token: sample.token.clone(),
             seed: p.seed,

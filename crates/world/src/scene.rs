@@ -11,6 +11,11 @@
 //! right`, otherwise `go straight` (the world never emits `unknown`).
 //! The focus is the flagged candidate of highest risk ([`crate::risk`]) that is ahead of the
 //! ego and visible (≥ [`MIN_VISIBLE_PX`] rendered pixels); scenes without one carry no focus.
+//! The other relevant candidates ahead — flagged, or of risk ≥ [`RELEVANT_RISK`], the objects
+//! the gaze map draws — follow it as the sample's `extra_foci`, by decreasing risk (ties: the
+//! later candidate first, as the focus itself is chosen), at most [`MAX_FOCI`] foci in all —
+//! the multi-focus variant's labels (ours: the paper has one focus); the dataset keeps the
+//! first K ([`crate::dataset::WorldConfig::max_foci`]).
 //!
 //! A *log* ([`generate_log`]) is the same world simulated longer and cut into consecutive
 //! frames 0.5 s apart ([`crate::sim::FRAME_DT`]), each with all of the outputs above; they share
@@ -47,6 +52,12 @@ pub const COMMAND_TURN: f64 = 0.5;
 pub const MIN_VISIBLE_PX: usize = 12;
 /// Most warm-up objects per scene.
 pub const MAX_OBJECTS: usize = 6;
+/// Most foci (the focus and its extra foci) per scene.
+pub const MAX_FOCI: usize = MAX_OBJECTS;
+/// Risk from which an object ahead is relevant: drawn in the gaze map, and an extra focus.
+pub const RELEVANT_RISK: f64 = 0.2;
+/// The `rule` of an extra focus for which no screening rule fired (relevant by its risk).
+pub const RISK_RULE: &str = "risk";
 
 /// How to generate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -282,18 +293,36 @@ fn frame_scene(world: &World, sim: &Simulation, frame: usize, opts: SceneOptions
             }
         }
     }
-    // 2. Focus: flagged, ahead, highest risk.
-    let focus = cands
+    // 2. Foci: the focus is flagged, ahead, highest risk (ties: the later candidate, as
+    //    `max_by` picks); the extra foci are the other relevant ones ahead, in the same order.
+    let by_risk = |(i, a): &(usize, &Candidate), (j, b): &(usize, &Candidate)| {
+        b.screen.risk.total_cmp(&a.screen.risk).then(j.cmp(i))
+    };
+    let mut relevant: Vec<(usize, &Candidate)> = cands
         .iter()
-        .filter(|c| c.ahead && c.screen.rule.is_some())
-        .max_by(|a, b| a.screen.risk.total_cmp(&b.screen.risk))
-        .map(|c| FocusLabel {
-            object: c.label.clone(),
-            rule: c.screen.rule.unwrap_or("ttc").to_string(),
-            risk: c.screen.risk,
-            ttc_s: c.screen.ttc,
-            safety_field: c.screen.field,
-        });
+        .enumerate()
+        .filter(|(_, c)| c.ahead && (c.screen.rule.is_some() || c.screen.risk >= RELEVANT_RISK))
+        .collect();
+    relevant.sort_by(by_risk);
+    let first = relevant.iter().position(|(_, c)| c.screen.rule.is_some());
+    let to_label = |c: &Candidate| FocusLabel {
+        object: c.label.clone(),
+        rule: c.screen.rule.unwrap_or(RISK_RULE).to_string(),
+        risk: c.screen.risk,
+        ttc_s: c.screen.ttc,
+        safety_field: c.screen.field,
+    };
+    let focus = first.map(|k| to_label(relevant[k].1));
+    let extra_foci: Vec<FocusLabel> = match first {
+        Some(k) => relevant
+            .iter()
+            .enumerate()
+            .filter(|&(n, _)| n != k)
+            .take(MAX_FOCI - 1)
+            .map(|(_, (_, c))| to_label(c))
+            .collect(),
+        None => Vec::new(),
+    };
     // 3. Warm-up objects: the most risky visible ones ahead.
     let mut ranked: Vec<&Candidate> = cands.iter().filter(|c| c.ahead).collect();
     ranked.sort_by(|a, b| b.screen.risk.total_cmp(&a.screen.risk));
@@ -305,7 +334,7 @@ fn frame_scene(world: &World, sim: &Simulation, frame: usize, opts: SceneOptions
     // 4. Gaze map: relevant objects weighted by risk, plus the road ahead.
     let mut blobs: Vec<Blob> = ranked
         .iter()
-        .filter(|c| c.screen.risk >= 0.2)
+        .filter(|c| c.screen.risk >= RELEVANT_RISK)
         .map(|c| {
             let [u0, v0, u1, v1] = c.label.image_box;
             Blob {
@@ -388,6 +417,7 @@ fn frame_scene(world: &World, sim: &Simulation, frame: usize, opts: SceneOptions
         meta_action: MetaAction::from_future(&future).ok(),
         future,
         focus,
+        extra_foci,
         objects,
     };
     WorldScene {

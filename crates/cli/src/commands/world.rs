@@ -60,6 +60,10 @@ pub struct GenerateArgs {
     /// Frames per log.
     #[arg(long, default_value_t = WorldConfig::default().log_frames)]
     log_frames: usize,
+    /// K: the most foci a navtrain sample keeps, by decreasing risk (the multi-focus
+    /// variant's labels; single-focus variants read the first).
+    #[arg(long, default_value_t = WorldConfig::default().max_foci)]
+    max_foci: usize,
     /// Replace an output folder that already holds files (once the new dataset is complete).
     #[arg(long)]
     force: bool,
@@ -75,6 +79,7 @@ impl GenerateArgs {
             test_every: self.test_every,
             log_share: self.log_share,
             log_frames: self.log_frames,
+            max_foci: self.max_foci,
         }
     }
 }

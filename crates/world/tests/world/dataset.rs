@@ -25,6 +25,45 @@ fn write(cfg: &WorldConfig, out: &Path) -> focusdrive_world::dataset::WorldSumma
     write_world(cfg, out, Existing::Refuse, &|_| {}).expect("writes")
 }
 
+/// K = `max_foci`: navtrain samples keep at most K foci (the first K of the scene's ordered
+/// ones), K = 1 writes no `extra_foci` at all, and navtest none.
+#[test]
+fn max_foci_caps_the_written_foci() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let read = |k: usize| {
+        let cfg = WorldConfig {
+            max_foci: k,
+            width: 512,
+            height: 288,
+            test_every: 4,
+            ..small(24)
+        };
+        let out = dir.path().join(format!("k{k}"));
+        let summary = write(&cfg, &out);
+        let train = read_split(&summary.split_dir(Split::Train)).expect("reads");
+        let test = read_split(&summary.split_dir(Split::Test)).expect("reads");
+        assert!(test.samples.iter().all(|s| s.foci().count() == 0));
+        let text = std::fs::read_to_string(summary.split_dir(Split::Train).join(SAMPLES_FILE))
+            .expect("samples");
+        (train.samples, text.contains("extra_foci"))
+    };
+    let (one, one_has_key) = read(1);
+    let (three, _) = read(3);
+    assert!(!one_has_key, "K = 1 writes single-focus files");
+    let mut extra = 0;
+    for (a, b) in one.iter().zip(&three) {
+        assert_eq!(a.token, b.token);
+        assert_eq!(
+            a.focus, b.focus,
+            "{}: the first focus does not depend on K",
+            a.token
+        );
+        assert!(b.extra_foci.len() <= 2);
+        extra += b.extra_foci.len();
+    }
+    assert!(extra > 0, "K = 3 wrote no extra focus on 18 scenes");
+}
+
 /// Issue #10: on a world of logs the scorer measures EC (it was always null), and the logged
 /// human, who drives one consistent plan, scores a high EC.
 #[test]
@@ -212,6 +251,20 @@ fn bad_settings_are_refused_before_anything_is_written() {
                 ..small(1)
             },
             Some("log_frames"),
+        ),
+        (
+            WorldConfig {
+                max_foci: 0,
+                ..small(1)
+            },
+            Some("max_foci"),
+        ),
+        (
+            WorldConfig {
+                max_foci: 7,
+                ..small(1)
+            },
+            Some("max_foci"),
         ),
         (
             WorldConfig {

@@ -10,7 +10,9 @@ use focusdrive_world::camera::Camera;
 use focusdrive_world::geometry::Pose;
 use focusdrive_world::render::{actor_drawable, render, scene_drawables, Drawable, Part};
 use focusdrive_world::scenario::generate;
-use focusdrive_world::scene::{generate_scene, SceneOptions};
+use focusdrive_world::scene::{
+    generate_scene, SceneOptions, MAX_FOCI, MAX_OBJECTS, RELEVANT_RISK, RISK_RULE,
+};
 use focusdrive_world::sim::{simulate, T0_INDEX};
 
 #[test]
@@ -151,6 +153,51 @@ fn labels_are_consistent() {
         }
     }
     assert!(focused >= 8, "only {focused} of 40 scenes have a focus");
+}
+
+/// Multi-focus labels: the focus is flagged, its extra foci follow by decreasing risk (flagged
+/// or relevant by risk), each a distinct object, at most `MAX_FOCI`; some scenes have more
+/// than one (else the variant would learn nothing new).
+#[test]
+fn extra_foci_are_ordered_flagged_objects() {
+    let mut multi = 0;
+    for seed in 0..40u64 {
+        let s = generate_scene(seed, SceneOptions::default()).sample;
+        let foci: Vec<_> = s.foci().collect();
+        assert!(foci.len() <= MAX_FOCI, "seed {seed}: {} foci", foci.len());
+        assert!(s.focus.is_some() || s.extra_foci.is_empty(), "seed {seed}");
+        for w in foci.windows(2) {
+            assert!(
+                w[0].risk >= w[1].risk,
+                "seed {seed}: {} before {}",
+                w[0].risk,
+                w[1].risk
+            );
+        }
+        let mut tokens: Vec<&str> = foci.iter().map(|f| f.object.token.as_str()).collect();
+        tokens.sort_unstable();
+        tokens.dedup();
+        assert_eq!(tokens.len(), foci.len(), "seed {seed}: one object twice");
+        for f in &foci {
+            let flagged = ["ttc", "safety_field", "traffic_light"].contains(&f.rule.as_str());
+            assert!(
+                flagged || (f.rule == RISK_RULE && f.risk >= RELEVANT_RISK),
+                "seed {seed}"
+            );
+            // Every focus is one of the scene's warm-up objects (the visible ones ahead).
+            assert!(
+                s.objects.iter().any(|o| o.token == f.object.token)
+                    || s.objects.len() == MAX_OBJECTS,
+                "seed {seed}: focus {} not among the objects",
+                f.object.token
+            );
+        }
+        multi += usize::from(foci.len() > 1);
+    }
+    assert!(
+        multi >= 8,
+        "only {multi} of 40 scenes have more than one focus"
+    );
 }
 
 #[test]
