@@ -19,6 +19,10 @@ done by hand, because that forward cannot embed reference ids (>= V) as prototyp
 1. Planning SFT (PaDT's completion loss, paper eq. planning-loss; App. A.3.2): a completion mixing
    text and two references, `<|im_end|>` last, prompt masked:
        sft = sum_t -log softmax(logits_{p-1+t})[y_t] / (T + 1e-4)
+1b. Multi-focus SFT (beyond the paper): the same loss on a multi-focus completion written as text —
+   two focus spans, each with its reference, then plan and answer — tokenized the way PaDT does
+   (each `<|VRT_k|>` an added, non-normalised token, so the text between them is encoded on its
+   own; the added token's id mapped to V + k), `<|im_end|>` appended.
 2. GRPO (paper eq. grpo-objective; App. A.3.3) over a group of 4 completions of different lengths —
    one ending with <|im_end|>, one with tokens after its <|im_end|> (excluded), one cut at the token
    limit (no <|im_end|>), one that is <|im_end|> alone — with fixed rewards:
@@ -39,7 +43,8 @@ import torch
 import torch.nn.functional as F
 from PIL import Image
 from safetensors.torch import save_file
-from transformers import Qwen2VLImageProcessor, Qwen3VLForConditionalGeneration
+from tokenizers import AddedToken
+from transformers import AutoTokenizer, Qwen2VLImageProcessor, Qwen3VLForConditionalGeneration
 from transformers.utils import logging
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -47,6 +52,22 @@ FIXTURE = ROOT / "crates/model/tests/fixtures/qwen3vl-tiny"
 OUT = ROOT / "crates/train/tests/fixtures/plan_losses"
 RANK, TEMPERATURE, BETA = 8, 1.1, 0.04
 FULL_GRADS = ["vis_proj.0.weight", "model.language_model.layers.0.self_attn.q_proj.weight"]
+# The multi-focus completion (two foci, most relevant first) on the fixture image's 6 cells.
+MULTI_FOCUS_TEXT = (
+    "<think><focus>Ego should focus on the red traffic light <|VRT_2|>.</focus>"
+    "<focus>Ego should focus on the white car <|VRT_5|>.</focus>"
+    "<plan>Ego should slow down and go straight.</plan></think>\n"
+    "<answer>[1.20, 0.00, 0.00], [2.30, 0.01, 0.00]</answer>"
+)
+
+
+def padt_ids(tokenizer, text, v, cells):
+    """Text with `<|VRT_k|>` as ids: PaDT's added tokens, each mapped to V + k."""
+    refs = [f"<|VRT_{k}|>" for k in range(cells)]
+    tokenizer.add_tokens([AddedToken(r, normalized=False, special=False) for r in refs])
+    to_ref = {tokenizer.convert_tokens_to_ids(r): v + k for k, r in enumerate(refs)}
+    ids = tokenizer(text, add_special_tokens=False)["input_ids"]
+    return [to_ref.get(i, i) for i in ids]
 
 
 class Projector(torch.nn.Module):
@@ -141,6 +162,20 @@ def main():
     for p in named.values():
         p.grad = None
 
+    # 1b. Multi-focus SFT.
+    cells = int(grid[0].prod()) // 4
+    tokenizer = AutoTokenizer.from_pretrained(FIXTURE / "model")
+    multi_completion = padt_ids(tokenizer, MULTI_FOCUS_TEXT, v, cells) + [eos]
+    assert [i - v for i in multi_completion if i >= v] == [2, 5]
+    logits = completion_logits(model, policy, prompt, multi_completion, pixel_values, grid, v)
+    multi = F.cross_entropy(logits, torch.tensor(multi_completion), reduction="sum") / (
+        len(multi_completion) + 1e-4
+    )
+    multi.backward()
+    multi_grads = grads_of(named)
+    for p in named.values():
+        p.grad = None
+
     # 2. GRPO.
     group = [
         [139, 20, v + 1, 30, eos],
@@ -183,6 +218,7 @@ def main():
     tensors["pixel_values"] = pixel_values.contiguous()
     for name in FULL_GRADS:
         tensors[f"sft.grad.{name}"] = sft_grads[name].contiguous()
+        tensors[f"multi_focus_sft.grad.{name}"] = multi_grads[name].contiguous()
         tensors[f"grpo.grad.{name}"] = grpo_grads[name].contiguous()
     save_file(tensors, str(OUT / "golden.safetensors"))
     doc = {
@@ -198,6 +234,12 @@ def main():
             "loss": sft.item(),
             "grad_norms": {n: g.norm().item() for n, g in sorted(sft_grads.items())},
         },
+        "multi_focus_sft": {
+            "text": MULTI_FOCUS_TEXT,
+            "completion": multi_completion,
+            "loss": multi.item(),
+            "grad_norms": {n: g.norm().item() for n, g in sorted(multi_grads.items())},
+        },
         "grpo": {
             "group": group,
             "rewards": rewards.tolist(),
@@ -209,7 +251,10 @@ def main():
         },
     }
     (OUT / "cases.json").write_text(json.dumps(doc, indent=1) + "\n")
-    print(f"wrote {OUT}: sft {sft.item():.6f}, grpo {grpo.item():.6f}")
+    print(
+        f"wrote {OUT}: sft {sft.item():.6f}, multi-focus sft {multi.item():.6f}, "
+        f"grpo {grpo.item():.6f}"
+    )
 
 
 if __name__ == "__main__":

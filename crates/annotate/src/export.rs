@@ -11,6 +11,9 @@
 //! 1920×1080), so `PatchGrid::cell_of_normalised` gives the annotator's cell back; its box
 //! is the chosen candidate's, or the cell's when the annotator marked an unproposed
 //! object; rule, score, TTC and field come from the candidate (`annotator`, 0 otherwise).
+//! A review decides one focus per scene, so the export writes no `extra_foci` (the
+//! multi-focus variant's further foci): an exported scene trains multi-focus with one span,
+//! and the input split's own extra foci are cleared with its other labels.
 //! The folder is built beside the target and renamed into place once complete and read back
 //! by the split reader; on any error it is removed and the target is untouched.
 //! What it is not: the statistics themselves ([`crate::stats`]).
@@ -199,6 +202,8 @@ pub fn export(
             records.push(FocusRecord {
                 token: o.token.clone(),
                 focus: focus_label(&input.samples[i], label)?,
+                // A review decides one focus per scene (see the module docs).
+                extra_foci: Vec::new(),
             });
         }
     }

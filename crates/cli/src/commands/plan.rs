@@ -60,6 +60,8 @@ pub(crate) enum VariantArg {
     Text2d,
     /// No focus span.
     TextCot,
+    /// Beyond the paper: one focus span per ordered focus label (the world's `--max-foci`).
+    MultiFocus,
 }
 
 impl From<VariantArg> for Variant {
@@ -69,6 +71,7 @@ impl From<VariantArg> for Variant {
             VariantArg::LearnedId => Variant::LearnedId,
             VariantArg::Text2d => Variant::Text2d,
             VariantArg::TextCot => Variant::TextCot,
+            VariantArg::MultiFocus => Variant::MultiFocus,
         }
     }
 }
@@ -281,7 +284,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
         .transpose()?;
     let variant = Variant::from(a.variant);
     if kind == LmKind::Warmup && !variant.has_references() {
-        bail!("--variant {variant}: the reference warm-up trains references (use focusdrive or learned-id)");
+        bail!("--variant {variant}: the reference warm-up trains references (use focusdrive, learned-id or multi-focus)");
     }
     let train_set = PlanSet::read(&a.data, &a.split)?;
     let eval_set = held_out(&a.data, &a.eval_split)?;

@@ -6,12 +6,14 @@
 //! focus-annotated samples; the cell j of the focus object's box centre on the grid of the
 //! sample's own image (App. A.1; 34×60 at 1920×1080). Text-2D writes the same location as
 //! normalised coordinates, text-CoT drops the span, the learned-ID control writes FocusDrive's
-//! text. The plan is the sample's meta-action (recomputed from the future when the sample has
+//! text; multi-focus (beyond the paper) writes one FocusDrive span per focus of the sample —
+//! its focus, then its ordered `extra_foci` (at most K, as the labels were written). The plan is the sample's meta-action (recomputed from the future when the sample has
 //! none). The reference warm-up completion lists the sample's objects, each with its relative
 //! position and the reference of its box centre (no plan, no waypoints).
 //! What it is not: tokenisation (the model's [`focusdrive_model::model::Codec`]).
 
 use crate::error::{Result, TrainError};
+use focusdrive_data::sample::FocusLabel;
 use focusdrive_data::PlanningSample;
 use focusdrive_format::{
     planning_prompt, warmup_completion, warmup_prompt, EgoDynamics, Focus, FocusTarget, MetaAction,
@@ -54,9 +56,36 @@ pub fn focus_of(
     grid: &PatchGrid,
     variant: Variant,
 ) -> Result<Option<Focus>> {
-    let Some(label) = sample.focus.as_ref().filter(|_| variant.has_focus()) else {
-        return Ok(None);
-    };
+    match sample.focus.as_ref().filter(|_| variant.has_focus()) {
+        Some(label) => span_of(sample, label, grid, variant).map(Some),
+        None => Ok(None),
+    }
+}
+
+/// The spans after the first of `sample` for `variant`: its extra foci, in order, for
+/// multi-focus (with a first focus); empty for every other variant.
+pub fn extra_foci_of(
+    sample: &PlanningSample,
+    grid: &PatchGrid,
+    variant: Variant,
+) -> Result<Vec<Focus>> {
+    if !variant.multi_focus() || sample.focus.is_none() {
+        return Ok(Vec::new());
+    }
+    sample
+        .extra_foci
+        .iter()
+        .map(|label| span_of(sample, label, grid, variant))
+        .collect()
+}
+
+/// The span of one focus label of `sample`.
+fn span_of(
+    sample: &PlanningSample,
+    label: &FocusLabel,
+    grid: &PatchGrid,
+    variant: Variant,
+) -> Result<Focus> {
     let o = &label.object;
     let target = if variant.has_references() {
         FocusTarget::Reference(cell_at(grid, o.location, &sample.token)?)
@@ -66,10 +95,10 @@ pub fn focus_of(
             y: o.location[1],
         }
     };
-    Ok(Some(Focus {
+    Ok(Focus {
         description: o.description.clone(),
         target,
-    }))
+    })
 }
 
 /// The cells whose centres lie in the focus object's box (the robust CE's object patches), or
@@ -121,6 +150,7 @@ pub fn plan_completion(
 ) -> Result<PlanningCompletion> {
     Ok(PlanningCompletion {
         focus: focus_of(sample, grid, variant)?,
+        extra_foci: extra_foci_of(sample, grid, variant)?,
         plan: plan_of(sample)?,
         waypoints: sample.future.clone(),
     })
@@ -150,9 +180,12 @@ pub fn warmup_texts(sample: &PlanningSample, grid: &PatchGrid) -> Result<Option<
     Ok(Some((warmup_prompt(), warmup_completion(&objects))))
 }
 
-/// The texts a fresh tokenizer for planning is trained on: the chat roles, every variant's
-/// prompt and completion of every sample, and the warm-up texts (references left as
-/// `<|VRT_0|>`, which the reference tokenizer splits off anyway).
+/// The texts a fresh tokenizer for planning is trained on: the chat roles, the prompt and
+/// completion of every sample for each of the paper's variants ([`Variant::ALL`]), and the
+/// warm-up texts (references left as `<|VRT_0|>`, which the reference tokenizer splits off
+/// anyway). Multi-focus texts are left out so that the paper's variants keep their tokenizer
+/// (and runs their identity): its spans are FocusDrive's, and the byte-level BPE encodes the
+/// few words its prompt adds.
 pub fn tokenizer_corpus(samples: &[PlanningSample]) -> Result<Vec<String>> {
     let mut texts = vec!["user\nassistant\n".to_string()];
     for s in samples {

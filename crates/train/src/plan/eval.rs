@@ -69,6 +69,10 @@ pub struct Rates {
     pub unparseable: usize,
     /// A focus span emitted.
     pub focus: usize,
+    /// Focus spans emitted in all (the per-scene counts summed; multi-focus writes several).
+    pub foci: usize,
+    /// Scenes with more than one focus span.
+    pub multi_focus: usize,
 }
 
 impl Rates {
@@ -84,7 +88,10 @@ impl Rates {
                 ParseOutcome::Padded { .. } => r.padded += 1,
                 ParseOutcome::Unparseable { .. } => r.unparseable += 1,
             }
-            r.focus += usize::from(p.has_focus());
+            let count = p.focus_count();
+            r.focus += usize::from(count > 0);
+            r.foci += count;
+            r.multi_focus += usize::from(count > 1);
         }
         r
     }
@@ -97,6 +104,11 @@ impl Rates {
     /// Share of scenes with a focus span.
     pub fn focus_rate(&self) -> f64 {
         self.focus as f64 / self.scenes.max(1) as f64
+    }
+
+    /// Mean focus spans per scene.
+    pub fn mean_foci(&self) -> f64 {
+        self.foci as f64 / self.scenes.max(1) as f64
     }
 }
 
@@ -354,8 +366,19 @@ impl PlanEval {
     /// The note under both tables: how unparseable completions were counted.
     pub fn note(&self) -> String {
         let r = &self.rates;
+        // Only completions with several spans (multi-focus) add the counts.
+        let multi = if r.multi_focus > 0 {
+            format!(
+                " ({} with more than one; {} spans in all, {:.2} per scene)",
+                r.multi_focus,
+                r.foci,
+                r.mean_foci()
+            )
+        } else {
+            String::new()
+        };
         format!(
-            "{} scenes: {} parsed, {} padded (fewer than 8 waypoints), {} unparseable (counted as 0 in every column), {} with a focus span\n",
+            "{} scenes: {} parsed, {} padded (fewer than 8 waypoints), {} unparseable (counted as 0 in every column), {} with a focus span{multi}\n",
             r.scenes, r.parsed, r.padded, r.unparseable, r.focus
         )
     }
@@ -393,6 +416,7 @@ impl PlanEval {
             "rates": self.rates,
             "parse_rate": self.rates.parse_rate(),
             "focus_rate": self.rates.focus_rate(),
+            "mean_foci": self.rates.mean_foci(),
             "unparseable_counted_as": 0,
             "methods": methods,
         })
@@ -423,6 +447,8 @@ impl PlanEval {
                 "generated_tokens": p.generated_tokens,
                 "outcome": p.outcome,
                 "focus": p.parsed.as_ref().and_then(|c| c.focus.as_ref()),
+                "extra_foci": p.parsed.as_ref().map_or(&[][..], |c| &c.extra_foci),
+                "focus_count": p.focus_count(),
                 "focus_cell": p.focus_cell,
                 "waypoints": p.parsed.as_ref().map(|c| &c.waypoints),
                 "pdms": result_line(r1, Version::V1),

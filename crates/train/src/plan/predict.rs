@@ -111,6 +111,11 @@ impl PlanPrediction {
     pub fn has_focus(&self) -> bool {
         self.parsed.as_ref().is_some_and(|p| p.focus.is_some())
     }
+
+    /// How many focus spans the completion carries (0 when it did not parse).
+    pub fn focus_count(&self) -> usize {
+        self.parsed.as_ref().map_or(0, |p| p.focus_count())
+    }
 }
 
 /// The prompt ids of sample `i` for `model`'s variant, with its processed image.

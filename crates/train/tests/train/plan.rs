@@ -9,7 +9,7 @@ use focusdrive_pdm::geometry::Se2;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_pdm::scene::parse_trajectories;
 use focusdrive_pdm::score::ScoreOptions;
-use focusdrive_train::plan::encode::{plan_completion, warmup_objects};
+use focusdrive_train::plan::encode::{plan_completion, tokenizer_corpus, warmup_objects};
 use focusdrive_train::plan::eval::scorers;
 use focusdrive_train::plan::{
     score_predictions, LmKind, LmSettings, PlanPrediction, PlanSet, PlanTask,
@@ -111,6 +111,87 @@ fn sft_masks_the_prompt_and_points_at_the_focus_cell() {
         matches!(&err, focusdrive_train::TrainError::InvalidSetting { field: "variant", value, .. } if value == "text-cot"),
         "{err:?}"
     );
+}
+
+/// Multi-focus: the SFT target holds every focus of the sample in order, each reference its
+/// object's cell; the paper's variants write only the first, and their tokenizer corpus does
+/// not depend on the extra foci.
+#[test]
+fn multi_focus_sft_writes_every_focus_in_order() {
+    let r = tiny_world(16);
+    let set = PlanSet::read(&r.root, "navtrain").unwrap();
+    let grid = PatchGrid::for_image(256, 144).unwrap();
+    let i = (0..set.len())
+        .find(|&i| !set.sample(i).extra_foci.is_empty())
+        .expect("a scene with more than one focus");
+    let sample = set.sample(i);
+    let cells: Vec<u32> = sample
+        .foci()
+        .map(|f| {
+            grid.cell_of_normalised(f.object.location[0], f.object.location[1])
+                .unwrap()
+        })
+        .collect();
+    let multi = plan_completion(sample, &grid, Variant::MultiFocus).unwrap();
+    let single = plan_completion(sample, &grid, Variant::FocusDrive).unwrap();
+    assert_eq!(multi.focus, single.focus);
+    assert!(single.extra_foci.is_empty());
+    let back = parse_planning(&multi.text()).unwrap();
+    assert_eq!(back.focus_count(), cells.len());
+    let descriptions: Vec<&str> = back
+        .focus
+        .iter()
+        .chain(&back.extra_foci)
+        .map(|f| f.description.as_str())
+        .collect();
+    let want: Vec<&str> = sample
+        .foci()
+        .map(|f| f.object.description.as_str())
+        .collect();
+    assert_eq!(descriptions, want);
+    // The encoded completion carries the references in the same order.
+    let model = planner(&r.base, Variant::MultiFocus);
+    let task = PlanTask::new(
+        &model,
+        LmKind::Sft,
+        LmSettings::default(),
+        set.clone(),
+        None,
+    )
+    .unwrap();
+    let enc = task.encode(&model, &set, i).unwrap().unwrap();
+    let v = model.codec.vrt_base();
+    let refs: Vec<u32> = enc
+        .completion()
+        .iter()
+        .filter(|&&t| t >= v)
+        .map(|t| t - v)
+        .collect();
+    assert_eq!(refs, cells);
+    // A scene with one focus reads exactly as FocusDrive.
+    let j = (0..set.len())
+        .find(|&j| set.sample(j).focus.is_some() && set.sample(j).extra_foci.is_empty())
+        .expect("a scene with one focus");
+    let s = set.sample(j);
+    assert_eq!(
+        plan_completion(s, &grid, Variant::MultiFocus)
+            .unwrap()
+            .text(),
+        plan_completion(s, &grid, Variant::FocusDrive)
+            .unwrap()
+            .text()
+    );
+    // The paper's variants train the same tokenizer with or without the extra foci.
+    let mut stripped = set.split.samples.clone();
+    for s in &mut stripped {
+        s.extra_foci.clear();
+    }
+    assert_eq!(
+        tokenizer_corpus(&set.split.samples).unwrap(),
+        tokenizer_corpus(&stripped).unwrap()
+    );
+    // The warm-up is open to multi-focus (it trains references).
+    PlanTask::new(&model, LmKind::Warmup, LmSettings::default(), set, None).unwrap();
 }
 
 #[test]
@@ -243,4 +324,39 @@ fn plan_eval_tables_equal_scoring_its_own_trajectory_file() {
         text.contains("4 unparseable (counted as 0 in every column)"),
         "{text}"
     );
+}
+
+/// Per-scene focus counts: every span of a parsed completion counts, an unparseable one
+/// counts none, and scenes with several spans are counted apart.
+#[test]
+fn plan_eval_counts_focus_spans_per_scene() {
+    let span = |d: &str, j: u32| format!("<focus>Ego should focus on the {d} <|VRT_{j}|>.</focus>");
+    let answer = "<plan>Ego should stop.</plan></think>\n<answer>[1.00, 0.00, 0.00]</answer>";
+    let texts = [
+        format!("<think>{answer}"),
+        format!("<think>{}{answer}", span("bus", 3)),
+        format!(
+            "<think>{}{}{answer}",
+            span("bus", 3),
+            span("red traffic light", 7)
+        ),
+        format!(
+            "<think>{}{}{}{answer}",
+            span("bus", 3),
+            span("cyclist", 1),
+            span("car", 2)
+        ),
+        format!("<think>{}{}<plan>no answer", span("bus", 3), span("car", 2)),
+    ];
+    let predictions: Vec<PlanPrediction> = texts
+        .iter()
+        .enumerate()
+        .map(|(i, t)| PlanPrediction::from_completion(&format!("t{i}"), t.clone(), 1, 8))
+        .collect();
+    let counts: Vec<usize> = predictions.iter().map(|p| p.focus_count()).collect();
+    assert_eq!(counts, [0, 1, 2, 3, 0]);
+    let r = focusdrive_train::plan::Rates::of(&predictions);
+    assert_eq!((r.scenes, r.focus, r.foci, r.multi_focus), (5, 3, 6, 2));
+    assert!((r.mean_foci() - 1.2).abs() < 1e-12);
+    assert!((r.focus_rate() - 0.6).abs() < 1e-12);
 }

@@ -1,11 +1,12 @@
 //! Planning SFT and GRPO losses and their gradients against PyTorch + transformers
 //! (`tools/golden/plan_losses.py`), on the tiny Qwen3-VL fixture with PaDT projectors: a mixed
-//! text + reference completion with the prompt masked, and a GRPO group with an after-EOS tail,
-//! a completion cut at the token limit, fixed rewards and a frozen reference policy.
+//! text + reference completion with the prompt masked, a multi-focus completion written by the
+//! format crate and tokenized as PaDT does, and a GRPO group with an after-EOS tail, a
+//! completion cut at the token limit, fixed rewards and a frozen reference policy.
 
 use crate::common::max_abs_diff;
 use candle_core::{Device, Tensor};
-use focusdrive_format::PatchGrid;
+use focusdrive_format::{Focus, FocusTarget, PatchGrid, PlanningCompletion, Variant, Waypoint};
 use focusdrive_model::model::{ImageInput, LoadOptions, ModelDescription, DESCRIPTION_FILE};
 use focusdrive_model::padt::{lm_loss, LmTargets, PadtConfig};
 use focusdrive_model::qwen3vl::GridThw;
@@ -188,6 +189,54 @@ fn sft_loss_and_gradients_match_pytorch() {
     assert!(rel(value, want) < 1e-5, "sft loss {value} vs torch {want}");
     let grads = loss.backward().unwrap();
     check_gradients(&model, &grads, &g, "sft");
+}
+
+/// A multi-focus SFT step: the format crate writes the golden's text (two foci, most relevant
+/// first), the codec tokenizes it to the ids transformers gave (references `V + k`), and its
+/// loss and gradients match PyTorch's.
+#[test]
+fn multi_focus_sft_loss_and_gradients_match_pytorch() {
+    let g = golden();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = model_dir(tmp.path(), &g, "policy");
+    let mut description = ModelDescription::read(&dir).unwrap().unwrap();
+    description.padt.variant = Variant::MultiFocus;
+    std::fs::write(dir.join(DESCRIPTION_FILE), description.to_json()).unwrap();
+    let model = FocusDriveModel::load(&dir, &LoadOptions::default()).unwrap();
+    assert_eq!(model.variant(), Variant::MultiFocus);
+    let case = &g.cases["multi_focus_sft"];
+    let focus = |description: &str, cell| Focus {
+        description: description.into(),
+        target: FocusTarget::Reference(cell),
+    };
+    let completion = PlanningCompletion {
+        focus: Some(focus("red traffic light", 2)),
+        extra_foci: vec![focus("white car", 5)],
+        plan: "Ego should slow down and go straight.".into(),
+        waypoints: vec![Waypoint::new(1.2, 0.0, 0.0), Waypoint::new(2.3, 0.01, 0.0)],
+    };
+    assert_eq!(completion.text(), case["text"].as_str().unwrap());
+    let img = image(&g);
+    let mut tail = model.codec.text_ids(&completion.text(), &img).unwrap();
+    tail.push(model.codec.eos());
+    assert_eq!(tail, ids(&case["completion"]), "PaDT's tokenization");
+    let v = model.codec.vrt_base();
+    let refs: Vec<u32> = tail.iter().filter(|&&t| t >= v).map(|t| t - v).collect();
+    assert_eq!(refs, [2, 5]);
+    let prompt = ids(&g.cases["prompt"]);
+    let mut all = prompt.clone();
+    all.extend(&tail);
+    let out = model.forward_one(&all, &img).unwrap();
+    let targets = LmTargets::completion(prompt.len(), &tail).unwrap();
+    let loss = lm_loss(&model.focus, &out, std::slice::from_ref(&targets)).unwrap();
+    let value = f64::from(loss.to_scalar::<f32>().unwrap());
+    let want = case["loss"].as_f64().unwrap();
+    assert!(
+        rel(value, want) < 1e-5,
+        "multi-focus sft loss {value} vs torch {want}"
+    );
+    let grads = loss.backward().unwrap();
+    check_gradients(&model, &grads, &g, "multi_focus_sft");
 }
 
 #[test]
