@@ -216,7 +216,10 @@ mod tests {
         let p = parse_planning("<think><focus>Ego should focus on the red light <|VRT_3|>.</focus><focus>Ego should focus on the bus.</focus><focus>Ego should focus on the cyclist <|VRT_9|>.<plan>Ego should stop.</plan></think><answer>[1, 0, 0]</answer><focus>after the answer <|VRT_1|>.</focus>").expect("one waypoint");
         assert_eq!(p.focus_count(), 3);
         let f = p.focus.expect("first");
-        assert_eq!((f.description.as_str(), f.target), ("red light", Some(FocusTarget::Reference(3))));
+        assert_eq!(
+            (f.description.as_str(), f.target),
+            ("red light", Some(FocusTarget::Reference(3)))
+        );
         assert_eq!(p.extra_foci[0].description, "bus");
         assert_eq!(p.extra_foci[0].target, None);
         // An unclosed span ends at `<plan>` and is the last.

@@ -128,10 +128,16 @@ mod tests {
         }
         let multi = Variant::MultiFocus;
         assert_eq!(serde_json::to_string(&multi).unwrap(), "\"multi_focus\"");
-        assert_eq!((multi.name(), multi.label()), ("multi-focus", "Multi-focus"));
+        assert_eq!(
+            (multi.name(), multi.label()),
+            ("multi-focus", "Multi-focus")
+        );
         let back: Variant = serde_json::from_str("\"multi_focus\"").unwrap();
         assert_eq!(back, multi);
-        assert!(!Variant::ALL.contains(&multi), "the paper's tables stay four rows");
+        assert!(
+            !Variant::ALL.contains(&multi),
+            "the paper's tables stay four rows"
+        );
     }
 
     #[test]
