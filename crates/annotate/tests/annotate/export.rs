@@ -91,9 +91,12 @@ fn export_holds_exactly_what_was_accepted() {
             (None, None) => {}
             (want, got) => panic!("{}: accepted {want:?}, exported {got:?}", after.token),
         }
+        // A review decides one focus: the input's extra foci are cleared with its focus.
+        assert!(after.extra_foci.is_empty(), "{}", after.token);
         // Everything else is the input's.
         let mut same = after.clone();
         same.focus = before.focus.clone();
+        same.extra_foci = before.extra_foci.clone();
         assert_eq!(&same, before);
     }
     let unproposed = &written
