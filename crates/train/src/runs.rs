@@ -254,7 +254,8 @@ pub fn lm_run(
         return Err(TrainError::InvalidSetting {
             field: "variant",
             value: run.variant.to_string(),
-            expected: "focusdrive or learned-id: the reference warm-up trains references",
+            expected:
+                "focusdrive, learned-id or multi-focus: the reference warm-up trains references",
         });
     }
     let train = PlanSet::read(&run.data, &run.split)?;

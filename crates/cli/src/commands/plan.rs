@@ -57,6 +57,8 @@ pub(crate) enum VariantArg {
     Text2d,
     /// No focus span.
     TextCot,
+    /// Beyond the paper: one focus span per ordered focus label (the world's `--max-foci`).
+    MultiFocus,
 }
 
 impl From<VariantArg> for Variant {
@@ -66,6 +68,7 @@ impl From<VariantArg> for Variant {
             VariantArg::LearnedId => Variant::LearnedId,
             VariantArg::Text2d => Variant::Text2d,
             VariantArg::TextCot => Variant::TextCot,
+            VariantArg::MultiFocus => Variant::MultiFocus,
         }
     }
 }
