@@ -115,6 +115,8 @@ pub mod rows {
     pub const TEXT_2D_WARMUP: &str = "Text-2D, warm-up, SFT";
     /// Learned reference-ID (its own warm-up → SFT).
     pub const LEARNED_ID: &str = "Learned ID, warm-up, SFT";
+    /// Multi-focus references (beyond the paper), from FocusDrive's warm-up.
+    pub const MULTI_FOCUS: &str = "Multi-focus, warm-up, SFT";
     /// The gaze model.
     pub const GAZE_MODEL: &str = "FocusDrive gaze";
     /// The centre-bias baseline.
@@ -198,6 +200,15 @@ pub fn paper_claims() -> Vec<ClaimSpec> {
             metric,
             text2d,
         ));
+    }
+    for metric in [Metric::Pdms, Metric::Epdms] {
+        all.push(ClaimSpec {
+            claim: "multi-focus > single focus (beyond the paper)".into(),
+            better: MULTI_FOCUS.into(),
+            worse: FOCUSDRIVE_SFT.into(),
+            metric,
+            paper: None,
+        });
     }
     all.push(ClaimSpec {
         claim: "gaze model > centre bias (Table 1)".into(),

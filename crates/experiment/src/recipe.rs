@@ -189,7 +189,8 @@ impl Recipe {
         }
     }
 
-    /// `focusdrive reproduce`: three seeds of the demo's settings with every Table 5 variant, on
+    /// `focusdrive reproduce`: three seeds of the demo's settings with every Table 5 variant (and
+    /// multi-focus references, beyond the paper, from FocusDrive's warm-up), on
     /// worlds of 400 scenes with logs (a quarter of the scenes, so EC is measured) (80 navtest scenes per seed, 240 paired scenes per difference: the
     /// demo's 40 give paired intervals about ±2 EPDMS points wide, and the width shrinks with
     /// the square root of the scenes).
@@ -208,6 +209,7 @@ impl Recipe {
                 PlannerSpec::new(TEXT_2D, Variant::Text2d, false, false),
                 PlannerSpec::new(TEXT_2D_WARMUP, Variant::Text2d, true, false),
                 PlannerSpec::new(LEARNED_ID, Variant::LearnedId, true, false),
+                PlannerSpec::new(MULTI_FOCUS, Variant::MultiFocus, true, false),
             ];
         }
         r

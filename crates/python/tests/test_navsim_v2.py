@@ -41,9 +41,13 @@ def golden_units():
 
 
 def deviation(what, got, want):
-    """|got − want| of one score (None = NaN, both or neither); discrete scores must be equal."""
-    if want is None or got is None:
-        assert want is None and got is None, f"{what}: {got} vs {want}"
+    """|got − want| of one score (missing — None in the golden, NaN from the package — on both
+    sides or neither); discrete scores must be equal."""
+    def missing(v):
+        return v is None or (isinstance(v, float) and math.isnan(v))
+
+    if missing(want) or missing(got):
+        assert missing(want) and missing(got), f"{what}: {got} vs {want}"
         return 0.0
     d = abs(got - want)
     assert d == 0.0 or what.split()[-1] in ("ep", "epdms"), f"{what}: {got} vs {want}"
