@@ -405,6 +405,7 @@ fn run_seed(
                 ..DecodeSettings::default()
             },
             train_scenes: p.grpo_eval_scenes,
+            observer: clock.observer,
         };
         // The overlays show the last stage of the first planner with references (else the
         // first planner's), first seed only.
@@ -449,7 +450,6 @@ fn run_seed(
                 baselines,
                 spec.grpo,
                 draw(spec, false),
-                clock.observer,
             )?;
             plans.extend(scores);
             clock.end(&name, t, &mut seconds);
@@ -471,7 +471,6 @@ fn run_seed(
                 false,
                 true,
                 draw(spec, true),
-                clock.observer,
             )?;
             plans.extend(scores);
             clock.end(&name, t, &mut seconds);
@@ -806,6 +805,7 @@ struct EvalContext<'a> {
     test: &'a PlanSet,
     decode: DecodeSettings,
     train_scenes: usize,
+    observer: &'a dyn Observer,
 }
 
 /// Scores of a model's navtest evaluation (and, with `baselines`, the reference rows before
@@ -818,8 +818,8 @@ fn eval_plan(
     baselines: bool,
     train_pdms: bool,
     overlays: Option<(&Path, usize)>,
-    observer: &dyn Observer,
 ) -> Result<Vec<PlanScores>> {
+    let observer = ctx.observer;
     if let Some(r) = reuse::<Vec<PlanScores>>(out, run_dir) {
         if overlays.is_none_or(|(o, _)| o.join(crate::pictures::PLAN_OVERLAYS_DONE).is_file()) {
             return Ok(r);

@@ -29,7 +29,7 @@ use crate::plan::{
 };
 use crate::LogEntry;
 use focusdrive_format::{PatchGrid, Variant};
-use focusdrive_model::model::{LoadOptions, ModelDescription, ModelError};
+use focusdrive_model::model::{LoadOptions, ModelDescription};
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, DType, Device, TinyOrigin, TinySpec};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
@@ -331,9 +331,8 @@ pub fn grpo_run(
                 ..DecodeSettings::default()
             },
         });
-    let reference = load_planner(&run.model, &setup.device)?
-        .with_compute_dtype(setup.compute_dtype)
-        .map_err(ModelError::from)?;
+    let reference =
+        load_planner(&run.model, &setup.device)?.with_compute_dtype(setup.compute_dtype)?;
     let policy = setup.load(&run.model, None)?;
     let reward = match run.reward {
         Version::V1 => PdmReward::pdms(&train)?,
