@@ -8,7 +8,7 @@
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::Path;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -97,36 +97,14 @@ fn check_parent(parent: &Path, path: &Path, flag: &str) -> Result<()> {
     Ok(())
 }
 
-/// Writes `bytes` to `path` atomically: a temporary sibling, synced, then renamed. On any
-/// failure the temporary file is removed and `path` is left as it was.
+/// Writes `bytes` to `path` atomically: a temporary sibling, synced, then renamed
+/// (`focusdrive_train::runs::write_atomic`). On any failure the temporary file is removed and
+/// `path` is left as it was.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if path.is_dir() {
         bail!("{}: is a folder; give a file path", path.display());
     }
-    let dir = parent_dir(path);
-    std::fs::create_dir_all(dir).with_context(|| format!("creating folder {}", dir.display()))?;
-    let file_name = path
-        .file_name()
-        .with_context(|| format!("output path {} has no file name", path.display()))?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        file_name.to_string_lossy(),
-        std::process::id()
-    ));
-    let written = (|| -> Result<()> {
-        let mut f =
-            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(bytes)
-            .with_context(|| format!("writing {}", tmp.display()))?;
-        f.sync_all()
-            .with_context(|| format!("syncing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path)
-            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
-    })();
-    if written.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written
+    Ok(focusdrive_train::runs::write_atomic(path, bytes)?)
 }
 
 /// Encodes `img` in the format `path`'s extension names (PNG or JPEG; anything else is an

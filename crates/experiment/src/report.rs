@@ -373,7 +373,7 @@ impl Report {
                     c.spec.claim,
                     c.spec.metric.label(),
                     c.spec.paper.map_or("–".into(), |p| format!("{p:+.1}")),
-                    signed(&c.ours, scale, digits),
+                    c.ours.display_signed(scale, digits),
                     c.verdict.word()
                 );
             }
@@ -407,7 +407,7 @@ impl Report {
                         metric.label(),
                         sft.display(100.0, 1),
                         rft.display(100.0, 1),
-                        signed(d, 100.0, 1)
+                        d.display_signed(100.0, 1)
                     );
                 }
             }
@@ -445,7 +445,7 @@ impl Report {
                     g.row,
                     g.reward_first.display(1.0, 3),
                     g.reward_last.display(1.0, 3),
-                    signed(&g.reward_gain, 1.0, 3),
+                    g.reward_gain.display_signed(1.0, 3),
                     g.parse_rate.display(100.0, 0),
                     g.skipped.display(100.0, 0),
                     g.train_before.display(1.0, 3),
@@ -462,23 +462,6 @@ impl Report {
 
 fn join(v: &[usize]) -> String {
     v.iter().map(usize::to_string).collect::<Vec<_>>().join("/")
-}
-
-/// `+m [lo, hi]` scaled.
-fn signed(i: &Interval, scale: f64, digits: usize) -> String {
-    if !i.mean.is_finite() {
-        return "–".into();
-    }
-    let m = i.mean * scale;
-    if i.has_interval() {
-        format!(
-            "{m:+.digits$} [{:+.digits$}, {:+.digits$}]",
-            i.lo * scale,
-            i.hi * scale
-        )
-    } else {
-        format!("{m:+.digits$}")
-    }
 }
 
 fn table(md: &mut String, header: &[&str], rows: &[TableRow], scale: f64, digits: usize) {

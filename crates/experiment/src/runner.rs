@@ -318,13 +318,7 @@ impl Clock<'_> {
 
 /// The training observer of a stage: every step to the caller.
 fn on_step<R>(observer: &dyn Observer) -> impl FnMut(&StepReport<'_, R>) + '_ {
-    move |r| {
-        let mut fields = format!("loss {:.4}", r.entry.loss);
-        for (k, v) in &r.entry.extra {
-            fields.push_str(&format!(" {k} {v:.4}"));
-        }
-        observer.step(r.entry.step, r.total_steps, &fields);
-    }
+    move |r| observer.step(r.entry.step, r.total_steps, &r.entry.fields())
 }
 
 fn run_seed(

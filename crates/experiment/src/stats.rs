@@ -40,18 +40,29 @@ impl Interval {
 
     /// `mean [lo, hi]` scaled by `scale` (100 for scores in per cent), with `digits` decimals.
     pub fn display(&self, scale: f64, digits: usize) -> String {
+        self.format(scale, digits, false)
+    }
+
+    /// [`Self::display`] with explicit signs (`+2.6 [+1.3, +4.0]`), for differences.
+    pub fn display_signed(&self, scale: f64, digits: usize) -> String {
+        self.format(scale, digits, true)
+    }
+
+    fn format(&self, scale: f64, digits: usize, signed: bool) -> String {
         if !self.mean.is_finite() {
             return "–".into();
         }
-        let m = self.mean * scale;
+        let num = |v: f64| {
+            if signed {
+                format!("{:+.digits$}", v * scale)
+            } else {
+                format!("{:.digits$}", v * scale)
+            }
+        };
         if self.has_interval() {
-            format!(
-                "{m:.digits$} [{:.digits$}, {:.digits$}]",
-                self.lo * scale,
-                self.hi * scale
-            )
+            format!("{} [{}, {}]", num(self.mean), num(self.lo), num(self.hi))
         } else {
-            format!("{m:.digits$}")
+            num(self.mean)
         }
     }
 }

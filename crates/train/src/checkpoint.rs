@@ -62,6 +62,17 @@ pub struct LogEntry {
     pub extra: BTreeMap<String, f64>,
 }
 
+impl LogEntry {
+    /// The step's loss and further metrics as progress shows them: `loss 0.4121 reward 0.5000 …`.
+    pub fn fields(&self) -> String {
+        let mut fields = format!("loss {:.4}", self.loss);
+        for (k, v) in &self.extra {
+            fields.push_str(&format!(" {k} {v:.4}"));
+        }
+        fields
+    }
+}
+
 /// Everything besides tensors that a run needs to continue exactly where it stopped.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainState {

@@ -245,11 +245,7 @@ pub(crate) fn observer<R>(what: &'static str, lead: bool) -> impl FnMut(&StepRep
             return;
         }
         let bar = bar.get_or_insert_with(|| Progress::new(r.total_steps, what));
-        let mut fields = format!("loss {:.4}", r.entry.loss);
-        for (k, v) in &r.entry.extra {
-            fields.push_str(&format!(" {k} {v:.4}"));
-        }
-        bar.set_done(r.entry.step, fields);
+        bar.set_done(r.entry.step, r.entry.fields());
         if r.entry.step == r.total_steps {
             bar.finish();
         }
