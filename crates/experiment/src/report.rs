@@ -95,6 +95,9 @@ pub struct Report {
     pub pdms: Vec<TableRow>,
     /// Table 3: EPDMS columns.
     pub epdms: Vec<TableRow>,
+    /// Does a planner read the scene? Displacement from the human trajectory per row
+    /// (`ade`, `fde` in metres, `distinct` share of scenes, `final_x_corr`), over seeds.
+    pub displacement: Vec<TableRow>,
     /// Table 4: SFT → RFT.
     pub stages: Vec<StageChange>,
     /// Table 5: the SFT variants (rows of Tables 2–3 that are SFT models).
@@ -120,6 +123,32 @@ const GAZE_COLUMNS: [(&str, &str); 6] = [
     ("auc_b", "AUC-B↑"),
     ("nss", "NSS↑"),
 ];
+
+/// The displacement diagnostic's columns as `(key, label)`.
+const DISPLACEMENT_COLUMNS: [(&str, &str); 4] = [
+    ("ade", "ADE (m)"),
+    ("fde", "FDE (m)"),
+    ("distinct", "distinct"),
+    ("final_x_corr", "r"),
+];
+
+fn displacement_value(p: &PlanScores, key: &str) -> f64 {
+    let d = &p.displacement;
+    let share = |k: usize| {
+        if d.scenes == 0 {
+            f64::NAN
+        } else {
+            k as f64 / d.scenes as f64
+        }
+    };
+    match key {
+        "ade" => d.ade,
+        "fde" => d.fde,
+        "distinct" => Some(share(d.distinct)),
+        _ => d.final_x_corr,
+    }
+    .unwrap_or(f64::NAN)
+}
 
 fn gaze_value(m: &focusdrive_metrics::MeanReport, key: &str) -> f64 {
     match key {
@@ -243,6 +272,21 @@ impl Report {
             table(Version::V1, &PDMS_COLUMNS),
             table(Version::V2, &EPDMS_COLUMNS),
         );
+        let displacement = rows
+            .iter()
+            .map(|row| TableRow {
+                row: row.clone(),
+                columns: DISPLACEMENT_COLUMNS
+                    .iter()
+                    .map(|(key, _)| {
+                        let v = over_seeds(&|s| {
+                            find(s, row).map_or(f64::NAN, |p| displacement_value(p, key))
+                        });
+                        (key.to_string(), v)
+                    })
+                    .collect(),
+            })
+            .collect();
         let specs = recipe
             .plan
             .as_ref()
@@ -319,6 +363,7 @@ impl Report {
             gaze,
             pdms,
             epdms,
+            displacement,
             stages,
             ablation,
             grpo,
@@ -391,6 +436,16 @@ impl Report {
             let _ = writeln!(md, "## Table 3 — EPDMS (NAVSIM v2, navtest)\n");
             let header: Vec<&str> = EPDMS_COLUMNS.iter().map(|c| c.0).collect();
             table(&mut md, &header, &self.epdms, 100.0, 1);
+            let _ = writeln!(
+                md,
+                "## Does a planner read the scene? Distance from the human trajectory\n"
+            );
+            let _ = writeln!(
+                md,
+                "Not a NAVSIM metric: ADE / FDE are the mean L2 distance (m) over the 8 poses and at the 4-s pose of the parsed scenes; *distinct* is the share of scenes with a trajectory of their own (to the centimetre); *r* is the correlation of the 4-s forward position with the human's. A planner near r = 0 with few distinct trajectories writes one template whatever the scene.\n"
+            );
+            let header: Vec<&str> = DISPLACEMENT_COLUMNS.iter().map(|c| c.1).collect();
+            table(&mut md, &header, &self.displacement, 1.0, 2);
         }
         if !self.stages.is_empty() {
             let _ = writeln!(md, "## Table 4 — SFT → RFT\n");

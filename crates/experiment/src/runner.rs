@@ -30,8 +30,8 @@ use focusdrive_train::dist::Solo;
 use focusdrive_train::fit::StepReport;
 use focusdrive_train::gaze::{evaluate, scan_frames, GazeSettings, GazeSource, GazeTask};
 use focusdrive_train::plan::{
-    evaluate_plans, DecodeSettings, GrpoSettings, GrpoTask, LmKind, LmSettings, PlanEval, PlanSet,
-    PlanTask,
+    evaluate_plans, DecodeSettings, Displacement, GrpoSettings, GrpoTask, LmKind, LmSettings,
+    PlanEval, PlanSet, PlanTask,
 };
 use focusdrive_train::runs::{
     gaze_run, grpo_run, lm_run, load_planner, tiny_base, write_atomic, write_curves,
@@ -86,9 +86,11 @@ pub struct StageStart {
 pub struct PlanScores {
     /// The report row.
     pub row: String,
-    /// PDMS table means `(column, mean)` (NaN where no scene has the column).
+    /// PDMS table means `(column, mean)` (NaN where no scene has the column; stored as null).
+    #[serde(with = "nan_as_null")]
     pub pdms: Vec<(String, f64)>,
     /// EPDMS table means.
+    #[serde(with = "nan_as_null")]
     pub epdms: Vec<(String, f64)>,
     /// Per-scene PDMS in split order (empty for the reference rows).
     pub per_scene_pdms: Vec<f64>,
@@ -102,6 +104,29 @@ pub struct PlanScores {
     pub train_pdms: Option<f64>,
     /// Scenes whose EC was measured (they have a previous frame of their log).
     pub ec_scenes: usize,
+    /// Distance of the trajectories from the human's: does the method read the scene?
+    pub displacement: Displacement,
+}
+
+/// JSON has no NaN: a column mean without scenes is stored as null and read back as NaN.
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub(super) fn serialize<S: Serializer>(v: &[(String, f64)], s: S) -> Result<S::Ok, S::Error> {
+        v.iter()
+            .map(|(c, x)| (c, x.is_finite().then_some(*x)))
+            .collect::<Vec<_>>()
+            .serialize(s)
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Vec<(String, f64)>, D::Error> {
+        let v = Vec::<(String, Option<f64>)>::deserialize(d)?;
+        Ok(v.into_iter()
+            .map(|(c, x)| (c, x.unwrap_or(f64::NAN)))
+            .collect())
+    }
 }
 
 impl PlanScores {
@@ -890,5 +915,6 @@ fn scores_of(m: &focusdrive_train::plan::MethodRow, own: Option<&PlanEval>) -> P
             .iter()
             .find(|c| c.0 == "ec")
             .map_or(0, |c| c.2),
+        displacement: m.displacement,
     }
 }

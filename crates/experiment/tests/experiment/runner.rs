@@ -1,6 +1,6 @@
 //! A small recipe end to end (two seeds, tiny budgets): every table, claim and file of the
-//! report, then a resume after a lost stage reuses every finished run and ends with the same
-//! report.
+//! report, then a resume after a lost stage reuses every finished run and evaluation and ends
+//! with the same report.
 
 use focusdrive_experiment::claims::rows;
 use focusdrive_experiment::{run, write_report, Quiet, Recipe, Report};
@@ -110,11 +110,19 @@ fn a_small_recipe_runs_end_to_end_and_resumes_to_the_same_report() {
         .expect("a checkpoint")
         .join(focusdrive_train::STATE_FILE);
     let kept = modified(&keep);
+    // A finished evaluation is not scored again either (its EC column is empty: single frames).
+    let scored = out.join("seed-3/plan/eval-sft-focusdrive-warmup/result.json");
+    let scored_at = modified(&scored);
     let lost = out.join("seed-4/plan/grpo-focusdrive-warmup");
     std::fs::remove_dir_all(&lost).expect("remove");
     std::fs::remove_dir_all(out.join("seed-4/plan/eval-rft-focusdrive-warmup")).expect("remove");
     let again = Report::new(&recipe, run(&recipe, &out, &Quiet).expect("resumes"), 0.0);
     assert_eq!(modified(&keep), kept, "a finished run was trained again");
+    assert_eq!(
+        modified(&scored),
+        scored_at,
+        "a finished evaluation was redone"
+    );
     assert!(lost.join("model").is_dir());
     assert_eq!(without_timings(first.json()), without_timings(again.json()));
     // Another recipe in the same folder is refused before any work.

@@ -4,6 +4,7 @@
 
 use focusdrive_experiment::claims::{rows, Metric, Verdict};
 use focusdrive_experiment::{PlanScores, Recipe, Report, SeedResult};
+use focusdrive_train::plan::Displacement;
 
 /// A model row whose per-scene scores are `base[i] + shift`.
 fn row(name: &str, base: &[f64], shift: f64) -> PlanScores {
@@ -19,6 +20,13 @@ fn row(name: &str, base: &[f64], shift: f64) -> PlanScores {
         focus_rate: Some(0.5),
         train_pdms: None,
         ec_scenes: 0,
+        displacement: Displacement {
+            scenes: 0,
+            ade: None,
+            fde: None,
+            distinct: 0,
+            final_x_corr: None,
+        },
     }
 }
 

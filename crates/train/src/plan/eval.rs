@@ -14,6 +14,7 @@
 //! [`PlanEval`] renders).
 
 use super::data::PlanSet;
+use super::displacement::{displacement, Displacement};
 use super::predict::{predict_batch, DecodeSettings, ParseOutcome, PlanPrediction};
 use crate::error::{Result, TrainError};
 use focusdrive_format::Waypoint;
@@ -121,6 +122,8 @@ pub struct MethodRow {
     pub pdms: Summary,
     /// EPDMS (v2) summary.
     pub epdms: Summary,
+    /// Distance of the trajectories from the human's (a diagnostic, not a NAVSIM column).
+    pub displacement: Displacement,
 }
 
 /// The outcome of a plan evaluation.
@@ -181,6 +184,7 @@ pub fn poses(waypoints: &[Waypoint]) -> Vec<Se2> {
 
 fn method_row(
     label: &str,
+    set: &PlanSet,
     scorers: &[Scorer],
     trajectories: &[Option<&[Se2]>],
 ) -> (MethodRow, Vec<Row>, Vec<Row>) {
@@ -190,6 +194,7 @@ fn method_row(
         label: label.to_string(),
         pdms: summarize_with(&v1, Version::V1, FailedRows::Zero),
         epdms: summarize_with(&v2, Version::V2, FailedRows::Zero),
+        displacement: displacement(&set.split.scenes[..trajectories.len()], trajectories),
     };
     (row, v1, v2)
 }
@@ -209,7 +214,7 @@ pub fn score_predictions(
         .map(|p| p.parsed.as_ref().map(|c| poses(&c.waypoints)))
         .collect();
     let refs: Vec<Option<&[Se2]>> = own.iter().map(|t| t.as_deref()).collect();
-    let (model_row, v1, v2) = method_row(label, &scorers, &refs);
+    let (model_row, v1, v2) = method_row(label, set, &scorers, &refs);
     let mut methods = vec![model_row];
     if baselines {
         for (name, agent) in [
@@ -225,7 +230,7 @@ pub fn score_predictions(
                 .iter()
                 .map(|l| l.as_ref().map(|l| l.poses.as_slice()))
                 .collect();
-            methods.push(method_row(name, &scorers, &refs).0);
+            methods.push(method_row(name, set, &scorers, &refs).0);
         }
     }
     Ok(PlanEval {
@@ -410,7 +415,7 @@ impl PlanEval {
         let methods: Vec<Value> = self
             .methods
             .iter()
-            .map(|m| json!({"label": m.label, "pdms": summary_json(&m.pdms), "epdms": summary_json(&m.epdms)}))
+            .map(|m| json!({"label": m.label, "pdms": summary_json(&m.pdms), "epdms": summary_json(&m.epdms), "displacement": m.displacement}))
             .collect();
         json!({
             "rates": self.rates,

@@ -7,6 +7,7 @@
 //! fine-tuning with the PDMS reward, one more task of the loop).
 
 pub mod data;
+pub mod displacement;
 pub mod encode;
 pub mod eval;
 pub mod grpo;
@@ -14,6 +15,7 @@ pub mod predict;
 pub mod task;
 
 pub use data::PlanSet;
+pub use displacement::{displacement, Displacement};
 pub use eval::{evaluate_plans, render_table, score_predictions, MethodRow, PlanEval, Rates};
 pub use grpo::{Completion, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, PdmReward, Reward};
 pub use predict::{predict, predict_image, DecodeSettings, ParseOutcome, PlanPrediction};
