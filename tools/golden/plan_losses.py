@@ -23,6 +23,10 @@ done by hand, because that forward cannot embed reference ids (>= V) as prototyp
    two focus spans, each with its reference, then plan and answer — tokenized the way PaDT does
    (each `<|VRT_k|>` an added, non-normalised token, so the text between them is encoded on its
    own; the added token's id mapped to V + k), `<|im_end|>` appended.
+1c. Multi-focus SFT with the robust CE (PaDT's `use_sft_vp_mask`, at every focus reference):
+   the 1b completion, where at each reference's predicting position the other cells of that
+   focus's object get -inf before the softmax — objects {1, 2} (the light, cell 2) and {4, 5}
+   (the car, cell 5) — so cell 1 is masked at the first reference and cell 4 at the second.
 2. GRPO (paper eq. grpo-objective; App. A.3.3) over a group of 4 completions of different lengths —
    one ending with <|im_end|>, one with tokens after its <|im_end|> (excluded), one cut at the token
    limit (no <|im_end|>), one that is <|im_end|> alone — with fixed rewards:
@@ -52,6 +56,8 @@ FIXTURE = ROOT / "crates/model/tests/fixtures/qwen3vl-tiny"
 OUT = ROOT / "crates/train/tests/fixtures/plan_losses"
 RANK, TEMPERATURE, BETA = 8, 1.1, 0.04
 FULL_GRADS = ["vis_proj.0.weight", "model.language_model.layers.0.self_attn.q_proj.weight"]
+# The robust CE's object cells of the two foci of MULTI_FOCUS_TEXT, in order.
+MULTI_FOCUS_OBJECTS = [[1, 2], [4, 5]]
 # The multi-focus completion (two foci, most relevant first) on the fixture image's 6 cells.
 MULTI_FOCUS_TEXT = (
     "<think><focus>Ego should focus on the red traffic light <|VRT_2|>.</focus>"
@@ -176,6 +182,22 @@ def main():
     for p in named.values():
         p.grad = None
 
+    # 1c. Multi-focus SFT with the robust CE at both references.
+    logits = completion_logits(model, policy, prompt, multi_completion, pixel_values, grid, v)
+    mask = torch.zeros_like(logits)
+    ref_rows = [t for t, i in enumerate(multi_completion) if i >= v]
+    for t, cells_of in zip(ref_rows, MULTI_FOCUS_OBJECTS):
+        for k in cells_of:
+            if v + k != multi_completion[t]:
+                mask[t, v + k] = float("-inf")
+    robust = F.cross_entropy(logits + mask, torch.tensor(multi_completion), reduction="sum") / (
+        len(multi_completion) + 1e-4
+    )
+    robust.backward()
+    robust_grads = grads_of(named)
+    for p in named.values():
+        p.grad = None
+
     # 2. GRPO.
     group = [
         [139, 20, v + 1, 30, eos],
@@ -219,6 +241,7 @@ def main():
     for name in FULL_GRADS:
         tensors[f"sft.grad.{name}"] = sft_grads[name].contiguous()
         tensors[f"multi_focus_sft.grad.{name}"] = multi_grads[name].contiguous()
+        tensors[f"multi_focus_robust_sft.grad.{name}"] = robust_grads[name].contiguous()
         tensors[f"grpo.grad.{name}"] = grpo_grads[name].contiguous()
     save_file(tensors, str(OUT / "golden.safetensors"))
     doc = {
@@ -240,6 +263,11 @@ def main():
             "loss": multi.item(),
             "grad_norms": {n: g.norm().item() for n, g in sorted(multi_grads.items())},
         },
+        "multi_focus_robust_sft": {
+            "object_patches": MULTI_FOCUS_OBJECTS,
+            "loss": robust.item(),
+            "grad_norms": {n: g.norm().item() for n, g in sorted(robust_grads.items())},
+        },
         "grpo": {
             "group": group,
             "rewards": rewards.tolist(),
@@ -253,7 +281,7 @@ def main():
     (OUT / "cases.json").write_text(json.dumps(doc, indent=1) + "\n")
     print(
         f"wrote {OUT}: sft {sft.item():.6f}, multi-focus sft {multi.item():.6f}, "
-        f"grpo {grpo.item():.6f}"
+        f"robust {robust.item():.6f}, grpo {grpo.item():.6f}"
     )
 
 

@@ -101,12 +101,9 @@ fn span_of(
     })
 }
 
-/// The cells whose centres lie in the focus object's box (the robust CE's object patches), or
-/// the box centre's cell when none does; empty without a focus.
-pub fn focus_cells(sample: &PlanningSample, grid: &PatchGrid) -> Vec<u32> {
-    let Some(label) = &sample.focus else {
-        return Vec::new();
-    };
+/// The cells whose centres lie in `label`'s object box (the robust CE's object patches), or
+/// the box centre's cell when none does.
+fn object_cells(sample: &PlanningSample, label: &FocusLabel, grid: &PatchGrid) -> Vec<u32> {
     let [x0, y0, x1, y1] = label.object.image_box;
     // The box is in pixels of the stored image; the grid may be over a resized frame.
     let (sx, sy) = (
@@ -127,6 +124,24 @@ pub fn focus_cells(sample: &PlanningSample, grid: &PatchGrid) -> Vec<u32> {
     } else {
         inside
     }
+}
+
+/// The object cells ([`object_cells`]) of every focus span `variant` writes for `sample`, in
+/// the order of the completion's references: the focus, then for multi-focus its extra foci;
+/// empty without a focus.
+pub fn focus_cells(sample: &PlanningSample, grid: &PatchGrid, variant: Variant) -> Vec<Vec<u32>> {
+    let Some(first) = &sample.focus else {
+        return Vec::new();
+    };
+    let extra = if variant.multi_focus() {
+        sample.extra_foci.as_slice()
+    } else {
+        &[]
+    };
+    std::iter::once(first)
+        .chain(extra)
+        .map(|label| object_cells(sample, label, grid))
+        .collect()
 }
 
 /// The plan sentence of `sample`.

@@ -5,8 +5,9 @@
 //! references and the closing `<|im_end|>` — with the prompt masked (PaDT's completion loss,
 //! [`focusdrive_model::padt::lm_loss`]); the warm-up's items are the samples with warm-up objects (their multi-object
 //! description + reference completion), SFT's every sample of the split (the focus span only on
-//! focus-annotated ones). Optional robust CE at the focus reference (PaDT's `use_sft_vp_mask`:
-//! the focus box's other cells masked). One parameter group at `lr` split into the Trainer's
+//! focus-annotated ones). Optional robust CE at the focus references (PaDT's `use_sft_vp_mask`:
+//! at each focus span's reference — for multi-focus every span's — the other cells of that
+//! span's object box masked). One parameter group at `lr` split into the Trainer's
 //! decay / no-decay halves; the paper's SFT: AdamW lr 4e-5, weight decay 0.05, 100 warm-up
 //! steps then cosine, effective batch 64, 3 epochs (warm-up: 2 epochs before). SFT's evaluation
 //! is plan evaluation (greedy decoding, PDMS / EPDMS) on a held-out split; the warm-up's is its
@@ -46,7 +47,7 @@ pub struct LmSettings {
     pub lr: f64,
     /// AdamW weight decay of the decaying parameters (paper: 0.05).
     pub weight_decay: f64,
-    /// PaDT's robust CE at the focus reference.
+    /// PaDT's robust CE at the focus references (every span's, for multi-focus).
     pub robust_ce: bool,
 }
 
@@ -181,11 +182,14 @@ impl PlanTask {
                 plan_completion(sample, &image.cells, self.variant)?.text(),
             ),
         };
-        let cells = focus_cells(sample, &image.cells);
+        let cells = focus_cells(sample, &image.cells, self.variant);
         let mut enc = model.codec.encode(image, &prompt, &completion)?;
         if self.settings.robust_ce && self.kind == LmKind::Sft && self.variant.has_references() {
+            // The completion's references are its focus spans' in order (plan and waypoints
+            // are text): each gets its own object's cells.
             let v = model.codec.vrt_base();
-            if let Some(t) = enc.targets.targets.iter_mut().find(|t| t.id >= v) {
+            let refs = enc.targets.targets.iter_mut().filter(|t| t.id >= v);
+            for (t, cells) in refs.zip(cells) {
                 if cells.contains(&(t.id - v)) {
                     t.object_patches = cells;
                 }

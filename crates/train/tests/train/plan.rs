@@ -1,5 +1,5 @@
 //! The planning tasks on a small synthetic world: encoding (every completion parses back),
-//! prompt masking, SFT's bit-exact resume, and plan evaluation equal to scoring its own
+//! prompt masking, the robust CE at every focus reference, SFT's bit-exact resume, and plan evaluation equal to scoring its own
 //! trajectory file.
 
 use super::world::{planner, tiny_world, write_split};
@@ -192,6 +192,79 @@ fn multi_focus_sft_writes_every_focus_in_order() {
     );
     // The warm-up is open to multi-focus (it trains references).
     PlanTask::new(&model, LmKind::Warmup, LmSettings::default(), set, None).unwrap();
+}
+
+/// The robust CE at every focus reference: with `robust_ce`, a multi-focus sample's encoded
+/// references each carry the cells of their own focus object's box (cells whose centre lies in
+/// the box, on the planner's grid of the frame; the location's cell for a box holding no
+/// centre), in order; FocusDrive marks its one
+/// reference with the first focus's cells; without `robust_ce` nothing is marked.
+#[test]
+fn robust_ce_marks_every_focus_reference_with_its_object() {
+    let r = tiny_world(16);
+    let set = PlanSet::read(&r.root, "navtrain").unwrap();
+    // The planner sees the frame resized: its grid (rows × cols cells over the whole frame).
+    let probe = planner(&r.base, Variant::MultiFocus);
+    let grid = set.image(&probe, 0).unwrap().cells;
+    let (rows, cols) = (grid.rows, grid.cols);
+    // The cells whose centre ((c + ½)/cols, (r + ½)/rows), in frame fractions, lies in the box
+    // (pixels of the 256×144 sample), by hand…
+    let box_cells = |b: [f64; 4]| -> Vec<u32> {
+        let mut cells = Vec::new();
+        for row in 0..rows {
+            for col in 0..cols {
+                let x = (col as f64 + 0.5) / cols as f64 * 256.0;
+                let y = (row as f64 + 0.5) / rows as f64 * 144.0;
+                if x >= b[0] && x <= b[2] && y >= b[1] && y <= b[3] {
+                    cells.push(row * cols + col);
+                }
+            }
+        }
+        cells
+    };
+    // …or, for a box holding no centre (a small object), the cell of its location.
+    let object_cells = |f: &focusdrive_data::sample::FocusLabel| {
+        let cells = box_cells(f.object.image_box);
+        if cells.is_empty() {
+            let [u, v] = f.object.location;
+            vec![(v * rows as f64).floor() as u32 * cols + (u * cols as f64).floor() as u32]
+        } else {
+            cells
+        }
+    };
+    // A scene of several foci whose first focus covers several cells (so its mask bites).
+    let i = (0..set.len())
+        .find(|&i| {
+            let s = set.sample(i);
+            !s.extra_foci.is_empty()
+                && box_cells(s.focus.as_ref().unwrap().object.image_box).len() > 1
+        })
+        .expect("a scene with more than one focus, the first one large");
+    let sample = set.sample(i);
+    assert_eq!((sample.image_width, sample.image_height), (256, 144));
+    let want: Vec<Vec<u32>> = sample.foci().map(object_cells).collect();
+    let marked = |variant: Variant, robust_ce: bool| -> Vec<Vec<u32>> {
+        let model = planner(&r.base, variant);
+        let settings = LmSettings {
+            robust_ce,
+            ..LmSettings::default()
+        };
+        let task = PlanTask::new(&model, LmKind::Sft, settings, set.clone(), None).unwrap();
+        let enc = task.encode(&model, &set, i).unwrap().unwrap();
+        let v = model.codec.vrt_base();
+        enc.targets
+            .targets
+            .iter()
+            .filter(|t| t.id >= v)
+            .map(|t| {
+                assert!(t.object_patches.is_empty() || t.object_patches.contains(&(t.id - v)));
+                t.object_patches.clone()
+            })
+            .collect()
+    };
+    assert_eq!(marked(Variant::MultiFocus, true), want);
+    assert_eq!(marked(Variant::FocusDrive, true), want[..1]);
+    assert!(marked(Variant::MultiFocus, false).iter().all(Vec::is_empty));
 }
 
 #[test]

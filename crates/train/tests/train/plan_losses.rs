@@ -1,7 +1,8 @@
 //! Planning SFT and GRPO losses and their gradients against PyTorch + transformers
 //! (`tools/golden/plan_losses.py`), on the tiny Qwen3-VL fixture with PaDT projectors: a mixed
 //! text + reference completion with the prompt masked, a multi-focus completion written by the
-//! format crate and tokenized as PaDT does, and a GRPO group with an after-EOS tail, a
+//! format crate and tokenized as PaDT does (plain, and with the robust CE at both of its
+//! references), and a GRPO group with an after-EOS tail, a
 //! completion cut at the token limit, fixed rewards and a frozen reference policy.
 
 use crate::common::max_abs_diff;
@@ -191,14 +192,11 @@ fn sft_loss_and_gradients_match_pytorch() {
     check_gradients(&model, &grads, &g, "sft");
 }
 
-/// A multi-focus SFT step: the format crate writes the golden's text (two foci, most relevant
-/// first), the codec tokenizes it to the ids transformers gave (references `V + k`), and its
-/// loss and gradients match PyTorch's.
-#[test]
-fn multi_focus_sft_loss_and_gradients_match_pytorch() {
-    let g = golden();
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = model_dir(tmp.path(), &g, "policy");
+/// The golden's policy as a multi-focus model and the multi-focus completion the format crate
+/// writes (two foci, most relevant first), tokenized by the codec; checked equal to the
+/// golden's text and to the ids transformers gave (references `V + k`).
+fn multi_focus_case(tmp: &Path, g: &Golden) -> (FocusDriveModel, Vec<u32>) {
+    let dir = model_dir(tmp, g, "policy");
     let mut description = ModelDescription::read(&dir).unwrap().unwrap();
     description.padt.variant = Variant::MultiFocus;
     std::fs::write(dir.join(DESCRIPTION_FILE), description.to_json()).unwrap();
@@ -216,27 +214,80 @@ fn multi_focus_sft_loss_and_gradients_match_pytorch() {
         waypoints: vec![Waypoint::new(1.2, 0.0, 0.0), Waypoint::new(2.3, 0.01, 0.0)],
     };
     assert_eq!(completion.text(), case["text"].as_str().unwrap());
-    let img = image(&g);
-    let mut tail = model.codec.text_ids(&completion.text(), &img).unwrap();
+    let mut tail = model.codec.text_ids(&completion.text(), &image(g)).unwrap();
     tail.push(model.codec.eos());
     assert_eq!(tail, ids(&case["completion"]), "PaDT's tokenization");
     let v = model.codec.vrt_base();
     let refs: Vec<u32> = tail.iter().filter(|&&t| t >= v).map(|t| t - v).collect();
     assert_eq!(refs, [2, 5]);
+    (model, tail)
+}
+
+/// The loss of `targets` after the golden's prompt on `tail`, compared with the golden's
+/// `case` (value and gradients).
+fn check_completion_loss(
+    model: &FocusDriveModel,
+    g: &Golden,
+    tail: &[u32],
+    targets: LmTargets,
+    case: &str,
+) {
     let prompt = ids(&g.cases["prompt"]);
     let mut all = prompt.clone();
-    all.extend(&tail);
-    let out = model.forward_one(&all, &img).unwrap();
-    let targets = LmTargets::completion(prompt.len(), &tail).unwrap();
+    all.extend(tail);
+    let out = model.forward_one(&all, &image(g)).unwrap();
     let loss = lm_loss(&model.focus, &out, std::slice::from_ref(&targets)).unwrap();
     let value = f64::from(loss.to_scalar::<f32>().unwrap());
-    let want = case["loss"].as_f64().unwrap();
+    let want = g.cases[case]["loss"].as_f64().unwrap();
     assert!(
         rel(value, want) < 1e-5,
-        "multi-focus sft loss {value} vs torch {want}"
+        "{case} loss {value} vs torch {want}"
     );
     let grads = loss.backward().unwrap();
-    check_gradients(&model, &grads, &g, "multi_focus_sft");
+    check_gradients(model, &grads, g, case);
+}
+
+/// A multi-focus SFT step: the format crate writes the golden's text, the codec tokenizes it as
+/// PaDT does, and its loss and gradients match PyTorch's.
+#[test]
+fn multi_focus_sft_loss_and_gradients_match_pytorch() {
+    let g = golden();
+    let tmp = tempfile::tempdir().unwrap();
+    let (model, tail) = multi_focus_case(tmp.path(), &g);
+    let prompt_len = g.cases["prompt"].as_array().unwrap().len();
+    let targets = LmTargets::completion(prompt_len, &tail).unwrap();
+    check_completion_loss(&model, &g, &tail, targets, "multi_focus_sft");
+}
+
+/// The robust CE at both references of the multi-focus completion — each reference its own
+/// focus object's cells, the other cells masked — matches PyTorch's, and differs from the
+/// plain loss (the masks bite).
+#[test]
+fn multi_focus_robust_ce_at_every_reference_matches_pytorch() {
+    let g = golden();
+    let tmp = tempfile::tempdir().unwrap();
+    let (model, tail) = multi_focus_case(tmp.path(), &g);
+    let case = &g.cases["multi_focus_robust_sft"];
+    let objects: Vec<Vec<u32>> = case["object_patches"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(ids)
+        .collect();
+    let prompt_len = g.cases["prompt"].as_array().unwrap().len();
+    let mut targets = LmTargets::completion(prompt_len, &tail).unwrap();
+    let v = model.codec.vrt_base();
+    let refs = targets.targets.iter_mut().filter(|t| t.id >= v);
+    let mut marked = 0;
+    for (t, cells) in refs.zip(&objects) {
+        assert!(cells.contains(&(t.id - v)));
+        t.object_patches = cells.clone();
+        marked += 1;
+    }
+    assert_eq!(marked, 2, "both references carry their object");
+    let plain = g.cases["multi_focus_sft"]["loss"].as_f64().unwrap();
+    assert!(rel(case["loss"].as_f64().unwrap(), plain) > 1e-4);
+    check_completion_loss(&model, &g, &tail, targets, "multi_focus_robust_sft");
 }
 
 #[test]
