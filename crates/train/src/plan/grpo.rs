@@ -22,6 +22,14 @@
 //!    computes them (`logits / temperature`); the gradient equals TRL's
 //!    `exp(logp − logp.detach())·A` form, whose value is `−A + β·k3` instead.
 //!
+//! Logged per step (`log.jsonl`, each the mean over the step's groups): the group's mean
+//! `reward` and its `reward_std`, `parse_rate`, `focus_rate` (rows with at least one focus
+//! span), `completion_tokens`, `skipped`, `kl` (mean k3 per token, 0 for a skipped group),
+//! `entropy` — the sampled tokens' mean entropy (nats, per token over the group's rows) of the
+//! policy distribution each was drawn from at the sampling temperature
+//! ([`sampling_entropies`]) — and `parsed_reward`, the mean reward of the group's parsed rows
+//! (null when no row of a group parsed: a step of several scenes is null when any group is).
+//!
 //! Data parallel (the paper: one completion per GPU): every rank works on the same scene
 //! ([`crate::Sharding::Shared`]) and samples, scores and trains on its share of the G rows
 //! ([`rank_rows`]) in its [`Task::micro_batch`]; the rewards are gathered
@@ -48,6 +56,7 @@ use focusdrive_model::model::ImageInput;
 use focusdrive_model::padt::{
     completion_logprobs, generate_mixed_batch, FocusPrompt, LogprobOptions,
 };
+use focusdrive_model::qwen3vl::generate::log_softmax;
 use focusdrive_model::qwen3vl::{row_seed, Prompts, SamplingParams};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
@@ -250,6 +259,50 @@ pub struct Completion {
     pub prediction: PlanPrediction,
     /// Its reward.
     pub reward: f64,
+    /// The sum over its tokens of the entropy (nats) of the distribution each was sampled from
+    /// ([`sampling_entropies`]).
+    pub entropy: f64,
+}
+
+/// The entropy (nats) of each row of `logits` `(T, W)` after dividing by `temperature`:
+/// `H_t = −Σ_w p_tw log p_tw`, `p_t = softmax(logits_t / T)` — at the sampling temperature,
+/// the entropy of the distribution a GRPO token is drawn from (top-p 1: no truncation). In f32
+/// whatever the logits' dtype, summed in f64.
+pub fn sampling_entropies(logits: &Tensor, temperature: f64) -> Result<Vec<f64>> {
+    let scaled = (logits.to_dtype(candle_core::DType::F32)? / temperature)?;
+    let logp = log_softmax(&scaled)?;
+    // p log p → 0 where p underflows to 0 (log p = −inf would give NaN).
+    let plogp = (logp.exp()? * logp.clamp(f32::MIN, f32::MAX)?)?;
+    let rows: Vec<Vec<f32>> = plogp.to_vec2()?;
+    Ok(rows
+        .iter()
+        .map(|r| -r.iter().map(|&x| f64::from(x)).sum::<f64>())
+        .collect())
+}
+
+/// The summed sampling entropy of the first `tokens` generated tokens of `out` under `model`
+/// at `temperature`: the logits over text ∪ the image's own references recomputed from the
+/// hidden states that produced them, in blocks of 64 tokens (a block's logits at a time).
+fn generation_entropy(
+    model: &FocusDriveModel,
+    out: &focusdrive_model::padt::MixedGeneration,
+    tokens: usize,
+    temperature: f64,
+) -> Result<f64> {
+    let vlm = model.focus.vlm();
+    let mut sum = 0.0;
+    for start in (0..tokens).step_by(64) {
+        let h = out.hidden.narrow(0, start, 64.min(tokens - start))?;
+        let logits = if out.prototypes.dim(0)? == 0 {
+            vlm.logits(&h)?
+        } else {
+            vlm.logits_with_extra(&h, &out.prototypes)?
+        };
+        sum += sampling_entropies(&logits, temperature)?
+            .iter()
+            .sum::<f64>();
+    }
+    Ok(sum)
 }
 
 /// The group statistics of rewards: mean, unbiased std and the advantages.
@@ -340,12 +393,15 @@ struct RowSummary {
     parsed: bool,
     /// Whether it has a focus.
     focus: bool,
+    /// Its summed sampling entropy's IEEE bits.
+    entropy: u64,
 }
 
 impl RowSummary {
     fn of(completion: &Completion) -> Self {
         Self {
             reward: completion.reward.to_bits(),
+            entropy: completion.entropy.to_bits(),
             tokens: completion.ids.len(),
             parsed: !matches!(
                 completion.prediction.outcome,
@@ -499,10 +555,12 @@ impl GrpoTask {
                 ids.len(),
                 image.num_cells(),
             );
+            let entropy = generation_entropy(model, &out, ids.len(), s.temperature)?;
             completions.push(Completion {
                 ids,
                 prediction,
                 reward: 0.0,
+                entropy,
             });
         }
         let predictions: Vec<&PlanPrediction> = completions.iter().map(|c| &c.prediction).collect();
@@ -548,6 +606,14 @@ impl GrpoTask {
         let g = group.len() as f64;
         let count = |f: fn(&RowSummary) -> bool| group.iter().filter(|r| f(r)).count() as f64;
         let group_tokens: usize = group.iter().map(|r| r.tokens).sum();
+        let entropy_sum: f64 = group.iter().map(|r| f64::from_bits(r.entropy)).sum();
+        let parsed_rewards: Vec<f64> = group
+            .iter()
+            .filter(|r| r.parsed)
+            .map(|r| f64::from_bits(r.reward))
+            .collect();
+        // NaN (logged as null) when no row parsed: the mean over no row.
+        let parsed_reward = parsed_rewards.iter().sum::<f64>() / parsed_rewards.len() as f64;
         // The group's statistics are the same on every rank: rank 0 alone logs them, so that
         // their sum over the ranks is the group's.
         let share = if comm.rank() == 0 { 1.0 } else { 0.0 };
@@ -559,6 +625,8 @@ impl GrpoTask {
             ("focus_rate", count(|r| r.focus) / g),
             ("completion_tokens", group_tokens as f64 / g),
             ("skipped", if skipped { 1.0 } else { 0.0 }),
+            ("entropy", entropy_sum / group_tokens.max(1) as f64),
+            ("parsed_reward", parsed_reward),
         ]
         .into_iter()
         .map(|(k, v)| (k, v * share))
@@ -721,6 +789,30 @@ mod tests {
         };
         assert_eq!(text(Version::V1), earlier("pdms"));
         assert_eq!(text(Version::V2), earlier("epdms"));
+    }
+
+    /// Entropies of constructed distributions: uniform over 4 is ln 4 at any temperature; the
+    /// logits (0, ln 3) give p = (¼, ¾) at T = 1, and (0, 2 ln 3) the same at T = 2; a token
+    /// whose probability underflows to 0 adds nothing (no NaN).
+    #[test]
+    fn sampling_entropy_of_constructed_distributions() {
+        let ln3 = 3f32.ln();
+        let logits = Tensor::new(
+            &[
+                [0f32, 0.0, 0.0, 0.0],
+                [0.0, ln3, -1e4, -1e4],
+                [0.0, 2.0 * ln3, -1e4, -1e4],
+            ],
+            &candle_core::Device::Cpu,
+        )
+        .unwrap();
+        let quarter = -(0.25f64 * 0.25f64.ln() + 0.75 * 0.75f64.ln());
+        let at1 = sampling_entropies(&logits, 1.0).unwrap();
+        assert!((at1[0] - 4f64.ln()).abs() < 1e-6, "{at1:?}");
+        assert!((at1[1] - quarter).abs() < 1e-6, "{at1:?}");
+        let at2 = sampling_entropies(&logits, 2.0).unwrap();
+        assert!((at2[0] - 4f64.ln()).abs() < 1e-6, "{at2:?}");
+        assert!((at2[2] - quarter).abs() < 1e-6, "{at2:?}");
     }
 
     #[test]

@@ -1,16 +1,17 @@
-//! GRPO on a tiny world: a short run raises the mean reward of its scene, a resumed run is
+//! GRPO on a tiny world: a short run raises the mean reward of its scene, a step logs its
+//! samples' entropy, parse rate, parsed-row reward and focus rate as measured independently, a resumed run is
 //! bit-exact (sampling streams, rewards, KL included) after updating past the resume point, and
 //! steps whose groups are all skipped leave the policy and the optimiser as they were.
 
 use super::world::{planner, tiny_world, Run};
-use candle_core::Device;
+use candle_core::{Device, Tensor};
 use focusdrive_format::Variant;
 use focusdrive_model::model::LoadOptions;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::dist::{Collective, Solo};
 use focusdrive_train::plan::{
     evaluate_plans, DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind,
-    LmSettings, PdmReward, PlanSet, PlanTask,
+    LmSettings, ParseOutcome, PdmReward, PlanSet, PlanTask,
 };
 use focusdrive_train::{fit, fit_distributed, Bookkeeping, FitSummary, RunConfig, Warmup};
 use std::path::{Path, PathBuf};
@@ -227,6 +228,121 @@ fn grpo_resume_is_bit_exact() {
         "no weight of checkpoint-2's {} moved in the resumed steps",
         at_resume.len()
     );
+}
+
+/// The step's logged sampling statistics against the same group re-sampled from the SFT
+/// planner (the policy of step 1, same seed and streams) and measured here: `parse_rate`,
+/// `focus_rate`, `parsed_reward` (the mean reward of the parsed rows) from the rows, and
+/// `entropy` — the mean over the group's tokens of `−Σ p log p` of `softmax(logits / T)` —
+/// from a teacher-forced forward of each prompt ++ completion (not the decoding's hidden
+/// states), the logits text ∪ the image's references, the sum in f64 here. The keys are in
+/// `log.jsonl` too.
+#[test]
+fn grpo_logs_entropy_parse_rate_parsed_reward_and_focus_rate_of_its_samples() {
+    let r = tiny_world(1);
+    let dir = r.root.parent().unwrap().to_path_buf();
+    let sft_dir = sft(&r, &dir.join("sft"), 120);
+    let settings = GrpoSettings {
+        group: 4,
+        temperature: 0.2,
+        max_new_tokens: 192,
+        lr: 1e-4,
+        min_reward_std: 0.0,
+        ..GrpoSettings::default()
+    };
+    let out = dir.join("grpo");
+    let run = grpo(&r, &sft_dir, &out, 1, &settings);
+    let logged = &run.history[0].extra;
+    // The group again, as step 1 (step index 0) of the run seeded 7 samples it.
+    let set = PlanSet::read(&r.root, "navtrain").unwrap();
+    let model = FocusDriveModel::load_frozen(&sft_dir, &Device::Cpu).unwrap();
+    let reference = FocusDriveModel::load_frozen(&sft_dir, &Device::Cpu).unwrap();
+    let task = GrpoTask::new(
+        &model,
+        reference,
+        settings.clone(),
+        PdmReward::pdms(&set).unwrap(),
+        set.clone(),
+        GrpoEval {
+            train_scenes: 0,
+            test: None,
+        },
+    )
+    .unwrap();
+    let (prompt, image, rows) = task.sample_group(&model, 0, 0, 7, 0..4).unwrap();
+    let parsed: Vec<f64> = rows
+        .iter()
+        .filter(|c| !matches!(c.prediction.outcome, ParseOutcome::Unparseable { .. }))
+        .map(|c| c.reward)
+        .collect();
+    assert!(!parsed.is_empty(), "some rows parse at 0.2");
+    let focused = rows.iter().filter(|c| c.prediction.has_focus()).count();
+    assert_eq!(logged["parse_rate"], parsed.len() as f64 / 4.0);
+    assert_eq!(logged["focus_rate"], focused as f64 / 4.0);
+    let want_parsed = parsed.iter().sum::<f64>() / parsed.len() as f64;
+    assert!(
+        (logged["parsed_reward"] - want_parsed).abs() < 1e-12,
+        "parsed_reward {} vs {want_parsed}",
+        logged["parsed_reward"]
+    );
+    let (mut sum, mut tokens) = (0.0f64, 0usize);
+    for c in &rows {
+        let mut all = prompt.clone();
+        all.extend(&c.ids);
+        let fwd = model.forward_one(&all, &image).unwrap();
+        let h = fwd
+            .hidden
+            .get(0)
+            .unwrap()
+            .narrow(0, prompt.len() - 1, c.ids.len())
+            .unwrap();
+        let vlm = model.focus.vlm();
+        let logits = Tensor::cat(
+            &[
+                vlm.logits(&h).unwrap(),
+                model
+                    .focus
+                    .reference_scores(&h, &fwd.prototypes[0])
+                    .unwrap(),
+            ],
+            1,
+        )
+        .unwrap();
+        for row in logits.to_vec2::<f32>().unwrap() {
+            let z: Vec<f64> = row
+                .iter()
+                .map(|&x| f64::from(x) / settings.temperature)
+                .collect();
+            let max = z.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let norm: f64 = z.iter().map(|x| (x - max).exp()).sum();
+            let h: f64 = z
+                .iter()
+                .map(|x| {
+                    let lp = x - max - norm.ln();
+                    -lp.exp() * lp
+                })
+                .sum();
+            sum += h;
+            tokens += 1;
+        }
+    }
+    let want_entropy = sum / tokens as f64;
+    assert!(want_entropy > 0.0);
+    assert!(
+        (logged["entropy"] - want_entropy).abs() < 1e-4 * want_entropy,
+        "entropy {} vs {want_entropy}",
+        logged["entropy"]
+    );
+    // log.jsonl carries them, after the keys that were there before (their order kept).
+    let line = std::fs::read_to_string(out.join("log.jsonl")).unwrap();
+    let entry: serde_json::Value = serde_json::from_str(line.lines().next().unwrap()).unwrap();
+    for key in ["entropy", "parsed_reward", "parse_rate", "focus_rate"] {
+        assert_eq!(
+            entry["extra"][key].as_f64(),
+            Some(logged[key]),
+            "{key} in {line}"
+        );
+    }
 }
 
 /// A planner of one SFT step, whose completions of 8 tokens never parse: every group's rewards
