@@ -96,7 +96,8 @@ fn grpo_on(
 /// A group of G = 4 spread over 2 ranks (2 completions each, the paper's one-per-GPU
 /// arrangement in small) takes the steps of one process sampling the whole group: every row
 /// draws from its own stream, so the same completions and rewards (the group statistics equal
-/// exactly), and the ranks' loss parts and gradients sum to the group's (within float rounding:
+/// exactly, the parsed rows' mean reward too; the sampling entropy, gathered from the ranks'
+/// rows, within rounding), and the ranks' loss parts and gradients sum to the group's (within float rounding:
 /// the rows are decoded and scored in batches of 2 instead of 4). The planner and temperature of
 /// [`grpo_raises_the_reward_of_its_scene`], so that completions parse and rewards vary.
 #[test]
@@ -135,6 +136,20 @@ fn a_group_spread_over_two_ranks_takes_the_steps_of_one_process() {
             ] {
                 assert_eq!(x.extra[key], y.extra[key], "step {}: {key}", x.step);
             }
+            // Null (NaN) alike when no row of the group parsed.
+            assert_eq!(
+                x.extra["parsed_reward"].to_bits(),
+                y.extra["parsed_reward"].to_bits(),
+                "step {}: parsed_reward",
+                x.step
+            );
+            assert!(
+                rel(x.extra["entropy"], y.extra["entropy"]) < 1e-4,
+                "step {}: entropy {} vs {}",
+                x.step,
+                x.extra["entropy"],
+                y.extra["entropy"]
+            );
             assert!(
                 rel(x.loss, y.loss) < 1e-5,
                 "step {}: loss {} vs {}",
