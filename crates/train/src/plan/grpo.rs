@@ -793,14 +793,14 @@ mod tests {
 
     /// Entropies of constructed distributions: uniform over 4 is ln 4 at any temperature; the
     /// logits (0, ln 3) give p = (¼, ¾) at T = 1, and (0, 2 ln 3) the same at T = 2; a token
-    /// whose probability underflows to 0 adds nothing (no NaN).
+    /// whose probability underflows to 0, or whose logit is −inf, adds nothing (no NaN).
     #[test]
     fn sampling_entropy_of_constructed_distributions() {
         let ln3 = 3f32.ln();
         let logits = Tensor::new(
             &[
                 [0f32, 0.0, 0.0, 0.0],
-                [0.0, ln3, -1e4, -1e4],
+                [0.0, ln3, -1e4, f32::NEG_INFINITY],
                 [0.0, 2.0 * ln3, -1e4, -1e4],
             ],
             &candle_core::Device::Cpu,
