@@ -442,7 +442,7 @@ impl Report {
             );
             let _ = writeln!(
                 md,
-                "Not a NAVSIM metric: ADE / FDE are the mean L2 distance (m) over the 8 poses and at the 4-s pose of the parsed scenes; *distinct* is the share of scenes with a trajectory of their own (to the centimetre); *r* is the correlation of the 4-s forward position with the human's. A planner near r = 0 with few distinct trajectories writes one template whatever the scene.\n"
+                "Not a NAVSIM metric: ADE / FDE are the mean L2 distance (m) over the 8 poses and at the 4-s pose of the parsed scenes; *distinct* is the number of distinct trajectories (to the centimetre) per scene compared, 1.00 when every scene has its own; *r* is the correlation of the 4-s forward position with the human's. A planner near r = 0 with few distinct trajectories writes one template whatever the scene.\n"
             );
             let header: Vec<&str> = DISPLACEMENT_COLUMNS.iter().map(|c| c.1).collect();
             table(&mut md, &header, &self.displacement, 1.0, 2);
