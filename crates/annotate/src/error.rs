@@ -150,6 +150,14 @@ pub enum AnnotateError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// A server setting is out of range.
+    #[error("server setting `{field}`: {problem}")]
+    ServerSetting {
+        /// The setting.
+        field: &'static str,
+        /// What is wrong and what would work.
+        problem: String,
+    },
 }
 
 impl AnnotateError {
@@ -184,6 +192,32 @@ pub enum ReviewError {
     /// A field of the request is invalid.
     #[error("field `{field}`: {problem}")]
     Invalid {
+        /// The field.
+        field: &'static str,
+        /// What is wrong and what would work.
+        problem: String,
+    },
+    /// An accept named more foci than the annotation allows (K, `max_foci`).
+    #[error("item `{token}` pass {pass}: {given} foci given, at most {max_foci} allowed (the first and {} further ones)", max_foci.saturating_sub(1))]
+    TooManyFoci {
+        /// Scene token.
+        token: String,
+        /// The pass.
+        pass: u8,
+        /// Foci in the request (the first and the further ones).
+        given: usize,
+        /// The most allowed.
+        max_foci: usize,
+    },
+    /// A further focus of an accept is invalid.
+    #[error("item `{token}` pass {pass}: extra_foci[{index}].{field}: {problem}")]
+    InvalidExtraFocus {
+        /// Scene token.
+        token: String,
+        /// The pass.
+        pass: u8,
+        /// Its index in `extra_foci` (0: the second focus).
+        index: usize,
         /// The field.
         field: &'static str,
         /// What is wrong and what would work.

@@ -11,16 +11,18 @@
 //! 1920×1080), so `PatchGrid::cell_of_normalised` gives the annotator's cell back; its box
 //! is the chosen candidate's, or the cell's when the annotator marked an unproposed
 //! object; rule, score, TTC and field come from the candidate (`annotator`, 0 otherwise).
-//! A review decides one focus per scene, so the export writes no `extra_foci` (the
-//! multi-focus variant's further foci): an exported scene trains multi-focus with one span,
-//! and the input split's own extra foci are cleared with its other labels.
+//! A review decides up to K foci per scene in order: the first is the sample's `focus`, the
+//! further ones its `extra_foci` (the multi-focus variant's further spans), each made as
+//! above; a scene reviewed with one focus has no `extra_foci`, so single-focus exports are
+//! byte for byte what they were, and the input split's own extra foci are cleared with its
+//! other labels.
 //! The folder is built beside the target and renamed into place once complete and read back
 //! by the split reader; on any error it is removed and the target is untouched.
 //! What it is not: the statistics themselves ([`crate::stats`]).
 
 use crate::error::AnnotateError;
 use crate::stats::Statistics;
-use crate::store::{AcceptedLabel, Store};
+use crate::store::{ReviewedFocus, Store};
 use focusdrive_data::focus::{
     apply_focus_labels, focus_labels_to_jsonl, FocusRecord, FOCUS_LABELS_FILE,
 };
@@ -48,10 +50,10 @@ pub struct ExportReport {
     pub stats: Statistics,
 }
 
-/// The focus label of an accepted review of `sample`.
+/// The focus label of one reviewed focus of `sample`.
 pub fn focus_label(
     sample: &PlanningSample,
-    label: &AcceptedLabel,
+    label: &ReviewedFocus,
 ) -> Result<FocusLabel, AnnotateError> {
     let bad = |field: &str, problem: String| AnnotateError::Sample {
         token: sample.token.clone(),
@@ -199,11 +201,15 @@ pub fn export(
             });
         };
         if let Some(label) = &o.label {
+            let sample = &input.samples[i];
             records.push(FocusRecord {
                 token: o.token.clone(),
-                focus: focus_label(&input.samples[i], label)?,
-                // A review decides one focus per scene (see the module docs).
-                extra_foci: Vec::new(),
+                focus: focus_label(sample, &label.focus)?,
+                extra_foci: label
+                    .extra_foci
+                    .iter()
+                    .map(|f| focus_label(sample, f))
+                    .collect::<Result<_, _>>()?,
             });
         }
     }

@@ -187,12 +187,16 @@ impl Statistics {
         let categories = FocusCategory::ALL
             .iter()
             .map(|c| {
-                let count = labels.iter().filter(|(_, l)| l.category == *c).count();
+                let count = labels
+                    .iter()
+                    .filter(|(_, l)| l.focus.category == *c)
+                    .count();
                 share(c.name(), c.label(), count, n)
             })
             .collect();
         let source_of = |l: &crate::store::AcceptedLabel| {
-            l.candidate
+            l.focus
+                .candidate
                 .as_ref()
                 .map_or(ANNOTATOR_SOURCE, |c| c.candidate.source.name())
         };

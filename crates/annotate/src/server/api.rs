@@ -3,11 +3,13 @@
 //! ```text
 //! POST /api/login                          {"token"} → {"annotator", "csrf"} + session cookie
 //! POST /api/logout                         ends the session
-//! GET  /api/session                        {"annotator", "csrf"}
+//! GET  /api/session                        {"annotator", "csrf", "max_foci"}
 //! GET  /api/queue?limit=N                  {"progress", "entries"}
 //! GET  /api/items/{token}/{pass}           the item (state, version, grid, candidates, ego path)
 //! POST /api/items/{token}/{pass}/decision  {"version", "action": "accept"|"reject",
-//!                                           "candidate_id"?, "cell", "category", "description"}
+//!                                           "candidate_id"?, "cell", "category", "description",
+//!                                           "extra_foci"?: [{"candidate_id"?, "cell",
+//!                                           "category", "description"}, …]}
 //! POST /api/items/{token}/{pass}/undo      {"version"}
 //! POST /api/items/{token}/{pass}/skip      {}
 //! GET  /api/items/{token}/{pass}/history   the item's audit entries
@@ -25,13 +27,16 @@
 //! else's change),
 //! 404 (an unknown item, its history included), 408 (body too slow), 409 (version conflict:
 //! `current` is the item as it is now), 413 (body too large, refused on its declared length),
-//! 415 (not JSON), 422 (a field's value) or 500.
+//! 415 (not JSON), 422 (a field's value, more than `max_foci` foci) or 500.
+//!
+//! An accept takes up to [`super::ServerConfig::max_foci`] (K) foci: the first in the
+//! top-level fields, the further ones in order in `extra_foci`.
 
 use super::auth::{cookie, Auth, SESSION_COOKIE};
 use super::{pages, AppState};
 use crate::error::{AnnotateError, ReviewError};
 use crate::stats::Statistics;
-use crate::store::{Decision, ItemView, Store};
+use crate::store::{Decision, FocusChoice, ItemView, Store};
 use axum::extract::rejection::JsonRejection;
 use axum::extract::{DefaultBodyLimit, FromRequest, Path, Query, Request, State};
 use axum::http::{header, HeaderValue, StatusCode};
@@ -100,6 +105,9 @@ impl From<ReviewError> for ApiError {
             },
             ReviewError::Invalid { field, .. } => {
                 Self::field(StatusCode::UNPROCESSABLE_ENTITY, field, message)
+            }
+            ReviewError::TooManyFoci { .. } | ReviewError::InvalidExtraFocus { .. } => {
+                Self::field(StatusCode::UNPROCESSABLE_ENTITY, "extra_foci", message)
             }
             ReviewError::OtherPass { .. }
             | ReviewError::NotYourChange { .. }
@@ -248,8 +256,12 @@ async fn logout(
     Ok(response)
 }
 
-async fn session(auth: Auth) -> Json<serde_json::Value> {
-    Json(json!({ "annotator": auth.annotator.name, "csrf": auth.csrf }))
+async fn session(State(state): State<Arc<AppState>>, auth: Auth) -> Json<serde_json::Value> {
+    Json(json!({
+        "annotator": auth.annotator.name,
+        "csrf": auth.csrf,
+        "max_foci": state.config.max_foci,
+    }))
 }
 
 async fn queue(
@@ -285,6 +297,8 @@ struct DecisionRequest {
     cell: Option<u32>,
     category: Option<FocusCategory>,
     description: Option<String>,
+    #[serde(default)]
+    extra_foci: Vec<FocusChoice>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -309,6 +323,7 @@ fn decision_of(req: DecisionRequest) -> Result<Decision, ApiError> {
             cell: req.cell.ok_or_else(|| missing("cell"))?,
             category: req.category.ok_or_else(|| missing("category"))?,
             description: req.description.ok_or_else(|| missing("description"))?,
+            extra_foci: req.extra_foci,
         },
     })
 }
@@ -322,8 +337,9 @@ async fn decision(
     let pass = pass_of(&pass)?;
     let version = req.version;
     let decision = decision_of(req)?;
+    let max_foci = state.config.max_foci;
     let view = write(&state, move |s| {
-        s.decide(&auth.annotator, &token, pass, version, decision)
+        s.decide(&auth.annotator, &token, pass, version, decision, max_foci)
     })
     .await??;
     Ok(Json(view).into_response())

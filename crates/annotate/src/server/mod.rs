@@ -26,7 +26,7 @@ mod auth;
 mod pages;
 
 use crate::error::AnnotateError;
-use crate::store::Store;
+use crate::store::{Store, DEFAULT_MAX_FOCI};
 use focusdrive_imageio::{check_image, ReadLimits};
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -52,6 +52,9 @@ pub struct ServerConfig {
     pub body_timeout: Duration,
     /// Most connections served at once; one more is closed as soon as it is accepted.
     pub max_connections: usize,
+    /// K: most reviewed foci per item (the first and `max_foci − 1` further ones, in
+    /// order); at least 1.
+    pub max_foci: usize,
 }
 
 impl Default for ServerConfig {
@@ -64,6 +67,7 @@ impl Default for ServerConfig {
             header_timeout: Duration::from_secs(10),
             body_timeout: Duration::from_secs(10),
             max_connections: 256,
+            max_foci: DEFAULT_MAX_FOCI,
         }
     }
 }
@@ -275,6 +279,12 @@ impl Drop for RunningServer {
 
 /// Opens the database, checks the data folder, binds and starts serving on a new thread.
 pub fn start(config: ServerConfig, db: &Path, data: &Path) -> Result<RunningServer, AnnotateError> {
+    if config.max_foci == 0 {
+        return Err(AnnotateError::ServerSetting {
+            field: "max_foci",
+            problem: "expected at least 1 (the first focus)".into(),
+        });
+    }
     let writer = Store::open_existing(db)?;
     let images = image_table(&writer, data)?;
     let serve_err = |source| AnnotateError::Serve {

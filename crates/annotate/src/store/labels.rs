@@ -2,7 +2,8 @@
 //!
 //! A scene's label is the decision of its first pass, or of its second pass while the first
 //! is undecided (the second pass exists to measure agreement, not to overrule); scenes that
-//! were screened without candidates, or never decided, have no label.
+//! were screened without candidates, or never decided, have no label. A label holds the
+//! deciding pass's foci in the order the reviewer gave them.
 
 use super::review::{state_at, ItemState, ItemStatus, STATE_COLUMNS};
 use super::screening::{candidate_row, StoredCandidate, CANDIDATE_COLUMNS};
@@ -12,11 +13,9 @@ use focusdrive_data::sample::FocusCategory;
 use rusqlite::OptionalExtension;
 use std::collections::HashMap;
 
-/// An accepted focus label.
+/// One reviewed focus of an accepted label.
 #[derive(Debug, Clone, PartialEq)]
-pub struct AcceptedLabel {
-    /// The pass whose decision it is.
-    pub pass: u8,
+pub struct ReviewedFocus {
     /// Selected cell on the sample's grid.
     pub cell: u32,
     /// Category.
@@ -25,6 +24,17 @@ pub struct AcceptedLabel {
     pub description: String,
     /// The candidate it came from (none: marked by the annotator).
     pub candidate: Option<StoredCandidate>,
+}
+
+/// An accepted focus label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AcceptedLabel {
+    /// The pass whose decision it is.
+    pub pass: u8,
+    /// The first focus (what the statistics and agreement count).
+    pub focus: ReviewedFocus,
+    /// The further foci, in the reviewer's order.
+    pub extra_foci: Vec<ReviewedFocus>,
     /// Who decided.
     pub decided_by: String,
 }
@@ -149,18 +159,33 @@ impl Store {
                             format!("accepted item `{token}` pass {pass} has no {what}"),
                         )
                     };
+                    let candidate = |id: Option<i64>| match id {
+                        Some(id) => self.candidate_by_id(id),
+                        None => Ok(None),
+                    };
                     Some(AcceptedLabel {
                         pass,
-                        cell: s.cell.ok_or_else(|| problem("cell"))?,
-                        category: s.category.ok_or_else(|| problem("category"))?,
-                        description: s
-                            .description
-                            .clone()
-                            .ok_or_else(|| problem("description"))?,
-                        candidate: match s.candidate_id {
-                            Some(id) => self.candidate_by_id(id)?,
-                            None => None,
+                        focus: ReviewedFocus {
+                            cell: s.cell.ok_or_else(|| problem("cell"))?,
+                            category: s.category.ok_or_else(|| problem("category"))?,
+                            description: s
+                                .description
+                                .clone()
+                                .ok_or_else(|| problem("description"))?,
+                            candidate: candidate(s.candidate_id)?,
                         },
+                        extra_foci: s
+                            .extra_foci
+                            .iter()
+                            .map(|f| {
+                                Ok(ReviewedFocus {
+                                    cell: f.cell,
+                                    category: f.category,
+                                    description: f.description.clone(),
+                                    candidate: candidate(f.candidate_id)?,
+                                })
+                            })
+                            .collect::<Result<_, AnnotateError>>()?,
                         decided_by: s
                             .decided_by
                             .and_then(|id| names.get(&id).cloned())

@@ -22,10 +22,10 @@ mod review;
 mod screening;
 
 pub use accounts::{Annotator, Session};
-pub use labels::{AcceptedLabel, ReviewedPair, SceneOutcome};
+pub use labels::{AcceptedLabel, ReviewedFocus, ReviewedPair, SceneOutcome};
 pub use review::{
-    Activity, AuditEntry, Decision, ItemState, ItemStatus, ItemView, Progress, Queue, QueueEntry,
-    MAX_DESCRIPTION_CHARS,
+    Activity, AuditEntry, Decision, FocusChoice, ItemState, ItemStatus, ItemView, Progress, Queue,
+    QueueEntry, DEFAULT_MAX_FOCI, MAX_DESCRIPTION_CHARS,
 };
 pub use screening::{SceneFacts, SceneImage, ScreenCounts, ScreenedScene, StoredCandidate};
 
@@ -43,6 +43,7 @@ const MIGRATIONS: &[(i64, &str)] = &[
         2,
         include_str!("../../migrations/0002_blind_roles_root.sql"),
     ),
+    (3, include_str!("../../migrations/0003_extra_foci.sql")),
 ];
 
 /// `PRAGMA application_id` of our databases (`FDAA`), set by migration 2.

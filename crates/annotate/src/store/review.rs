@@ -1,7 +1,7 @@
 //! Review items: the queue, decisions with optimistic versions, undo, skip, the audit log.
 //!
 //! An item is one scene in one pass. Its state (pending / accepted with a cell, category
-//! and description / rejected) carries a version that every change increments; a change
+//! and description, then up to K − 1 further foci in order / rejected) carries a version that every change increments; a change
 //! names the version it was based on and is refused with the current state when another
 //! change came first ([`ReviewError::Conflict`]), so two annotators never overwrite each
 //! other unseen. Each change, and each skip, is one row of the append-only audit log with
@@ -23,6 +23,10 @@ use std::path::Path;
 
 /// Longest description, characters.
 pub const MAX_DESCRIPTION_CHARS: usize = 200;
+
+/// Most reviewed foci per item by default (K: the first focus and one further one), as the
+/// multi-focus variant's default.
+pub const DEFAULT_MAX_FOCI: usize = 2;
 
 /// Where an item stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -69,10 +73,30 @@ pub struct ItemState {
     pub category: Option<FocusCategory>,
     /// Description, e.g. `white car`.
     pub description: Option<String>,
+    /// The further foci of an accepted item, in order (absent from the JSON when empty, so
+    /// single-focus states and audit rows from before schema version 3 read and write as
+    /// they did).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra_foci: Vec<FocusChoice>,
     /// Who decided (annotator id).
     pub decided_by: Option<i64>,
     /// When (UTC, RFC 3339).
     pub decided_at: Option<String>,
+}
+
+/// One further focus of an accepted item: what the first focus holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FocusChoice {
+    /// The candidate it came from (none: the annotator marked an unproposed object).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub candidate_id: Option<i64>,
+    /// Selected cell on the sample's grid (row-major).
+    pub cell: u32,
+    /// Category.
+    pub category: FocusCategory,
+    /// Description (trimmed; 1–200 characters, no control characters).
+    pub description: String,
 }
 
 impl ItemState {
@@ -83,6 +107,7 @@ impl ItemState {
             cell: None,
             category: None,
             description: None,
+            extra_foci: Vec::new(),
             decided_by: None,
             decided_at: None,
         }
@@ -102,6 +127,8 @@ pub enum Decision {
         category: FocusCategory,
         /// Description (trimmed; 1–200 characters, no control characters).
         description: String,
+        /// Further foci, in order (at most K − 1), each checked as the first one.
+        extra_foci: Vec<FocusChoice>,
     },
     /// The scene has no focus.
     Reject,
@@ -264,7 +291,7 @@ fn corrupt(store_path: &Path, table: &'static str, problem: String) -> ReviewErr
 
 /// The columns of an item's state, in the order [`state_at`] reads them.
 pub(super) const STATE_COLUMNS: &str =
-    "status, candidate_id, cell, category, description, decided_by, decided_at";
+    "status, candidate_id, cell, category, description, decided_by, decided_at, extra_foci";
 
 /// Reads the [`STATE_COLUMNS`] of a row starting at column `first`.
 pub(super) fn state_at(r: &rusqlite::Row, first: usize) -> rusqlite::Result<ItemState> {
@@ -273,6 +300,7 @@ pub(super) fn state_at(r: &rusqlite::Row, first: usize) -> rusqlite::Result<Item
     };
     let status: String = r.get(first)?;
     let category: Option<String> = r.get(first + 3)?;
+    let extra_foci: String = r.get(first + 7)?;
     Ok(ItemState {
         status: ItemStatus::from_name(&status)
             .ok_or_else(|| bad(first, format!("unknown status `{status}`")))?,
@@ -286,6 +314,8 @@ pub(super) fn state_at(r: &rusqlite::Row, first: usize) -> rusqlite::Result<Item
             None => None,
         },
         description: r.get(first + 4)?,
+        extra_foci: serde_json::from_str(&extra_foci)
+            .map_err(|e| bad(first + 7, format!("extra_foci `{extra_foci}`: {e}")))?,
         decided_by: r.get(first + 5)?,
         decided_at: r.get(first + 6)?,
     })
@@ -325,7 +355,7 @@ fn write_state(
 ) -> rusqlite::Result<()> {
     conn.execute(
         "UPDATE items SET version = ?3, status = ?4, candidate_id = ?5, cell = ?6, category = ?7, \
-         description = ?8, decided_by = ?9, decided_at = ?10 WHERE token = ?1 AND pass = ?2",
+         description = ?8, decided_by = ?9, decided_at = ?10, extra_foci = ?11 WHERE token = ?1 AND pass = ?2",
         params![
             token,
             pass,
@@ -336,7 +366,9 @@ fn write_state(
             s.category.map(FocusCategory::name),
             s.description,
             s.decided_by,
-            s.decided_at
+            s.decided_at,
+            // Plain data: serialisation cannot fail.
+            serde_json::to_string(&s.extra_foci).unwrap_or_default()
         ],
     )?;
     Ok(())
@@ -394,23 +426,20 @@ fn audit_row(r: &rusqlite::Row) -> rusqlite::Result<AuditEntry> {
     })
 }
 
-fn check_description(text: &str) -> Result<String, ReviewError> {
+/// The trimmed description, or what is wrong with it.
+fn check_description(text: &str) -> Result<String, String> {
     let t = text.trim();
-    let invalid = |problem: String| ReviewError::Invalid {
-        field: "description",
-        problem,
-    };
     if t.is_empty() {
-        return Err(invalid("must not be empty".into()));
+        return Err("must not be empty".into());
     }
     if t.chars().count() > MAX_DESCRIPTION_CHARS {
-        return Err(invalid(format!(
+        return Err(format!(
             "must be at most {MAX_DESCRIPTION_CHARS} characters, got {}",
             t.chars().count()
-        )));
+        ));
     }
     if t.chars().any(char::is_control) {
-        return Err(invalid("must not contain control characters".into()));
+        return Err("must not contain control characters".into());
     }
     Ok(t.to_string())
 }
@@ -518,14 +547,14 @@ fn conflict_or_missing(
 }
 
 /// The state a decision leads to, after its checks: the annotator did not decide the other
-/// pass, the cell is on the grid, the candidate belongs to the scene, the description is valid.
+/// pass, an accept names at most `max_foci` foci, and each of them passes [`checked_focus`].
 fn decided_state(
     path: &Path,
     tx: &Connection,
     annotator_id: i64,
-    token: &str,
-    pass: u8,
+    (token, pass): (&str, u8),
     decision: Decision,
+    max_foci: usize,
 ) -> Result<(&'static str, ItemState), ReviewError> {
     let db = |e| ReviewError::Store(super::db_err(path, e));
     let other_pass = 3 - pass;
@@ -553,6 +582,7 @@ fn decided_state(
         cell,
         category,
         description,
+        extra_foci,
     } = decision
     else {
         return Ok((
@@ -563,6 +593,14 @@ fn decided_state(
             },
         ));
     };
+    if extra_foci.len() + 1 > max_foci {
+        return Err(ReviewError::TooManyFoci {
+            token: token.into(),
+            pass,
+            given: extra_foci.len() + 1,
+            max_foci,
+        });
+    }
     let (rows, cols): (u32, u32) = tx
         .query_row(
             "SELECT grid_rows, grid_cols FROM scenes WHERE token = ?1",
@@ -570,41 +608,86 @@ fn decided_state(
             |r| Ok((r.get(0)?, r.get(1)?)),
         )
         .map_err(db)?;
-    if cell >= rows * cols {
-        return Err(ReviewError::Invalid {
-            field: "cell",
-            problem: format!(
-                "cell {cell} is outside the {rows}×{cols} grid (cells 0 … {})",
+    let first = FocusChoice {
+        candidate_id,
+        cell,
+        category,
+        description,
+    };
+    let first = checked_focus(path, tx, token, (rows, cols), first, |field, problem| {
+        ReviewError::Invalid { field, problem }
+    })?;
+    let extra_foci = extra_foci
+        .into_iter()
+        .enumerate()
+        .map(|(index, focus)| {
+            checked_focus(path, tx, token, (rows, cols), focus, |field, problem| {
+                ReviewError::InvalidExtraFocus {
+                    token: token.into(),
+                    pass,
+                    index,
+                    field,
+                    problem,
+                }
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((
+        "accept",
+        ItemState {
+            status: ItemStatus::Accepted,
+            candidate_id: first.candidate_id,
+            cell: Some(first.cell),
+            category: Some(first.category),
+            description: Some(first.description),
+            extra_foci,
+            ..decided
+        },
+    ))
+}
+
+/// One focus of a decision after its checks (the cell is on the `rows`×`cols` grid, the
+/// candidate belongs to the scene, the description is valid), its description trimmed; a
+/// field that fails is `invalid(field, problem)`.
+fn checked_focus(
+    path: &Path,
+    tx: &Connection,
+    token: &str,
+    (rows, cols): (u32, u32),
+    focus: FocusChoice,
+    invalid: impl Fn(&'static str, String) -> ReviewError,
+) -> Result<FocusChoice, ReviewError> {
+    if focus.cell >= rows * cols {
+        return Err(invalid(
+            "cell",
+            format!(
+                "cell {} is outside the {rows}×{cols} grid (cells 0 … {})",
+                focus.cell,
                 rows * cols - 1
             ),
-        });
+        ));
     }
-    if let Some(id) = candidate_id {
+    if let Some(id) = focus.candidate_id {
         let belongs: bool = tx
             .query_row(
                 "SELECT EXISTS (SELECT 1 FROM candidates WHERE id = ?1 AND token = ?2)",
                 params![id, token],
                 |r| r.get(0),
             )
-            .map_err(db)?;
+            .map_err(|e| ReviewError::Store(super::db_err(path, e)))?;
         if !belongs {
-            return Err(ReviewError::Invalid {
-                field: "candidate_id",
-                problem: format!("candidate {id} is not a candidate of scene `{token}`"),
-            });
+            return Err(invalid(
+                "candidate_id",
+                format!("candidate {id} is not a candidate of scene `{token}`"),
+            ));
         }
     }
-    Ok((
-        "accept",
-        ItemState {
-            status: ItemStatus::Accepted,
-            candidate_id,
-            cell: Some(cell),
-            category: Some(category),
-            description: Some(check_description(&description)?),
-            ..decided
-        },
-    ))
+    let description =
+        check_description(&focus.description).map_err(|p| invalid("description", p))?;
+    Ok(FocusChoice {
+        description,
+        ..focus
+    })
 }
 
 impl Store {
@@ -667,7 +750,9 @@ impl Store {
         self.item(token, pass)
     }
 
-    /// Records a decision on an item at `expected_version`.
+    /// Records a decision on an item at `expected_version`; an accept may name up to
+    /// `max_foci` foci (K: the first and `max_foci − 1` further ones; see
+    /// [`DEFAULT_MAX_FOCI`]).
     pub fn decide(
         &mut self,
         annotator: &Annotator,
@@ -675,10 +760,11 @@ impl Store {
         pass: u8,
         expected_version: i64,
         decision: Decision,
+        max_foci: usize,
     ) -> Result<ItemView, ReviewError> {
         let id = annotator.id;
         self.change(annotator, token, pass, expected_version, |path, tx, _| {
-            decided_state(path, tx, id, token, pass, decision)
+            decided_state(path, tx, id, (token, pass), decision, max_foci)
         })
     }
 

@@ -2,7 +2,7 @@
 //! append-only audit log.
 
 use crate::common::{items, reviewed, Reviewed};
-use focusdrive_annotate::store::{Decision, ItemStatus};
+use focusdrive_annotate::store::{Decision, ItemStatus, DEFAULT_MAX_FOCI};
 use focusdrive_annotate::{ReviewError, ScreenConfig};
 use focusdrive_data::sample::FocusCategory;
 
@@ -12,6 +12,7 @@ fn accept(cell: u32, description: &str) -> Decision {
         cell,
         category: FocusCategory::Vehicle,
         description: description.into(),
+        extra_foci: Vec::new(),
     }
 }
 
@@ -27,7 +28,14 @@ fn versions_conflicts_and_undo() {
     let (token, pass) = items(&db).remove(0);
 
     let v1 = store
-        .decide(alice, &token, pass, 0, accept(3, "  white car "))
+        .decide(
+            alice,
+            &token,
+            pass,
+            0,
+            accept(3, "  white car "),
+            DEFAULT_MAX_FOCI,
+        )
         .unwrap();
     assert_eq!((v1.version, v1.state.status), (1, ItemStatus::Accepted));
     assert_eq!(
@@ -38,7 +46,7 @@ fn versions_conflicts_and_undo() {
     assert_eq!(v1.decided_by_name.as_deref(), Some("alice"));
 
     // Bob still holds version 0: refused, with Alice's state.
-    match store.decide(bob, &token, pass, 0, Decision::Reject) {
+    match store.decide(bob, &token, pass, 0, Decision::Reject, DEFAULT_MAX_FOCI) {
         Err(ReviewError::Conflict { expected, current }) => {
             assert_eq!((expected, current.version), (0, 1));
             assert_eq!(current.state.description.as_deref(), Some("white car"));
@@ -99,12 +107,13 @@ fn invalid_decisions_change_nothing() {
                 cell: 0,
                 category: FocusCategory::Other,
                 description: "cone".into(),
+                extra_foci: Vec::new(),
             },
             "candidate_id",
         ),
     ];
     for (decision, field) in cases {
-        match store.decide(alice, &token, pass, 0, decision) {
+        match store.decide(alice, &token, pass, 0, decision, DEFAULT_MAX_FOCI) {
             Err(ReviewError::Invalid { field: f, .. }) => assert_eq!(f, field),
             other => panic!("expected invalid `{field}`, got {other:?}"),
         }
@@ -127,9 +136,11 @@ fn double_review_is_blind() {
     } = reviewed(&config, &["alice", "bob"]);
     let (alice, bob) = (&annotators[0], &annotators[1]);
     let token = items(&db)[0].0.clone();
-    store.decide(alice, &token, 1, 0, Decision::Reject).unwrap();
+    store
+        .decide(alice, &token, 1, 0, Decision::Reject, DEFAULT_MAX_FOCI)
+        .unwrap();
     assert!(matches!(
-        store.decide(alice, &token, 2, 0, Decision::Reject),
+        store.decide(alice, &token, 2, 0, Decision::Reject, DEFAULT_MAX_FOCI),
         Err(ReviewError::OtherPass { other_pass: 1, .. })
     ));
     // Alice's queue no longer offers the second pass; Bob's does.
@@ -144,7 +155,7 @@ fn double_review_is_blind() {
     assert!(!offered(alice));
     assert!(offered(bob));
     store
-        .decide(bob, &token, 2, 0, accept(5, "white car"))
+        .decide(bob, &token, 2, 0, accept(5, "white car"), DEFAULT_MAX_FOCI)
         .unwrap();
     let q = store.queue(bob, 10).unwrap();
     assert_eq!((q.progress.decided, q.progress.mine), (2, 1));
@@ -161,7 +172,7 @@ fn the_audit_log_refuses_updates_and_deletes() {
     let alice = &annotators[0];
     let (token, pass) = items(&db).remove(0);
     store
-        .decide(alice, &token, pass, 0, Decision::Reject)
+        .decide(alice, &token, pass, 0, Decision::Reject, DEFAULT_MAX_FOCI)
         .unwrap();
     let conn = rusqlite::Connection::open(&db).unwrap();
     for sql in ["UPDATE audit SET action = 'accept'", "DELETE FROM audit"] {

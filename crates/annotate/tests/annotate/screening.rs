@@ -5,7 +5,7 @@ use crate::common::{full_hd, many_scenes, screened_db};
 use focusdrive_annotate::screen::{
     screen_sample, screen_split, CandidateSource, RiskSource, Source, TrafficControlSource,
 };
-use focusdrive_annotate::store::Store;
+use focusdrive_annotate::store::{Store, DEFAULT_MAX_FOCI};
 use focusdrive_annotate::{AnnotateError, ScreenConfig};
 use focusdrive_format::PatchGrid;
 use std::collections::BTreeMap;
@@ -425,8 +425,11 @@ fn a_model_source_plugs_in() {
         cell: expected,
         category: c.candidate.category,
         description: c.candidate.description.clone(),
+        extra_foci: Vec::new(),
     };
-    store.decide(&alice, token, 1, 0, decision).unwrap();
+    store
+        .decide(&alice, token, 1, 0, decision, DEFAULT_MAX_FOCI)
+        .unwrap();
     let stats = Statistics::compute(&store, "navtrain").unwrap();
     let model_row = stats.sources.iter().find(|s| s.key == "model").unwrap();
     assert_eq!((model_row.count, model_row.percent), (1, Some(100.0)));

@@ -3,7 +3,7 @@
 
 use crate::common::{items, reviewed, Reviewed};
 use focusdrive_annotate::stats::{cohen_kappa, median, Statistics};
-use focusdrive_annotate::store::Decision;
+use focusdrive_annotate::store::{Decision, DEFAULT_MAX_FOCI};
 use focusdrive_annotate::ScreenConfig;
 use focusdrive_data::sample::FocusCategory;
 use std::path::PathBuf;
@@ -55,6 +55,7 @@ fn accept(category: FocusCategory, cell: u32) -> Decision {
         cell,
         category,
         description: format!("a {}", category.name()),
+        extra_foci: Vec::new(),
     }
 }
 
@@ -94,10 +95,11 @@ fn table_6_layout_and_agreement() {
                 cell,
                 category,
                 description: format!("a {}", category.name()),
+                extra_foci: Vec::new(),
             },
             None => Decision::Reject,
         };
-        store.decide(alice, t, 1, 0, d).unwrap();
+        store.decide(alice, t, 1, 0, d, DEFAULT_MAX_FOCI).unwrap();
     }
     // Pass 2 (bob) on the first four: agrees on scene 0 (same cell), scene 1 (3 cells
     // right, 4 down: distance 5), rejects scene 2, calls scene 3 a stop sign.
@@ -109,7 +111,7 @@ fn table_6_layout_and_agreement() {
         accept(FocusCategory::StopSign, 3),
     ];
     for (t, d) in tokens.iter().zip(second) {
-        store.decide(bob, t, 2, 0, d).unwrap();
+        store.decide(bob, t, 2, 0, d, DEFAULT_MAX_FOCI).unwrap();
     }
     let stats = Statistics::compute(&store, "navtrain").unwrap();
     assert_eq!(stats.annotated.count, 4);
