@@ -1,7 +1,7 @@
 // Shared helpers of the review pages. User text is only ever set with textContent.
 "use strict";
 
-const session = { annotator: null, csrf: null };
+const session = { annotator: null, csrf: null, maxFoci: 1 };
 
 async function api(method, path, body) {
   const headers = { "Accept": "application/json" };
@@ -26,6 +26,7 @@ async function requireSession() {
   const r = await api("GET", "/api/session");
   session.annotator = r.data.annotator;
   session.csrf = r.data.csrf;
+  session.maxFoci = r.data.max_foci;
   const who = document.getElementById("who");
   if (who) who.textContent = session.annotator;
   const logout = document.getElementById("logout");

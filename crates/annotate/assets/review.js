@@ -12,7 +12,7 @@ const CATEGORIES = [
 ];
 const UNDO_KEY = "focusdrive-undo";
 
-const view = { item: null, cell: null, candidateId: null, busy: false };
+const view = { item: null, cell: null, candidateId: null, extra: [], busy: false };
 const $ = (id) => document.getElementById(id);
 
 function undoStack() {
@@ -133,13 +133,50 @@ async function drawHistory() {
   list.replaceChildren();
   if (!r.ok) return;
   for (const e of r.data) {
-    const what = e.after.status === "accepted" ? `${e.after.category}: ${e.after.description}` : e.after.status;
+    const further = (e.after.extra_foci || []).length;
+    const what = e.after.status === "accepted"
+      ? `${e.after.category}: ${e.after.description}` + (further ? ` (+${further} further)` : "")
+      : e.after.status;
     list.appendChild(el("li", `${e.at} ${e.annotator} ${e.action} → ${what}`));
   }
 }
 
+// The further foci, in order, each with buttons to move it up or down or remove it.
+function drawExtra() {
+  $("extra-box").hidden = session.maxFoci < 2;
+  $("extra-limit").textContent = String(session.maxFoci - 1);
+  $("add-extra").disabled = view.extra.length >= session.maxFoci - 1;
+  const list = $("extra-foci");
+  list.replaceChildren();
+  view.extra.forEach((f, i) => {
+    const li = el("li", `${f.category}: ${f.description} · ${cellText(f.cell)} `);
+    const moves = [["↑", i - 1], ["↓", i + 1]].filter(([, j]) => j >= 0 && j < view.extra.length);
+    for (const [label, j] of moves) {
+      const b = el("button", label);
+      b.type = "button";
+      b.addEventListener("click", () => { [view.extra[i], view.extra[j]] = [view.extra[j], view.extra[i]]; drawExtra(); });
+      li.appendChild(b);
+    }
+    const remove = el("button", "×");
+    remove.type = "button";
+    remove.addEventListener("click", () => { view.extra.splice(i, 1); drawExtra(); });
+    li.appendChild(remove);
+    list.appendChild(li);
+  });
+}
+
+function addExtra() {
+  if (!view.item || view.extra.length >= session.maxFoci - 1) return;
+  if (view.cell === null) { say("Click the patch of the further focus first.", "bad"); return; }
+  const f = { cell: view.cell, category: $("category").value, description: $("description").value };
+  if (view.candidateId !== null && view.candidateId !== undefined) f.candidate_id = view.candidateId;
+  view.extra.push(f);
+  drawExtra();
+}
+
 function show(item) {
   view.item = item;
+  view.extra = (item.extra_foci || []).map((f) => ({ ...f }));
   view.candidateId = item.candidate_id;
   $("frame").src = "/images/" + encodeURIComponent(item.token);
   drawOverlay();
@@ -157,6 +194,7 @@ function show(item) {
     chooseCandidate(item.candidates[0] || null);
   }
   document.body.dataset.itemVersion = String(item.version);
+  drawExtra();
   drawHistory();
 }
 
@@ -201,6 +239,7 @@ async function decide(action) {
     body.category = $("category").value;
     body.description = $("description").value;
     body.candidate_id = view.candidateId;
+    body.extra_foci = view.extra;
   }
   view.busy = true;
   try {
@@ -279,7 +318,7 @@ function onKey(e) {
   }
   const actions = {
     a: () => decide("accept"), Enter: () => decide("accept"), r: () => decide("reject"),
-    s: () => skip(), u: () => undo(), n: () => next(), c: () => cycleCategory(1), C: () => cycleCategory(-1),
+    s: () => skip(), u: () => undo(), f: () => addExtra(), n: () => next(), c: () => cycleCategory(1), C: () => cycleCategory(-1),
     e: () => $("description").focus(), "?": () => { $("help").hidden = !$("help").hidden; },
   };
   if (actions[e.key]) { e.preventDefault(); actions[e.key](); }
@@ -300,6 +339,7 @@ function onKey(e) {
   $("reject").addEventListener("click", () => decide("reject"));
   $("skip").addEventListener("click", () => skip());
   $("undo").addEventListener("click", () => undo());
+  $("add-extra").addEventListener("click", () => addExtra());
   $("help-toggle").addEventListener("click", (e) => { e.preventDefault(); $("help").hidden = !$("help").hidden; });
   document.addEventListener("keydown", onKey);
   window.addEventListener("popstate", () => {
