@@ -265,7 +265,8 @@ fn review_in_a_real_browser() {
         json!(33 + 59)
     );
 
-    // 3. Click the patch at row 20, column 45.
+    // 3. Click the patch at row 10, column 5 and add it as a further focus (`f`, with the
+    // top candidate's category and description); then click the patch at row 20, column 45.
     let rect = b.eval("(() => { const r = document.getElementById('overlay').getBoundingClientRect(); return [r.left, r.top, r.width, r.height]; })()");
     let r: Vec<f64> = rect
         .as_array()
@@ -273,6 +274,10 @@ fn review_in_a_real_browser() {
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect();
+    b.click(r[0] + 5.5 / 60.0 * r[2], r[1] + 10.5 / 34.0 * r[3]);
+    b.key("f");
+    b.wait_for("document.querySelectorAll('#extra-foci li').length === 1");
+    let further = 10 * 60 + 5;
     b.click(r[0] + 45.5 / 60.0 * r[2], r[1] + 20.5 / 34.0 * r[3]);
     let cell = 20 * 60 + 45;
     assert_eq!(
@@ -328,6 +333,11 @@ fn review_in_a_real_browser() {
     assert_eq!(
         (stored["cell"].clone(), stored["description"].clone()),
         (json!(cell), json!(description))
+    );
+    assert_eq!(stored["extra_foci"][0]["cell"], json!(further), "{stored}");
+    assert_eq!(
+        b.eval("document.querySelectorAll('#extra-foci li').length"),
+        json!(1)
     );
 
     // 7. Undo with the keyboard.
