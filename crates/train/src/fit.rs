@@ -216,7 +216,8 @@ impl Bookkeeping {
         }
     }
 
-    fn validate(&self) -> Result<()> {
+    /// Checks the counts (at least one step between saves, at least one checkpoint kept).
+    pub fn validate(&self) -> Result<()> {
         if self.save_every == 0 {
             return Err(TrainError::InvalidSetting {
                 field: "save_every",

@@ -205,6 +205,10 @@ pub struct ServeArgs {
     /// Address to bind; the default keeps the app on this machine.
     #[arg(long)]
     addr: Option<String>,
+    /// Most reviewed foci per item, in order (the first is the focus, the others the samples'
+    /// `extra_foci`); the library's default is 2.
+    #[arg(long)]
+    max_foci: Option<usize>,
 }
 
 /// Arguments of `annotate export`.
@@ -366,6 +370,9 @@ fn serve(a: ServeArgs) -> Result<()> {
     let mut config = ServerConfig::default();
     if let Some(addr) = a.addr {
         config.addr = addr;
+    }
+    if let Some(k) = a.max_foci {
+        config.max_foci = k;
     }
     let running = server::start(config, &a.db, &a.data)?;
     println!("review app on http://{} (Ctrl-C stops)", running.addr());

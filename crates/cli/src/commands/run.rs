@@ -6,13 +6,13 @@
 
 use super::gaze::parse_device;
 use crate::output::{check_output_dir, counted, Progress};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
 use focusdrive_model::qwen3vl::DType;
 use focusdrive_train::dist::{self, Collective, LaunchEnv};
 use focusdrive_train::fit::StepReport;
 use focusdrive_train::runs::RunSetup;
-use focusdrive_train::{Bookkeeping, Decay, FitSummary, LogEntry, RunConfig, Warmup};
+use focusdrive_train::{Bookkeeping, Decay, FitSummary, LogEntry, RunConfig, TrainError, Warmup};
 use std::path::PathBuf;
 
 /// The run flags shared by every training command (each overrides the task's preset).
@@ -191,21 +191,22 @@ impl RunArgs {
         })
     }
 
-    /// Where and how often the run writes.
+    /// Where and how often the run writes, checked by the library (an error names the flag).
     fn bookkeeping(&self) -> Result<Bookkeeping> {
-        if self.save_every == 0 {
-            bail!("--save-every must be at least 1");
-        }
-        if self.keep == 0 {
-            bail!("--keep must be at least 1");
-        }
-        Ok(Bookkeeping {
+        let book = Bookkeeping {
             out: self.out.clone(),
             save_every: self.save_every,
             keep: self.keep,
             eval_every: self.eval_every,
             eval_limit: self.eval_limit,
-        })
+        };
+        book.validate().map_err(|e| match &e {
+            TrainError::InvalidSetting { field, .. } => {
+                anyhow::anyhow!("--{}: {e}", field.replace('_', "-"))
+            }
+            _ => e.into(),
+        })?;
+        Ok(book)
     }
 }
 
