@@ -50,13 +50,16 @@
 //! # Ok(()) }
 //! ```
 #![deny(missing_docs)]
+#![warn(unreachable_pub)]
 
 pub mod allocator;
-pub mod device;
+mod device;
+mod error;
 pub mod gaze;
 pub mod model;
 pub mod padt;
 pub mod qwen3vl;
 
-pub use device::{parse_device, DeviceError};
+pub use device::parse_device;
+pub use error::{ModelError, Result};
 pub use model::FocusDriveModel;

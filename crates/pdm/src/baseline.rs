@@ -13,9 +13,9 @@ use crate::geometry::{normalize_angle, Se2};
 use crate::scene::{Scene, TrajectoryLine};
 
 /// Number of poses the agents output (4 s at 0.5 s).
-pub const NUM_POSES: usize = 8;
+pub(crate) const NUM_POSES: usize = 8;
 /// Pose interval (s).
-pub const INTERVAL_S: f64 = 0.5;
+pub(crate) const INTERVAL_S: f64 = 0.5;
 
 /// A reference agent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

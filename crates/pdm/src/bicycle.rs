@@ -16,16 +16,16 @@ use crate::vehicle::WHEEL_BASE;
 use std::f64::consts::PI;
 
 /// Propagation step (s): `100000 µs · 1e-6` (see the module quirk).
-pub const DT_PROPAGATE: f64 = 100_000.0 * 1e-6;
+pub(crate) const DT_PROPAGATE: f64 = 100_000.0 * 1e-6;
 /// Acceleration low-pass time constant (s).
-pub const ACCEL_TIME_CONSTANT: f64 = 0.2;
+pub(crate) const ACCEL_TIME_CONSTANT: f64 = 0.2;
 /// Steering low-pass time constant (s).
-pub const STEERING_TIME_CONSTANT: f64 = 0.05;
+pub(crate) const STEERING_TIME_CONSTANT: f64 = 0.05;
 /// Steering angle limit (rad).
-pub const MAX_STEERING: f64 = PI / 3.0;
+pub(crate) const MAX_STEERING: f64 = PI / 3.0;
 
 /// One propagation of the 11-vector state `s` (see [`crate::simulate`]) under `cmd`.
-pub fn propagate(s: &[f64; 11], cmd: Command) -> [f64; 11] {
+pub(crate) fn propagate(s: &[f64; 11], cmd: Command) -> [f64; 11] {
     let dt = DT_PROPAGATE;
     let accel = s[5];
     let steer = s[7];

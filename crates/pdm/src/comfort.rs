@@ -28,14 +28,14 @@ const MAX_ABS_YAW_RATE: f64 = 0.95;
 const EC_THRESHOLDS: [f64; 4] = [0.7, 0.5, 0.1, 0.1];
 
 /// `np.diff(np.arange(n) · 0.1).mean()`: the derivative spacing the comfort code uses (s).
-pub fn time_delta(n: usize) -> f64 {
+pub(crate) fn time_delta(n: usize) -> f64 {
     let t: Vec<f64> = (0..n).map(|i| i as f64 * 0.1).collect();
     let d: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
     np_mean(&d)
 }
 
 /// `_phase_unwrap`: `h − 2π·cumsum(round(diff(h) / 2π))`.
-pub fn phase_unwrap(h: &[f64]) -> Vec<f64> {
+pub(crate) fn phase_unwrap(h: &[f64]) -> Vec<f64> {
     let two_pi = 2.0 * PI;
     let mut adj = 0.0;
     let mut out = Vec::with_capacity(h.len());
@@ -69,7 +69,7 @@ fn within(v: &[f64], lo: f64, hi: f64) -> bool {
 
 /// Which of the comfort rules to apply.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ComfortRules {
+pub(crate) enum ComfortRules {
     /// NAVSIM v1.1: rear-axle acceleration, windows of the whole series (`n`).
     V1,
     /// NAVSIM main (HC): centre-shifted longitudinal acceleration, windows 8 / 15.
@@ -78,7 +78,7 @@ pub enum ComfortRules {
 
 /// `ego_is_comfortable(...).all()`: true when all six comfort checks pass on `states`
 /// (time step 0.1 s; at least 6 states).
-pub fn is_comfortable(states: &[State], rules: ComfortRules) -> Result<bool, SavgolError> {
+pub(crate) fn is_comfortable(states: &[State], rules: ComfortRules) -> Result<bool, SavgolError> {
     let n = states.len();
     let dx = time_delta(n);
     let col = |f: &dyn Fn(&State) -> f64| states.iter().map(f).collect::<Vec<f64>>();
@@ -144,7 +144,7 @@ fn ec_features(states: &[State]) -> Result<[Vec<f64>; 4], SavgolError> {
 /// current series `cur[..len−o]` and the previous one `prev[o..]` are within 0.7, 0.5, 0.1, 0.1
 /// (non-strict), else 0; `o = round(Δ/0.1)` for the start-time gap `delta_s` (0 < Δ < 0.55 s).
 /// Returns `None` when the gap is out of range or the overlap too short.
-pub fn extended_comfort(prev: &[State], cur: &[State], delta_s: f64) -> Option<f64> {
+pub(crate) fn extended_comfort(prev: &[State], cur: &[State], delta_s: f64) -> Option<f64> {
     if !(delta_s > 0.0 && delta_s < 0.55) || prev.len() != cur.len() {
         return None;
     }

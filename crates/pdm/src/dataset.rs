@@ -19,7 +19,7 @@ use serde_json::{json, Map, Value};
 use std::borrow::Borrow;
 
 /// Largest start-time gap (s) between a frame and its previous frame.
-pub const MAX_PAIR_GAP_S: f64 = 0.55;
+pub(crate) const MAX_PAIR_GAP_S: f64 = 0.55;
 
 /// One token's outcome.
 #[derive(Debug, Clone)]
@@ -45,13 +45,9 @@ impl Row {
     }
 }
 
-/// For each scorer, the index of its previous frame and the start-time gap (s), if any.
-pub fn previous_frames(scorers: &[Scorer]) -> Vec<Option<(usize, f64)>> {
-    previous_frames_of(scorers)
-}
-
-/// [`previous_frames`] over scorers held elsewhere (`&Scorer`, `Arc<Scorer>`, …).
-pub fn previous_frames_of<S: Borrow<Scorer>>(scorers: &[S]) -> Vec<Option<(usize, f64)>> {
+/// For each scorer (held as `Scorer`, `&Scorer`, `Arc<Scorer>`, …), the index of its previous
+/// frame and the start-time gap (s), if any.
+pub(crate) fn previous_frames_of<S: Borrow<Scorer>>(scorers: &[S]) -> Vec<Option<(usize, f64)>> {
     let scene = |i: usize| &scorers[i].borrow().scene().scene;
     let mut order: Vec<usize> = (0..scorers.len())
         .filter(|&i| scene(i).scene_type == SceneType::Original)

@@ -110,7 +110,7 @@ pub fn normalize_angle(a: f64) -> f64 {
 }
 
 /// nuPlan `principal_value`: `((a + π) mod 2π) − π`, in [−π, π), with numpy's floored modulo.
-pub fn principal_value(a: f64) -> f64 {
+pub(crate) fn principal_value(a: f64) -> f64 {
     let two_pi = 2.0 * PI;
     let m = (a + PI) % two_pi;
     let m = if m != 0.0 && m < 0.0 { m + two_pi } else { m };
@@ -132,7 +132,7 @@ pub struct Aabb {
 
 impl Aabb {
     /// The bounding box of `points`; an empty slice gives an inverted (empty) box.
-    pub fn of(points: &[Point2]) -> Self {
+    pub(crate) fn of(points: &[Point2]) -> Self {
         let mut b = Aabb {
             min_x: f64::INFINITY,
             min_y: f64::INFINITY,
@@ -149,7 +149,7 @@ impl Aabb {
     }
 
     /// Closed overlap test.
-    pub fn intersects(&self, o: &Aabb) -> bool {
+    pub(crate) fn intersects(&self, o: &Aabb) -> bool {
         self.min_x <= o.max_x
             && o.min_x <= self.max_x
             && self.min_y <= o.max_y
@@ -157,7 +157,7 @@ impl Aabb {
     }
 
     /// Closed containment of a point.
-    pub fn contains(&self, p: Point2) -> bool {
+    pub(crate) fn contains(&self, p: Point2) -> bool {
         self.min_x <= p.x && p.x <= self.max_x && self.min_y <= p.y && p.y <= self.max_y
     }
 }
@@ -166,7 +166,7 @@ impl Aabb {
 ///
 /// A floating-point determinant with an error-bound filter, falling back to double-double
 /// arithmetic near zero (GEOS `CGAlgorithmsDD::orientationIndex`).
-pub fn orientation(p1: Point2, p2: Point2, q: Point2) -> i32 {
+pub(crate) fn orientation(p1: Point2, p2: Point2, q: Point2) -> i32 {
     let dx1 = p2.x - p1.x;
     let dy1 = p2.y - p1.y;
     let dx2 = q.x - p2.x;
@@ -280,7 +280,7 @@ pub fn locate_in_ring(p: Point2, ring: &[Point2]) -> Location {
 }
 
 /// Closed intersection test of segments `a0a1` and `b0b1` (touching and collinear overlap count).
-pub fn segments_intersect(a0: Point2, a1: Point2, b0: Point2, b1: Point2) -> bool {
+pub(crate) fn segments_intersect(a0: Point2, a1: Point2, b0: Point2, b1: Point2) -> bool {
     let o1 = orientation(a0, a1, b0);
     let o2 = orientation(a0, a1, b1);
     let o3 = orientation(b0, b1, a0);
@@ -297,7 +297,7 @@ pub fn segments_intersect(a0: Point2, a1: Point2, b0: Point2, b1: Point2) -> boo
 
 /// Closed intersection of two simple rings (shapely `intersects`): an edge pair touches or crosses,
 /// or one ring lies inside the other.
-pub fn rings_intersect(a: &[Point2], a_box: &Aabb, b: &[Point2], b_box: &Aabb) -> bool {
+pub(crate) fn rings_intersect(a: &[Point2], a_box: &Aabb, b: &[Point2], b_box: &Aabb) -> bool {
     if !a_box.intersects(b_box) || a.is_empty() || b.is_empty() {
         return false;
     }
@@ -321,7 +321,7 @@ pub fn rings_intersect(a: &[Point2], a_box: &Aabb, b: &[Point2], b_box: &Aabb) -
 
 /// Area centroid of a simple ring, as GEOS `Centroid` computes it (triangle fan from vertex 0).
 /// A degenerate ring (zero area) gives the mean of its vertices.
-pub fn ring_centroid(ring: &[Point2]) -> Point2 {
+pub(crate) fn ring_centroid(ring: &[Point2]) -> Point2 {
     let n = ring.len();
     if n == 0 {
         return Point2::default();
@@ -367,7 +367,7 @@ pub struct Polygon {
 
 impl Polygon {
     /// A polygon from an exterior ring, closed or not (a repeated last vertex is dropped).
-    pub fn new(mut ring: Vec<Point2>) -> Self {
+    pub(crate) fn new(mut ring: Vec<Point2>) -> Self {
         if ring.len() > 1 && ring.first() == ring.last() {
             ring.pop();
         }
@@ -376,28 +376,23 @@ impl Polygon {
     }
 
     /// The vertices of the exterior ring (not closed).
-    pub fn ring(&self) -> &[Point2] {
+    pub(crate) fn ring(&self) -> &[Point2] {
         &self.ring
     }
 
     /// The bounding box.
-    pub fn bbox(&self) -> &Aabb {
+    pub(crate) fn bbox(&self) -> &Aabb {
         &self.bbox
     }
 
     /// Strict-interior containment (shapely `contains_xy`, `Point.within`).
-    pub fn contains_strict(&self, p: Point2) -> bool {
+    pub(crate) fn contains_strict(&self, p: Point2) -> bool {
         self.bbox.contains(p) && locate_in_ring(p, &self.ring) == Location::Interior
     }
 
     /// Closed intersection test with another ring and its box (shapely `intersects`).
-    pub fn intersects_ring(&self, ring: &[Point2], bbox: &Aabb) -> bool {
+    pub(crate) fn intersects_ring(&self, ring: &[Point2], bbox: &Aabb) -> bool {
         rings_intersect(&self.ring, &self.bbox, ring, bbox)
-    }
-
-    /// Area centroid (shapely `Polygon.centroid`).
-    pub fn centroid(&self) -> Point2 {
-        ring_centroid(&self.ring)
     }
 }
 
@@ -405,14 +400,12 @@ impl Polygon {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Polyline {
     points: Vec<Point2>,
-    bbox: Aabb,
 }
 
 impl Polyline {
     /// A polyline through `points` (metres).
     pub fn new(points: Vec<Point2>) -> Self {
-        let bbox = Aabb::of(&points);
-        Self { points, bbox }
+        Self { points }
     }
 
     /// The vertices.
@@ -460,11 +453,6 @@ impl Polyline {
             .map(|w| point_segment_distance(p, w[0], w[1]))
             .fold(f64::INFINITY, f64::min)
     }
-
-    /// The bounding box.
-    pub fn bbox(&self) -> &Aabb {
-        &self.bbox
-    }
 }
 
 /// GEOS `LineSegment::projectionFactor`.
@@ -482,7 +470,7 @@ fn projection_factor(p: Point2, a: Point2, b: Point2) -> f64 {
 }
 
 /// GEOS `Distance::pointToSegment`.
-pub fn point_segment_distance(p: Point2, a: Point2, b: Point2) -> f64 {
+pub(crate) fn point_segment_distance(p: Point2, a: Point2, b: Point2) -> f64 {
     if a == b {
         return p.distance(a);
     }

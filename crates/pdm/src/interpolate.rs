@@ -17,7 +17,7 @@ use crate::scene::{HistoryState, Scene};
 use std::f64::consts::PI;
 
 /// Number of simulated / reference states: t0 + 0.0 … 4.0 s at 0.1 s.
-pub const N_STATES: usize = 41;
+pub(crate) const N_STATES: usize = 41;
 
 /// Index of the first key `>= t` in sorted `keys` (numpy `searchsorted(side='left')`), clipped to
 /// `[1, len − 1]` as scipy `interp1d` does.
@@ -61,7 +61,7 @@ pub fn np_unwrap(p: &[f64]) -> Vec<f64> {
 }
 
 /// numpy's floored float modulo (`np.mod`) for a positive divisor.
-pub fn np_mod(a: f64, b: f64) -> f64 {
+pub(crate) fn np_mod(a: f64, b: f64) -> f64 {
     let m = a % b;
     if m != 0.0 && m < 0.0 {
         m + b
@@ -72,7 +72,7 @@ pub fn np_mod(a: f64, b: f64) -> f64 {
 
 /// A pose trajectory keyed by integer microseconds, sampled like nuPlan's `InterpolatedTrajectory`.
 #[derive(Debug, Clone)]
-pub struct PoseInterpolator {
+pub(crate) struct PoseInterpolator {
     keys: Vec<i64>,
     x: Vec<f64>,
     y: Vec<f64>,
@@ -81,7 +81,7 @@ pub struct PoseInterpolator {
 
 impl PoseInterpolator {
     /// Keys (µs, strictly increasing, at least 2) and their poses.
-    pub fn new(keys: Vec<i64>, poses: &[Se2]) -> Self {
+    pub(crate) fn new(keys: Vec<i64>, poses: &[Se2]) -> Self {
         let headings: Vec<f64> = poses.iter().map(|p| p.heading).collect();
         Self {
             keys,
@@ -92,17 +92,17 @@ impl PoseInterpolator {
     }
 
     /// First key (µs).
-    pub fn start_us(&self) -> i64 {
+    pub(crate) fn start_us(&self) -> i64 {
         self.keys[0]
     }
 
     /// Last key (µs).
-    pub fn end_us(&self) -> i64 {
+    pub(crate) fn end_us(&self) -> i64 {
         self.keys[self.keys.len() - 1]
     }
 
     /// The interpolated pose at `t_us` (which must lie within the key range).
-    pub fn at(&self, t_us: i64) -> Se2 {
+    pub(crate) fn at(&self, t_us: i64) -> Se2 {
         let hi = bracket(&self.keys, t_us);
         Se2::new(
             interp(&self.keys, &self.x, hi, t_us),
@@ -112,7 +112,7 @@ impl PoseInterpolator {
     }
 
     /// Samples at NAVSIM's 41 query times for a trajectory starting at `t0_us`, clipped to the keys.
-    pub fn sample_41(&self, t0_us: i64) -> [Se2; N_STATES] {
+    pub(crate) fn sample_41(&self, t0_us: i64) -> [Se2; N_STATES] {
         let times = query_times_us(t0_us);
         let mut out = [Se2::default(); N_STATES];
         for (o, &t) in out.iter_mut().zip(times.iter()) {
@@ -129,7 +129,7 @@ fn t0_seconds(t0_us: i64) -> f64 {
 
 /// The 41 query times of `get_trajectory_as_array`: `int((arange(0, 4.1, 0.1)[j] + t0_s) · 1e6)`
 /// (truncated toward zero, quirk 1), before clipping.
-pub fn query_times_us(t0_us: i64) -> [i64; N_STATES] {
+pub(crate) fn query_times_us(t0_us: i64) -> [i64; N_STATES] {
     let t0_s = t0_seconds(t0_us);
     let mut out = [0i64; N_STATES];
     for (j, o) in out.iter_mut().enumerate() {
@@ -141,7 +141,7 @@ pub fn query_times_us(t0_us: i64) -> [i64; N_STATES] {
 /// Key times of a submitted trajectory of `n` poses at `interval_s` (`transform_trajectory` with
 /// `_get_fixed_timesteps`): the initial ego state at `t0_us`, then
 /// `int((arange(0, n·Δ, Δ)[k] + Δ + t0_s) · 1e6)` (quirk 1).
-pub fn agent_key_times_us(t0_us: i64, n: usize, interval_s: f64) -> Vec<i64> {
+pub(crate) fn agent_key_times_us(t0_us: i64, n: usize, interval_s: f64) -> Vec<i64> {
     let t0_s = t0_seconds(t0_us);
     let mut keys = Vec::with_capacity(n + 1);
     keys.push(t0_us);
@@ -166,7 +166,7 @@ pub fn agent_reference(scene: &Scene, poses: &[Se2], interval_s: f64) -> [Se2; N
 
 /// The 41 global reference poses of the PDM-Closed trajectory (keys at exact `t0 + 100000·k` µs,
 /// queried at the truncated times).
-pub fn pdm_closed_reference(scene: &Scene) -> [Se2; N_STATES] {
+pub(crate) fn pdm_closed_reference(scene: &Scene) -> [Se2; N_STATES] {
     let keys: Vec<i64> = (0..scene.pdm_closed.len() as i64)
         .map(|k| scene.timestamp_us + 100_000 * k)
         .collect();
@@ -178,7 +178,7 @@ pub fn pdm_closed_reference(scene: &Scene) -> [Se2; N_STATES] {
 /// always missing (spec §2.9, golden quirk 10). Each state is the 11-vector of [`crate::simulate`]
 /// with steering rate, yaw rate and yaw acceleration 0 (nuPlan's interpolated `EgoState`).
 /// Empty when the scene has no history.
-pub fn history_states(scene: &Scene) -> Vec<[f64; 11]> {
+pub(crate) fn history_states(scene: &Scene) -> Vec<[f64; 11]> {
     if scene.history.is_empty() {
         return Vec::new();
     }

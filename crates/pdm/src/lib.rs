@@ -11,7 +11,7 @@
 //! - [`geometry`]: SE2 poses, polygons and polylines with shapely's semantics (usable on their own).
 //! - [`sampling`]: a submitted trajectory's time sampling (NAVSIM's `TrajectorySampling`,
 //!   default 8 poses at 0.5 s), checked against its length.
-//! - [`interpolate`] → [`lqr`] + [`bicycle`] → [`simulate`]: trajectory to 41 reference poses,
+//! - [`interpolate`] → `lqr` + [`bicycle`] → [`simulate`]: trajectory to 41 reference poses,
 //!   LQR tracking and kinematic bicycle, 40 steps at 0.1 s.
 //! - [`prepare`]: per-scene structures built once ([`prepare::PreparedScene`]).
 //! - [`metrics`], [`comfort`], [`savgol`]: the sub-metrics of one simulated proposal.
@@ -59,6 +59,7 @@
 //! assert!(r.score > 0.99);
 //! ```
 #![deny(missing_docs)]
+#![warn(unreachable_pub)]
 
 pub mod baseline;
 pub mod bicycle;
@@ -66,7 +67,7 @@ pub mod comfort;
 pub mod dataset;
 pub mod geometry;
 pub mod interpolate;
-pub mod lqr;
+pub(crate) mod lqr;
 pub mod metrics;
 pub mod prepare;
 pub mod sampling;

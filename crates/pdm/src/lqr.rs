@@ -18,27 +18,27 @@ use crate::interpolate::N_STATES;
 use crate::vehicle::WHEEL_BASE;
 
 /// Tracker discretisation (s): `proposal_sampling.interval_length`.
-pub const DT: f64 = 0.1;
+pub(crate) const DT: f64 = 0.1;
 /// LQR look-ahead in steps.
-pub const HORIZON: usize = 10;
+pub(crate) const HORIZON: usize = 10;
 /// Jerk penalty of the velocity fit.
-pub const JERK_PENALTY: f64 = 1e-4;
+pub(crate) const JERK_PENALTY: f64 = 1e-4;
 /// Curvature-rate penalty of the curvature fit.
-pub const CURVATURE_RATE_PENALTY: f64 = 1e-2;
+pub(crate) const CURVATURE_RATE_PENALTY: f64 = 1e-2;
 /// Regularisation of the initial curvature.
-pub const INITIAL_CURVATURE_PENALTY: f64 = 1e-10;
+pub(crate) const INITIAL_CURVATURE_PENALTY: f64 = 1e-10;
 /// Longitudinal state weight.
-pub const Q_LONGITUDINAL: f64 = 10.0;
+pub(crate) const Q_LONGITUDINAL: f64 = 10.0;
 /// Longitudinal input weight.
-pub const R_LONGITUDINAL: f64 = 1.0;
+pub(crate) const R_LONGITUDINAL: f64 = 1.0;
 /// Lateral state weights (lateral error, heading error, steering angle).
-pub const Q_LATERAL: [f64; 3] = [1.0, 10.0, 0.0];
+pub(crate) const Q_LATERAL: [f64; 3] = [1.0, 10.0, 0.0];
 /// Lateral input weight.
-pub const R_LATERAL: f64 = 1.0;
+pub(crate) const R_LATERAL: f64 = 1.0;
 /// Gain of the stopping P controller.
-pub const STOPPING_GAIN: f64 = 0.5;
+pub(crate) const STOPPING_GAIN: f64 = 0.5;
 /// Speed (m/s) at or below which (reference and current) the stopping controller is used.
-pub const STOPPING_VELOCITY: f64 = 0.2;
+pub(crate) const STOPPING_VELOCITY: f64 = 0.2;
 
 /// Number of displacements M (= profile length).
 const M: usize = N_STATES - 1;
@@ -132,7 +132,7 @@ fn structured_solve(
 /// NAVSIM's `_make_banded_difference_matrix(n)`, slice assignments reproduced literally:
 /// `B[:, 1:] = I` then `B[:, :-1] = −I` (the second overwrites the first — see the module quirk).
 /// Row-major `n × (n+1)`.
-pub fn banded_difference_matrix(n: usize) -> Vec<f64> {
+pub(crate) fn banded_difference_matrix(n: usize) -> Vec<f64> {
     let cols = n + 1;
     let mut b = vec![0.0; n * cols];
     for i in 0..n {
@@ -175,7 +175,7 @@ fn jerk_gram() -> &'static [f64] {
 
 /// Velocity and curvature profiles (length 40) fitted to 41 reference poses.
 #[derive(Debug, Clone)]
-pub struct Profiles {
+pub(crate) struct Profiles {
     /// Longitudinal velocity profile (m/s) at steps 0..39.
     pub velocity: [f64; M],
     /// Curvature profile (1/m) at steps 0..39.
@@ -184,7 +184,7 @@ pub struct Profiles {
 
 impl Profiles {
     /// `get_velocity_curvature_profiles_with_derivatives_from_poses` for one proposal.
-    pub fn fit(poses: &[Se2; N_STATES]) -> Self {
+    pub(crate) fn fit(poses: &[Se2; N_STATES]) -> Self {
         let mut coef = [DT * DT; M];
         coef[0] = DT;
         // Velocity fit: rows (cosθ_i, sinθ_i) per displacement.
@@ -230,7 +230,7 @@ impl Profiles {
 
 /// A tracking command: acceleration (m/s²) and steering rate (rad/s).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Command {
+pub(crate) struct Command {
     /// Longitudinal acceleration command (m/s²).
     pub accel: f64,
     /// Steering-rate command (rad/s).
@@ -239,7 +239,12 @@ pub struct Command {
 
 /// The command at step `k` for the simulated state `s` (11-vector, see [`crate::simulate`]),
 /// tracking `reference` (the interpolated reference poses) with its fitted `profiles`.
-pub fn track(k: usize, s: &[f64; 11], reference: &[Se2; N_STATES], profiles: &Profiles) -> Command {
+pub(crate) fn track(
+    k: usize,
+    s: &[f64; 11],
+    reference: &[Se2; N_STATES],
+    profiles: &Profiles,
+) -> Command {
     let r = (k + HORIZON).min(M - 1);
     let v_ref = profiles.velocity[r];
     let mut kappa = [profiles.curvature[r]; HORIZON];

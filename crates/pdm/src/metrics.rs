@@ -34,7 +34,7 @@ pub enum Version {
 
 /// Ego areas at one step (`EgoAreaIndex`), plus the intersection tests other metrics need.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct EgoAreas {
+pub(crate) struct EgoAreas {
     /// More than one lane polygon holds a corner and none holds all four.
     pub multiple_lanes: bool,
     /// Some corner lies in no drivable polygon.
@@ -48,7 +48,7 @@ pub struct EgoAreas {
 }
 
 /// Computes the ego areas of one footprint with rear axle at `rear`.
-pub fn ego_areas(scene: &PreparedScene, b: &EgoBox, rear: Point2) -> EgoAreas {
+pub(crate) fn ego_areas(scene: &PreparedScene, b: &EgoBox, rear: Point2) -> EgoAreas {
     let map = &scene.map;
     let entries = map.entries();
     // Lane polygons touched by corners: (index, corner mask).

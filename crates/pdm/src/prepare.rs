@@ -21,7 +21,7 @@ use crate::vehicle::{box_corners, EgoBox};
 use std::collections::{HashMap, HashSet};
 
 /// The token prefix of red-light polygons in NAVSIM's occupancy maps.
-pub const RED_LIGHT_TOKEN: &str = "red_light";
+pub(crate) const RED_LIGHT_TOKEN: &str = "red_light";
 
 /// A map polygon with its role flags.
 #[derive(Debug, Clone)]
@@ -220,7 +220,7 @@ impl MapIndex {
     }
 
     /// Whether `p` is strictly inside some polygon of `layer` (`PDMDrivableMap.is_in_layer`).
-    pub fn in_layer(&self, p: Point2, layer: MapLayer) -> bool {
+    pub(crate) fn in_layer(&self, p: Point2, layer: MapLayer) -> bool {
         self.candidates(p)
             .iter()
             .any(|&c| self.entries[c.polygon as usize].layer == layer && self.contains(c, p))

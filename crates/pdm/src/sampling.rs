@@ -108,13 +108,8 @@ impl Sampling {
     }
 
     /// The interval between poses (s).
-    pub fn interval_s(&self) -> f64 {
+    pub(crate) fn interval_s(&self) -> f64 {
         self.interval_s
-    }
-
-    /// The horizon the poses must span (s), if fixed.
-    pub fn horizon_s(&self) -> Option<f64> {
-        self.horizon_s
     }
 
     /// The number of poses the sampling says, if its horizon is fixed.

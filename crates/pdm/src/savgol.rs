@@ -16,7 +16,7 @@ use std::cell::RefCell;
 use std::rc::Rc;
 
 /// numpy's pairwise summation (`np.add.reduce` on a contiguous float64 array).
-pub fn np_sum(a: &[f64]) -> f64 {
+pub(crate) fn np_sum(a: &[f64]) -> f64 {
     let n = a.len();
     if n < 8 {
         let mut s = 0.0;
@@ -48,12 +48,12 @@ pub fn np_sum(a: &[f64]) -> f64 {
 }
 
 /// `np.mean` of a float64 slice (pairwise sum divided by the count).
-pub fn np_mean(a: &[f64]) -> f64 {
+pub(crate) fn np_mean(a: &[f64]) -> f64 {
     np_sum(a) / a.len() as f64
 }
 
 /// `np.round(v, 8)`: `rint(v · 1e8) / 1e8` with round half to even.
-pub fn round8(v: f64) -> f64 {
+pub(crate) fn round8(v: f64) -> f64 {
     (v * 1e8).round_ties_even() / 1e8
 }
 

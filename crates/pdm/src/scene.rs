@@ -18,18 +18,18 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Number of PDM-Closed reference poses (t0 + 0.0 … 4.0 s at 0.1 s).
-pub const PDM_CLOSED_POSES: usize = 41;
+pub(crate) const PDM_CLOSED_POSES: usize = 41;
 /// Number of logged human poses (0.5 … 4.0 s at 0.5 s).
-pub const HUMAN_POSES: usize = 8;
+pub(crate) const HUMAN_POSES: usize = 8;
 /// Observation frames needed by EPDMS (v2): t0 + 0.0 … 4.0 s.
-pub const FRAMES_V2: usize = 41;
+pub(crate) const FRAMES_V2: usize = 41;
 /// Observation frames needed by PDMS (v1): t0 + 0.0 … 5.0 s (v1 looks 0.9 s past the horizon).
 pub const FRAMES_V1: usize = 51;
 
 /// Largest accepted `timestamp_us` (2^53, so that µs times stay exact in float64).
-pub const MAX_TIMESTAMP_US: i64 = 1 << 53;
+pub(crate) const MAX_TIMESTAMP_US: i64 = 1 << 53;
 /// Earliest accepted history time (s before t0); NAVSIM logs 1.5 s.
-pub const MIN_HISTORY_T_S: f64 = -60.0;
+pub(crate) const MIN_HISTORY_T_S: f64 = -60.0;
 
 /// Whether a scene is a logged frame or a synthetic (two-stage) one; synthetic scenes are never
 /// human-filtered.
@@ -619,12 +619,15 @@ fn drop_lines<T>(v: Vec<(usize, T)>) -> Vec<T> {
 }
 
 /// Parses a scene JSONL text; `file` names the source in errors.
-pub fn parse_scenes(text: &str, file: &str) -> Result<Vec<Scene>, SceneError> {
+pub(crate) fn parse_scenes(text: &str, file: &str) -> Result<Vec<Scene>, SceneError> {
     parse_lines(text, file, Scene::from_json_line, |s| &s.token).map(drop_lines)
 }
 
 /// Parses a scene JSONL text keeping each scene's 1-based line number.
-pub fn parse_scenes_numbered(text: &str, file: &str) -> Result<Vec<(usize, Scene)>, SceneError> {
+pub(crate) fn parse_scenes_numbered(
+    text: &str,
+    file: &str,
+) -> Result<Vec<(usize, Scene)>, SceneError> {
     parse_lines(text, file, Scene::from_json_line, |s| &s.token)
 }
 

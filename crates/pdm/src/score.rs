@@ -30,7 +30,7 @@ use serde::Serialize;
 use std::sync::OnceLock;
 
 /// Minimum normaliser (m) below which every proposal gets EP = 1 (v2) or 1/0 (v1).
-pub const PROGRESS_DISTANCE_THRESHOLD: f64 = 5.0;
+pub(crate) const PROGRESS_DISTANCE_THRESHOLD: f64 = 5.0;
 
 /// How to score.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -130,7 +130,7 @@ impl SubScores {
     }
 
     /// The multiplier product (v1: NC·DAC; v2: NC·DAC·DDC·TLC).
-    pub fn multiplier(&self, version: Version) -> f64 {
+    pub(crate) fn multiplier(&self, version: Version) -> f64 {
         match version {
             Version::V1 => self.nc * self.dac,
             Version::V2 => self.nc * self.dac * self.ddc * self.tlc,
@@ -210,7 +210,7 @@ pub struct ScoreResult {
 
 impl ScoreResult {
     /// Sets the extended comfort (None: no previous frame) and recomputes the aggregate.
-    pub fn set_extended_comfort(&mut self, ec: Option<f64>) {
+    pub(crate) fn set_extended_comfort(&mut self, ec: Option<f64>) {
         self.ec = ec;
         let base = if self.pre_151 {
             &self.unfiltered

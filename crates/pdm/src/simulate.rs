@@ -15,29 +15,29 @@ use crate::lqr::{track, Profiles};
 use crate::scene::EgoState;
 
 /// One simulated state (see the module doc for the layout and units).
-pub type State = [f64; 11];
+pub(crate) type State = [f64; 11];
 
 /// Index of x in [`State`].
 pub const X: usize = 0;
 /// Index of y.
-pub const Y: usize = 1;
+pub(crate) const Y: usize = 1;
 /// Index of heading.
-pub const HEADING: usize = 2;
+pub(crate) const HEADING: usize = 2;
 /// Index of the longitudinal velocity.
-pub const VX: usize = 3;
+pub(crate) const VX: usize = 3;
 /// Index of the lateral velocity.
-pub const VY: usize = 4;
+pub(crate) const VY: usize = 4;
 /// Index of the longitudinal acceleration.
-pub const AX: usize = 5;
+pub(crate) const AX: usize = 5;
 /// Index of the lateral acceleration.
-pub const AY: usize = 6;
+pub(crate) const AY: usize = 6;
 /// Index of the yaw rate.
-pub const YAW_RATE: usize = 9;
+pub(crate) const YAW_RATE: usize = 9;
 /// Index of the yaw acceleration.
-pub const YAW_ACCEL: usize = 10;
+pub(crate) const YAW_ACCEL: usize = 10;
 
 /// The initial state: the ego state at t0 (`ego_state_to_state_array`).
-pub fn initial_state(e: &EgoState) -> State {
+pub(crate) fn initial_state(e: &EgoState) -> State {
     [
         e.x,
         e.y,

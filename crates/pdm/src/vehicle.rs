@@ -10,19 +10,19 @@ use crate::geometry::{Aabb, Point2};
 use std::f64::consts::FRAC_PI_2;
 
 /// Vehicle width (m).
-pub const WIDTH: f64 = 1.1485 * 2.0;
+pub(crate) const WIDTH: f64 = 1.1485 * 2.0;
 /// Rear axle to front bumper (m).
-pub const FRONT_LENGTH: f64 = 4.049;
+pub(crate) const FRONT_LENGTH: f64 = 4.049;
 /// Rear axle to rear bumper (m).
-pub const REAR_LENGTH: f64 = 1.127;
+pub(crate) const REAR_LENGTH: f64 = 1.127;
 /// Wheel base (m).
 pub const WHEEL_BASE: f64 = 3.089;
 /// Half the vehicle length (m): `(front + rear) / 2`.
-pub const HALF_LENGTH: f64 = (FRONT_LENGTH + REAR_LENGTH) / 2.0;
+pub(crate) const HALF_LENGTH: f64 = (FRONT_LENGTH + REAR_LENGTH) / 2.0;
 /// Half the vehicle width (m).
-pub const HALF_WIDTH: f64 = WIDTH / 2.0;
+pub(crate) const HALF_WIDTH: f64 = WIDTH / 2.0;
 /// Rear axle to box centre (m): `half_length − rear_length` (1.461).
-pub const REAR_AXLE_TO_CENTER: f64 = HALF_LENGTH - REAR_LENGTH;
+pub(crate) const REAR_AXLE_TO_CENTER: f64 = HALF_LENGTH - REAR_LENGTH;
 
 /// Corners of an oriented box about its centre `(cx, cy)` with `heading`, in the order
 /// front-left, rear-left, rear-right, front-right (nuPlan's `OrientedBox` / PDM `BBCoordsIndex`).
@@ -47,7 +47,7 @@ pub fn box_corners(
 /// The ego footprint at one rear-axle pose: the four corners (FL, RL, RR, FR), the box centre and
 /// the corners' bounding box (global frame, metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EgoBox {
+pub(crate) struct EgoBox {
     /// Corners FL, RL, RR, FR.
     pub corners: [Point2; 4],
     /// Box centre (rear axle + 1.461 m along the heading).
@@ -58,7 +58,7 @@ pub struct EgoBox {
 
 impl EgoBox {
     /// The footprint of the ego with its rear axle at `(x, y)` and `heading`.
-    pub fn at(x: f64, y: f64, heading: f64) -> Self {
+    pub(crate) fn at(x: f64, y: f64, heading: f64) -> Self {
         let (s, c) = heading.sin_cos();
         let center = Point2::new(x + REAR_AXLE_TO_CENTER * c, y + REAR_AXLE_TO_CENTER * s);
         let corners = box_corners(center.x, center.y, heading, HALF_LENGTH, HALF_WIDTH);

@@ -12,12 +12,10 @@ pub enum TrainError {
     /// A tensor operation failed.
     #[error(transparent)]
     Candle(#[from] candle_core::Error),
-    /// Running Qwen3-VL or its heads failed.
+    /// Loading, running, describing or exporting the model failed (Qwen3-VL, its reference
+    /// and gaze heads, the model directory).
     #[error(transparent)]
-    Vlm(#[from] focusdrive_model::qwen3vl::Qwen3VlError),
-    /// Loading, describing or exporting the FocusDrive model failed.
-    #[error(transparent)]
-    Model(Box<focusdrive_model::model::ModelError>),
+    Model(Box<focusdrive_model::ModelError>),
     /// A run folder that belongs to another run (other data, base model or settings).
     #[error("{}: this folder holds another run: {diff}; use another --out, or the same data, model and settings", path.display())]
     OtherRun {
@@ -209,8 +207,8 @@ pub enum TrainError {
     },
 }
 
-impl From<focusdrive_model::model::ModelError> for TrainError {
-    fn from(e: focusdrive_model::model::ModelError) -> Self {
+impl From<focusdrive_model::ModelError> for TrainError {
+    fn from(e: focusdrive_model::ModelError) -> Self {
         Self::Model(Box::new(e))
     }
 }

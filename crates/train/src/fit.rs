@@ -675,9 +675,9 @@ fn prepare<T: Task>(
     run.validate()?;
     book.validate()?;
     if model.is_frozen() {
-        return Err(TrainError::from(
-            focusdrive_model::model::ModelError::Frozen { what: "training" },
-        ));
+        return Err(TrainError::from(focusdrive_model::ModelError::Frozen {
+            what: "training",
+        }));
     }
     let world = comm.world_size();
     let lead = comm.rank() == 0;

@@ -46,7 +46,7 @@ impl ActorClass {
     }
 
     /// The nuPlan tracked-object type it exports as.
-    pub fn object_type(self) -> ObjectType {
+    pub(crate) fn object_type(self) -> ObjectType {
         match self {
             ActorClass::Car | ActorClass::Truck | ActorClass::Bus => ObjectType::Vehicle,
             ActorClass::Pedestrian => ObjectType::Pedestrian,
@@ -80,13 +80,13 @@ pub struct Colour {
 }
 
 /// Clothing of pedestrians (described as "dark").
-pub const PEDESTRIAN_COLOUR: Colour = Colour {
+pub(crate) const PEDESTRIAN_COLOUR: Colour = Colour {
     name: "dark",
     rgb: [60, 50, 70],
 };
 
 /// Body colours of vehicles.
-pub const VEHICLE_COLOURS: [Colour; 6] = [
+pub(crate) const VEHICLE_COLOURS: [Colour; 6] = [
     Colour {
         name: "white",
         rgb: [225, 225, 220],

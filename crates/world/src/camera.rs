@@ -21,7 +21,7 @@ pub const MOUNT_X: f64 = 1.5;
 /// Camera height above the ground, m.
 pub const MOUNT_HEIGHT: f64 = 1.6;
 /// Focal length over image width (NAVSIM CAM_F0: 1545 / 1920).
-pub const FOCAL_OVER_WIDTH: f64 = 1545.0 / 1920.0;
+pub(crate) const FOCAL_OVER_WIDTH: f64 = 1545.0 / 1920.0;
 /// Near clipping distance, m.
 pub const NEAR: f64 = 0.2;
 
@@ -72,7 +72,7 @@ impl Box3 {
 }
 
 /// Edges of a box as corner index pairs.
-pub const BOX_EDGES: [(usize, usize); 12] = [
+pub(crate) const BOX_EDGES: [(usize, usize); 12] = [
     (0, 1),
     (1, 2),
     (2, 3),
@@ -136,7 +136,7 @@ impl Camera {
     }
 
     /// Principal point, px.
-    pub fn principal(&self) -> (f64, f64) {
+    pub(crate) fn principal(&self) -> (f64, f64) {
         (self.width as f64 / 2.0, self.height as f64 / 2.0)
     }
 

@@ -32,17 +32,17 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Largest image side we render, px (4096×4096 RGB is 48 MiB per frame).
-pub const MAX_SIDE: u32 = 4096;
+pub(crate) const MAX_SIDE: u32 = 4096;
 /// Most scenes per run (a million scenes of ~100 KB are ~100 GB).
 pub const MAX_SCENES: u64 = 1_000_000;
 /// W3DA frames per video folder.
-pub const FRAMES_PER_VIDEO: u64 = 100;
+pub(crate) const FRAMES_PER_VIDEO: u64 = 100;
 /// The planning splits, in [`Split`] order.
 pub const SPLIT_NAMES: [&str; 2] = ["navtrain", "navtest"];
 /// The W3DA splits, in [`Split`] order.
-pub const GAZE_SPLIT_NAMES: [&str; 2] = ["training", "test"];
+pub(crate) const GAZE_SPLIT_NAMES: [&str; 2] = ["training", "test"];
 /// The W3DA dataset name of the world.
-pub const GAZE_DATASET: &str = "SYNTH";
+pub(crate) const GAZE_DATASET: &str = "SYNTH";
 
 /// Every setting of a synthetic dataset.
 #[derive(Debug, Clone, PartialEq)]
@@ -68,7 +68,7 @@ pub struct WorldConfig {
 }
 
 /// K of [`WorldConfig::max_foci`] by default.
-pub const DEFAULT_MAX_FOCI: usize = 2;
+pub(crate) const DEFAULT_MAX_FOCI: usize = 2;
 
 impl Default for WorldConfig {
     /// 100 scenes from seed 0 at 512×288, every 5th in navtest, a quarter of them logs of 4
@@ -172,7 +172,7 @@ impl WorldConfig {
     }
 
     /// The split of scene `i`.
-    pub fn split_of(&self, i: u64) -> Split {
+    pub(crate) fn split_of(&self, i: u64) -> Split {
         if self.test_every > 0 && i % self.test_every == self.test_every - 1 {
             Split::Test
         } else {
@@ -181,7 +181,7 @@ impl WorldConfig {
     }
 
     /// Frames of the scene of `seed`: [`Self::log_frames`] when the seed is a log, else 1.
-    pub fn frames_of(&self, seed: u64) -> usize {
+    pub(crate) fn frames_of(&self, seed: u64) -> usize {
         if is_log(seed, self.log_share) {
             self.log_frames
         } else {

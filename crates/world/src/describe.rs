@@ -22,7 +22,7 @@ pub fn category(class: ActorClass) -> FocusCategory {
 }
 
 /// `white car`, `pedestrian`, `traffic cone`, …
-pub fn describe_actor(actor: &Actor) -> String {
+pub(crate) fn describe_actor(actor: &Actor) -> String {
     match actor.class {
         ActorClass::Car | ActorClass::Truck | ActorClass::Bus => {
             format!("{} {}", actor.colour.name, actor.class.noun())
@@ -32,7 +32,7 @@ pub fn describe_actor(actor: &Actor) -> String {
 }
 
 /// `red traffic light`, …
-pub fn describe_light(state: LightState) -> String {
+pub(crate) fn describe_light(state: LightState) -> String {
     let colour = match state {
         LightState::Red => "red",
         LightState::Yellow => "yellow",

@@ -11,7 +11,7 @@
 use image::{GrayImage, Luma};
 
 /// Weight of the road-ahead component.
-pub const ROAD_PRIOR: f64 = 0.35;
+pub(crate) const ROAD_PRIOR: f64 = 0.35;
 
 /// One mixture component: centre (px), σ (px), weight.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,12 +27,12 @@ pub struct Blob {
 }
 
 /// σ of an object's component from its image-box size (px) and the image width.
-pub fn object_sigma(box_w: f64, box_h: f64, width: u32) -> f64 {
+pub(crate) fn object_sigma(box_w: f64, box_h: f64, width: u32) -> f64 {
     (0.5 * (box_w * box_h).sqrt()).clamp(0.02 * width as f64, 0.12 * width as f64)
 }
 
 /// Renders the mixture at `width` × `height`, maximum 255 (all-zero when no blob has weight).
-pub fn gaze_map(width: u32, height: u32, blobs: &[Blob]) -> GrayImage {
+pub(crate) fn gaze_map(width: u32, height: u32, blobs: &[Blob]) -> GrayImage {
     let mut acc = vec![0f64; (width * height) as usize];
     for b in blobs.iter().filter(|b| b.weight > 0.0 && b.sigma > 0.0) {
         let r = (3.5 * b.sigma).ceil();

@@ -25,7 +25,7 @@ impl V2 {
         Self { x, y }
     }
     /// Unit vector at angle `a` (radians from +x).
-    pub fn from_angle(a: f64) -> Self {
+    pub(crate) fn from_angle(a: f64) -> Self {
         Self::new(a.cos(), a.sin())
     }
     /// Sum.
@@ -33,7 +33,7 @@ impl V2 {
         V2::new(self.x + o.x, self.y + o.y)
     }
     /// Difference.
-    pub fn minus(self, o: V2) -> V2 {
+    pub(crate) fn minus(self, o: V2) -> V2 {
         V2::new(self.x - o.x, self.y - o.y)
     }
     /// Scaled.
@@ -45,15 +45,15 @@ impl V2 {
         self.x * o.x + self.y * o.y
     }
     /// z of the cross product.
-    pub fn cross(self, o: V2) -> f64 {
+    pub(crate) fn cross(self, o: V2) -> f64 {
         self.x * o.y - self.y * o.x
     }
     /// Length.
-    pub fn norm(self) -> f64 {
+    pub(crate) fn norm(self) -> f64 {
         self.x.hypot(self.y)
     }
     /// Left normal (rotated +90°).
-    pub fn perp(self) -> V2 {
+    pub(crate) fn perp(self) -> V2 {
         V2::new(-self.y, self.x)
     }
     /// Distance to another point.
@@ -220,7 +220,7 @@ impl Path {
     }
 
     /// Tangent heading at arc length `s`, linearly blended between segment headings.
-    pub fn heading_at(&self, s: f64) -> f64 {
+    pub(crate) fn heading_at(&self, s: f64) -> f64 {
         let n = self.points.len();
         if n < 2 {
             return 0.0;
@@ -239,13 +239,13 @@ impl Path {
     }
 
     /// Pose (position and tangent heading) at arc length `s`.
-    pub fn pose_at(&self, s: f64) -> Pose {
+    pub(crate) fn pose_at(&self, s: f64) -> Pose {
         let p = self.point_at(s);
         Pose::new(p.x, p.y, self.heading_at(s))
     }
 
     /// Signed curvature at `s` (1/m, positive to the left), from the heading change over ±1 m.
-    pub fn curvature_at(&self, s: f64) -> f64 {
+    pub(crate) fn curvature_at(&self, s: f64) -> f64 {
         let d = 1.0;
         let (a, b) = ((s - d).max(0.0), (s + d).min(self.length()));
         if b - a < 1e-6 {
@@ -291,7 +291,7 @@ impl Path {
 
     /// Bounding box `(min, max)` of the path points between arc lengths `s_lo` and `s_hi`
     /// (one segment beyond each end included).
-    pub fn bounds(&self, s_lo: f64, s_hi: f64) -> (V2, V2) {
+    pub(crate) fn bounds(&self, s_lo: f64, s_hi: f64) -> (V2, V2) {
         let n = self.points.len();
         if n == 0 {
             return (V2::default(), V2::default());
@@ -313,7 +313,7 @@ impl Path {
     }
 
     /// The polyline offset by `lateral` metres (positive to the left).
-    pub fn offset(&self, lateral: f64) -> Vec<V2> {
+    pub(crate) fn offset(&self, lateral: f64) -> Vec<V2> {
         let len = self.length();
         let n = self.points.len();
         (0..n)
@@ -323,13 +323,6 @@ impl Path {
                 self.points[i].plus(V2::from_angle(h).perp().scale(lateral))
             })
             .collect()
-    }
-
-    /// The reversed path.
-    pub fn reversed(&self) -> Path {
-        let mut p = self.points.clone();
-        p.reverse();
-        Path::new(&p)
     }
 }
 
@@ -346,7 +339,7 @@ pub fn box_corners(centre: Pose, length: f64, width: f64) -> [V2; 4] {
 }
 
 /// Whether two boxes, each grown by `margin` metres on every side, overlap (separating axes).
-pub fn boxes_overlap(a: (Pose, f64, f64), b: (Pose, f64, f64), margin: f64) -> bool {
+pub(crate) fn boxes_overlap(a: (Pose, f64, f64), b: (Pose, f64, f64), margin: f64) -> bool {
     let ca = box_corners(a.0, a.1 + 2.0 * margin, a.2 + 2.0 * margin);
     let cb = box_corners(b.0, b.1 + 2.0 * margin, b.2 + 2.0 * margin);
     for (pose, _) in [(a.0, 0), (b.0, 1)] {

@@ -30,6 +30,7 @@
 //! assert_eq!((s.image.width(), s.gaze.height()), (128, 72));
 //! ```
 #![deny(missing_docs)]
+#![warn(unreachable_pub)]
 
 pub mod actor;
 pub mod camera;

@@ -46,7 +46,7 @@ pub struct SignalPlan {
 
 impl SignalPlan {
     /// Cycle length, s.
-    pub fn cycle(&self) -> f64 {
+    pub(crate) fn cycle(&self) -> f64 {
         self.green_a + self.green_b + 2.0 * (self.yellow + self.all_red)
     }
 

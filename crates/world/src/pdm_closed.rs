@@ -20,7 +20,7 @@ use crate::sim::{
 };
 
 /// PDM-Closed's IDM (desired speed filled in per scene).
-pub const PDM_IDM: Idm = Idm {
+pub(crate) const PDM_IDM: Idm = Idm {
     v0: 0.0,
     a_max: 1.5,
     b: 3.0,

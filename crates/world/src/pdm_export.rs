@@ -24,12 +24,12 @@ use focusdrive_pdm::scene::{
 };
 
 /// Largest distance (m) a dropped vertex may lie from the simplified line.
-pub const SIMPLIFY_TOL: f64 = 0.005;
+pub(crate) const SIMPLIFY_TOL: f64 = 0.005;
 
 /// Drops the vertices of a polyline that lie within `tol` metres of the segment joining the
 /// kept vertices around them (every dropped run, at most 64 vertices, is checked against its
 /// whole segment).
-pub fn simplify(pts: &[V2], tol: f64) -> Vec<V2> {
+pub(crate) fn simplify(pts: &[V2], tol: f64) -> Vec<V2> {
     if pts.len() < 3 {
         return pts.to_vec();
     }
@@ -59,7 +59,7 @@ pub fn simplify(pts: &[V2], tol: f64) -> Vec<V2> {
 const WHEEL_BASE: f64 = 3.089;
 
 /// The scene-to-global transform of a seed (offset within ±2 km, any heading).
-pub fn global_frame(seed: u64) -> Pose {
+pub(crate) fn global_frame(seed: u64) -> Pose {
     // A small integer hash (splitmix64) keeps this independent of the scenario's RNG stream.
     let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
     let mut next = || {
@@ -86,7 +86,7 @@ fn se2(p: Pose) -> Se2 {
 }
 
 /// Observation frames exported per scene: t0 … t0 + 5 s, enough for PDMS v1 and EPDMS v2.
-pub const EXPORTED_FRAMES: usize = focusdrive_pdm::scene::FRAMES_V1;
+pub(crate) const EXPORTED_FRAMES: usize = focusdrive_pdm::scene::FRAMES_V1;
 
 /// Builds the PDM scene of frame `frame` of a simulated world (0 for a single scene; `sim`
 /// must reach 5 s past it); `pdm_closed` are the 41 scene-frame poses of

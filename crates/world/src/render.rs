@@ -19,9 +19,9 @@ use crate::road::{LightPost, MarkingStyle, RoadMap};
 use image::{Rgb, RgbImage};
 
 /// Default image width, px.
-pub const DEFAULT_WIDTH: u32 = 512;
+pub(crate) const DEFAULT_WIDTH: u32 = 512;
 /// Default image height, px.
-pub const DEFAULT_HEIGHT: u32 = 288;
+pub(crate) const DEFAULT_HEIGHT: u32 = 288;
 
 const CELL: f64 = 0.1;
 const TEX_BACK: f64 = 5.0;
@@ -163,10 +163,10 @@ pub fn actor_drawable(actor: &Actor, pose: Pose) -> Drawable {
 }
 
 /// Height of the bottom and top of a signal head, m.
-pub const SIGNAL_HEAD_Z: (f64, f64) = (4.1, 5.1);
+pub(crate) const SIGNAL_HEAD_Z: (f64, f64) = (4.1, 5.1);
 
 /// The bounding box of a signal head.
-pub fn signal_head_box(post: &LightPost) -> Box3 {
+pub(crate) fn signal_head_box(post: &LightPost) -> Box3 {
     Box3 {
         pose: Pose::new(post.head.x, post.head.y, post.pose.heading),
         length: 0.35,
@@ -177,7 +177,7 @@ pub fn signal_head_box(post: &LightPost) -> Box3 {
 }
 
 /// The parts of a traffic-light post showing `state`; the bound is the signal head.
-pub fn light_drawable(post: &LightPost, state: LightState) -> Drawable {
+pub(crate) fn light_drawable(post: &LightPost, state: LightState) -> Drawable {
     let grey = [110, 110, 115];
     let foot = post.pose;
     let head = signal_head_box(post);

@@ -43,16 +43,16 @@ pub const TAU_FIELD: f64 = 30.0;
 /// Field constant G.
 pub const G: f64 = 0.001;
 /// Distance exponent k1.
-pub const K1: f64 = 1.0;
+pub(crate) const K1: f64 = 1.0;
 /// Speed coefficient k2, s/m.
-pub const K2: f64 = 0.05;
+pub(crate) const K2: f64 = 0.05;
 /// Driver-risk factor D of the ego.
-pub const DRIVER_RISK: f64 = 0.2;
+pub(crate) const DRIVER_RISK: f64 = 0.2;
 /// Ego mass, kg.
-pub const EGO_MASS: f64 = 2000.0;
+pub(crate) const EGO_MASS: f64 = 2000.0;
 
 /// Mass of an object class, kg.
-pub fn class_mass(class: ActorClass) -> f64 {
+pub(crate) fn class_mass(class: ActorClass) -> f64 {
     match class {
         ActorClass::Car => 1500.0,
         ActorClass::Truck => 8000.0,
@@ -65,12 +65,12 @@ pub fn class_mass(class: ActorClass) -> f64 {
 }
 
 /// Virtual mass at speed `v` (m/s) of mass `m` (Wang et al. 2016, Eq. 17).
-pub fn virtual_mass(m: f64, v: f64) -> f64 {
+pub(crate) fn virtual_mass(m: f64, v: f64) -> f64 {
     m * (1.566e-14 * v.abs().powf(6.687) + 0.3345)
 }
 
 /// 2-D constant-velocity disc TTC: relative position `p`, relative velocity `u`, radius sum `r`.
-pub fn ttc_disc(p: V2, u: V2, r: f64) -> Option<f64> {
+pub(crate) fn ttc_disc(p: V2, u: V2, r: f64) -> Option<f64> {
     let c = p.dot(p) - r * r;
     if c <= 0.0 {
         return Some(0.0);
@@ -86,7 +86,7 @@ pub fn ttc_disc(p: V2, u: V2, r: f64) -> Option<f64> {
 }
 
 /// 1-D car-following TTC: gap (m) between the ego's front and the lead's rear, speeds (m/s).
-pub fn ttc_follow(gap: f64, v_ego: f64, v_lead: f64) -> Option<f64> {
+pub(crate) fn ttc_follow(gap: f64, v_ego: f64, v_lead: f64) -> Option<f64> {
     (v_ego > v_lead).then(|| gap.max(0.0) / (v_ego - v_lead))
 }
 
@@ -178,7 +178,7 @@ pub fn screen_object(
 }
 
 /// Screens the ego's signal: `distance` (m) from the front bumper to its stop line.
-pub fn screen_light(state: LightState, distance: f64) -> Screen {
+pub(crate) fn screen_light(state: LightState, distance: f64) -> Screen {
     let (rule, risk) = match state {
         LightState::Red if distance < 60.0 => (Some("traffic_light"), 0.8),
         LightState::Yellow if distance < 60.0 => (Some("traffic_light"), 0.6),

@@ -13,13 +13,13 @@ use crate::lights::LightGroup;
 use serde::{Deserialize, Serialize};
 
 /// Lane width, metres.
-pub const LANE_WIDTH: f64 = 3.5;
+pub(crate) const LANE_WIDTH: f64 = 3.5;
 /// Length of every road arm, metres.
-pub const ARM_LENGTH: f64 = 160.0;
+pub(crate) const ARM_LENGTH: f64 = 160.0;
 /// Width of a sidewalk, metres.
-pub const SIDEWALK_WIDTH: f64 = 3.5;
+pub(crate) const SIDEWALK_WIDTH: f64 = 3.5;
 /// Width of a crosswalk band, metres.
-pub const CROSSWALK_WIDTH: f64 = 3.0;
+pub(crate) const CROSSWALK_WIDTH: f64 = 3.0;
 
 /// Lane or lane connector (nuPlan layers LANE / LANE_CONNECTOR).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -259,7 +259,7 @@ fn add_road(
 /// A road through the scene: straight, or bending by `angle` (rad, left positive) on an arc
 /// of `radius` starting `curve_start` metres ahead of the origin. The ego's lane (forward
 /// lane `ego_lane`, 0 = leftmost) runs along y = 0 before the bend.
-pub fn open_road(
+pub(crate) fn open_road(
     n_fwd: usize,
     n_bwd: usize,
     ego_lane: usize,

@@ -45,11 +45,11 @@ use focusdrive_pdm::scene::Scene;
 use image::{GrayImage, RgbImage};
 
 /// Route length over which the command looks for a turn, m.
-pub const COMMAND_LOOKAHEAD: f64 = 50.0;
+pub(crate) const COMMAND_LOOKAHEAD: f64 = 50.0;
 /// Heading change that makes a turn command, rad.
-pub const COMMAND_TURN: f64 = 0.5;
+pub(crate) const COMMAND_TURN: f64 = 0.5;
 /// Rendered pixels an object needs to be a focus or warm-up object.
-pub const MIN_VISIBLE_PX: usize = 12;
+pub(crate) const MIN_VISIBLE_PX: usize = 12;
 /// Most warm-up objects per scene.
 pub const MAX_OBJECTS: usize = 6;
 /// Most foci (the focus and its extra foci) per scene.
@@ -95,7 +95,7 @@ pub struct WorldScene {
 }
 
 /// The token of a scene seed: 16 hex digits (NAVSIM tokens are 16; 17 would mark synthetic scenes).
-pub fn token_of(seed: u64) -> String {
+pub(crate) fn token_of(seed: u64) -> String {
     let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03;
     x = (x ^ (x >> 31)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     format!("{:016x}", x ^ (x >> 29))
@@ -104,7 +104,7 @@ pub fn token_of(seed: u64) -> String {
 /// The token of frame `frame` of the log of `seed`: [`token_of`]`(seed)` for frame 0, a hash of
 /// both otherwise (a clash with another seed's token has probability ~2⁻⁶⁴ per pair; the dataset
 /// writer refuses duplicates).
-pub fn frame_token(seed: u64, frame: usize) -> String {
+pub(crate) fn frame_token(seed: u64, frame: usize) -> String {
     if frame == 0 {
         return token_of(seed);
     }
@@ -112,19 +112,19 @@ pub fn frame_token(seed: u64, frame: usize) -> String {
 }
 
 /// The log name of a seed's scene (every frame of its log carries it).
-pub fn log_name_of(seed: u64) -> String {
+pub(crate) fn log_name_of(seed: u64) -> String {
     format!("world-{seed:010}")
 }
 
 /// The timestamp of frame `frame` of a seed's log, µs: logs start 10 s apart per seed (modulo
 /// 10⁹ seeds, so that any u64 seed fits an i64), frames 0.5 s apart.
-pub fn timestamp_of(seed: u64, frame: usize) -> i64 {
+pub(crate) fn timestamp_of(seed: u64, frame: usize) -> i64 {
     let frame_us = (FRAME_DT * 1e6) as i64;
     1_600_000_000_000_000 + (seed % 1_000_000_000) as i64 * 10_000_000 + frame as i64 * frame_us
 }
 
 /// Most frames a log may have: they must fit the 10 s between two seeds' timestamps.
-pub const MAX_LOG_FRAMES: usize = 20;
+pub(crate) const MAX_LOG_FRAMES: usize = 20;
 
 struct Candidate {
     label: ObjectLabel,
@@ -192,7 +192,7 @@ pub fn generate_scene(seed: u64, opts: SceneOptions) -> WorldScene {
 
 /// Generates the log of `seed`: `frames` consecutive frames 0.5 s apart (1 ..=
 /// [`MAX_LOG_FRAMES`]; larger counts are clamped), frame 0 being [`generate_scene`]`(seed)`.
-pub fn generate_log(seed: u64, frames: usize, opts: SceneOptions) -> Vec<WorldScene> {
+pub(crate) fn generate_log(seed: u64, frames: usize, opts: SceneOptions) -> Vec<WorldScene> {
     let frames = frames.clamp(1, MAX_LOG_FRAMES);
     let world = generate(seed);
     let sim = simulate_log(&world.plan, &world.actors, &world.ego, frames);

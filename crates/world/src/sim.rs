@@ -22,32 +22,32 @@ use crate::lights::{LightGroup, LightState, SignalPlan};
 use serde::{Deserialize, Serialize};
 
 /// Simulation step, s.
-pub const DT: f64 = 0.1;
+pub(crate) const DT: f64 = 0.1;
 /// First simulated time, s (t0 = 0). Two seconds of warm-up precede the 1.5 s history, so
 /// that start-up transients never reach the logged history.
-pub const T_START: f64 = -4.0;
+pub(crate) const T_START: f64 = -4.0;
 /// Number of samples (−4.0 … 5.0 s).
-pub const STEPS: usize = 91;
+pub(crate) const STEPS: usize = 91;
 /// Sample index of t0.
 pub const T0_INDEX: usize = 40;
 /// Time between consecutive frames of a log, s (NAVSIM's 2 Hz log frames).
-pub const FRAME_DT: f64 = 0.5;
+pub(crate) const FRAME_DT: f64 = 0.5;
 /// Samples between consecutive frames of a log.
-pub const FRAME_STEPS: usize = 5;
+pub(crate) const FRAME_STEPS: usize = 5;
 
 /// Sample index of frame `frame` of a log (frame 0 is t0).
-pub fn frame_index(frame: usize) -> usize {
+pub(crate) fn frame_index(frame: usize) -> usize {
     T0_INDEX + FRAME_STEPS * frame
 }
 
 /// Time of frame `frame` of a log, s after t0.
-pub fn frame_time(frame: usize) -> f64 {
+pub(crate) fn frame_time(frame: usize) -> f64 {
     FRAME_DT * frame as f64
 }
 
 /// Sample `i` relative to sample `t0`, s, rounded to the microsecond (sample times are sums
 /// of 0.1 s steps, whose binary rounding would otherwise show in the written history).
-pub fn relative_time(sim: &Simulation, i: usize, t0: usize) -> f64 {
+pub(crate) fn relative_time(sim: &Simulation, i: usize, t0: usize) -> f64 {
     ((sim.times[i] - sim.times[t0]) * 1e6).round() / 1e6
 }
 
@@ -59,13 +59,11 @@ pub const EGO_FRONT: f64 = 4.049;
 pub const EGO_REAR: f64 = 1.127;
 /// Ego width, m.
 pub const EGO_WIDTH: f64 = 2.297;
-/// Ego height, m.
-pub const EGO_HEIGHT: f64 = 1.78;
 
 /// Lateral acceleration a driver accepts in curves, m/s².
-pub const CURVE_LAT_ACC: f64 = 2.0;
+pub(crate) const CURVE_LAT_ACC: f64 = 2.0;
 /// Ego jerk limits (braking, accelerating), m/s³.
-pub const EGO_JERK: (f64, f64) = (6.0, 2.0);
+pub(crate) const EGO_JERK: (f64, f64) = (6.0, 2.0);
 
 /// The ego driver of a scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -279,7 +277,7 @@ pub fn simulate(plan: &SignalPlan, actors: &[Actor], ego: &EgoSpec) -> Simulatio
 
 /// Runs the scene long enough for a log of `frames` consecutive frames (at least 1):
 /// [`STEPS`] + [`FRAME_STEPS`]·(frames − 1) samples.
-pub fn simulate_log(
+pub(crate) fn simulate_log(
     plan: &SignalPlan,
     actors: &[Actor],
     ego: &EgoSpec,

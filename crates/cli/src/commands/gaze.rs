@@ -22,7 +22,7 @@ use focusdrive_model::gaze::GazeAdapterConfig;
 use focusdrive_model::model::{ModelDescription, DESCRIPTION_FILE};
 use focusdrive_model::padt::{PadtConfig, Variant};
 use focusdrive_model::qwen3vl::Device;
-use focusdrive_model::{DeviceError, FocusDriveModel};
+use focusdrive_model::{FocusDriveModel, ModelError};
 use focusdrive_train::frame::read_model_image;
 use focusdrive_train::gaze::{
     evaluate, explain as gaze_explain, gaze_levels, gaze_overlay, predict as gaze_predict,
@@ -297,8 +297,8 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
 pub(crate) fn parse_device(text: &str) -> Result<Device> {
     match focusdrive_model::parse_device(text) {
         Ok(device) => Ok(device),
-        Err(e @ DeviceError::Name { .. }) => bail!("--device: {e}"),
-        Err(e @ DeviceError::Unavailable { .. }) => {
+        Err(e @ ModelError::DeviceName { .. }) => bail!("--device: {e}"),
+        Err(e @ ModelError::DeviceUnavailable { .. }) => {
             let hint = if cfg!(feature = "cuda") {
                 "check the NVIDIA driver (`nvidia-smi`) and CUDA_VISIBLE_DEVICES"
             } else {
@@ -306,6 +306,7 @@ pub(crate) fn parse_device(text: &str) -> Result<Device> {
             };
             Err(anyhow::Error::new(e).context(format!("--device {text} ({hint})")))
         }
+        Err(e) => Err(e.into()),
     }
 }
 

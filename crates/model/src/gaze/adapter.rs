@@ -12,7 +12,7 @@
 
 use super::im2col::im2col3;
 use super::interp::resize_bilinear;
-use crate::qwen3vl::{Qwen3VlError, Result};
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Tensor, D};
 use candle_nn::{Conv2dConfig, VarBuilder};
 use serde::{Deserialize, Serialize};
@@ -22,7 +22,7 @@ pub const ZSCORE_EPS: f64 = 1e-6;
 
 /// Variance floor of [`zscore`]: far below any variance f32 scores reach in practice
 /// (`√VAR_FLOOR` = 10⁻¹⁸ ≪ [`ZSCORE_EPS`]), so it only changes the constant-row case.
-pub const VAR_FLOOR: f64 = 1e-36;
+pub(crate) const VAR_FLOOR: f64 = 1e-36;
 
 /// Number of middle blocks (conv → ReLU → ×2 upsample); with the input and output
 /// convolutions this gives the paper's five convolutional layers.
@@ -64,11 +64,12 @@ impl Default for GazeAdapterConfig {
 pub fn zscore(z: &Tensor) -> Result<Tensor> {
     let n = z.dim(D::Minus1)?;
     if n < 2 {
-        return Err(Qwen3VlError::Input(format!(
-            "gaze zscore: the last dimension of z (shape {:?}) has {n} score(s); the unbiased \
-             standard deviation needs at least 2",
-            z.dims()
-        )));
+        return Err(ModelError::TensorShape {
+            what: "gaze zscore: z",
+            shape: z.dims().to_vec(),
+            expected: "at least 2 scores in the last dimension (the unbiased standard deviation \
+                       needs at least 2)",
+        });
     }
     let centred = z.broadcast_sub(&z.mean_keepdim(D::Minus1)?)?;
     let var = (centred.sqr()?.sum_keepdim(D::Minus1)? / (n - 1) as f64)?;
@@ -103,7 +104,9 @@ impl Conv3x3 {
         )?;
         let bias = conv
             .bias()
-            .ok_or_else(|| Qwen3VlError::Input("gaze adapter conv built without bias".into()))?
+            .ok_or(ModelError::NoBias {
+                layer: "gaze adapter conv",
+            })?
             .reshape((1, c_out, 1))?;
         Ok(Self {
             weight: conv.weight().reshape((c_out, c_in * 9))?,
@@ -146,11 +149,10 @@ impl GazeAdapter {
     pub fn new(cfg: &GazeAdapterConfig, vb: VarBuilder) -> Result<Self> {
         let [h, w] = cfg.out_size;
         if cfg.channels == 0 || h == 0 || w == 0 {
-            return Err(Qwen3VlError::Input(format!(
-                "gaze adapter config: channels = {}, out_size = [{h}, {w}]; all must be at \
-                 least 1 (the default is channels = 32, out_size = [256, 256])",
-                cfg.channels
-            )));
+            return Err(ModelError::GazeAdapterSize {
+                channels: cfg.channels,
+                out_size: cfg.out_size,
+            });
         }
         let vb = vb.set_dtype(DType::F32);
         let c = cfg.channels;
@@ -174,17 +176,18 @@ impl GazeAdapter {
         let (b, n) = match z.dims() {
             &[b, n] => (b, n),
             dims => {
-                return Err(Qwen3VlError::Input(format!(
-                    "gaze adapter: z has shape {dims:?}; expected (B, N) reference scores"
-                )))
+                return Err(ModelError::TensorShape {
+                    what: "gaze adapter: z",
+                    shape: dims.to_vec(),
+                    expected: "(B, N) reference scores",
+                })
             }
         };
         if hp * wp != n || hp == 0 || wp == 0 {
-            return Err(Qwen3VlError::Input(format!(
-                "gaze adapter: z has N = {n} scores but the grid is Hp × Wp = {hp} × {wp} = {}; \
-                 they must be equal (18 × 32 = 576 at 1024×576)",
-                hp * wp
-            )));
+            return Err(ModelError::GazeGrid {
+                scores: n,
+                grid: (hp, wp),
+            });
         }
         // 1. z̃ = zscore(z), on the grid: (B, 1, Hp, Wp)
         let x = zscore(&z.to_dtype(DType::F32)?)?.reshape((b, 1, hp, wp))?;

@@ -14,7 +14,7 @@
 //!   `P = p / (1e-7 + p.sum((1, 2), keepdim=True))`, `Q = g / (1e-7 + g.sum((1, 2), keepdim=True))`,
 //!   `kl = (Q * torch.log(1e-7 + Q / (1e-7 + P))).sum((1, 2)).mean()`.
 
-use crate::qwen3vl::{Qwen3VlError, Result};
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Tensor};
 
 /// The paper's `λ_KL` (App. A.2.1): `L_gaze = bce + 0.5 · kl`.
@@ -61,12 +61,10 @@ pub fn sigmoid(logits: &Tensor) -> Result<Tensor> {
 /// (an 8-bit map not divided by 255).
 pub fn gaze_loss(logits: &Tensor, target: &Tensor) -> Result<GazeLoss> {
     if logits.dims() != target.dims() || logits.rank() != 3 {
-        return Err(Qwen3VlError::Input(format!(
-            "gaze loss: logits have shape {:?} and the target {:?}; both must be the same \
-             (B, H, W)",
-            logits.dims(),
-            target.dims()
-        )));
+        return Err(ModelError::GazeLossShapes {
+            logits: logits.dims().to_vec(),
+            target: target.dims().to_vec(),
+        });
     }
     let x = logits.to_dtype(DType::F32)?;
     let g = target.to_dtype(DType::F32)?.detach();
@@ -75,10 +73,7 @@ pub fn gaze_loss(logits: &Tensor, target: &Tensor) -> Result<GazeLoss> {
         g.max_all()?.to_scalar::<f32>()?,
     );
     if !(lo >= 0.0 && hi <= 1.0) {
-        return Err(Qwen3VlError::Input(format!(
-            "gaze loss: target values span [{lo}, {hi}]; expected a map in [0, 1] (an 8-bit \
-             gaze map divided by 255)"
-        )));
+        return Err(ModelError::GazeTargetRange { lo, hi });
     }
     // 1. BCE with logits: (1 − G)·x − log σ(x), mean over everything.
     let log_p = log_sigmoid(&x)?;
@@ -100,11 +95,11 @@ pub fn gaze_loss(logits: &Tensor, target: &Tensor) -> Result<GazeLoss> {
 /// Rounding is half away from zero (`f32::round`).
 pub fn heatmap_u8(logits_row: &Tensor) -> Result<Vec<u8>> {
     if logits_row.rank() != 2 {
-        return Err(Qwen3VlError::Input(format!(
-            "gaze heatmap: logits have shape {:?}; expected one map (H, W), e.g. row b of \
-             the adapter's (B, H, W) output",
-            logits_row.dims()
-        )));
+        return Err(ModelError::TensorShape {
+            what: "gaze heatmap: logits",
+            shape: logits_row.dims().to_vec(),
+            expected: "one map (H, W), e.g. row b of the adapter's (B, H, W) output",
+        });
     }
     let p = sigmoid(logits_row)?.flatten_all()?.to_vec1::<f32>()?;
     Ok(p.into_iter()

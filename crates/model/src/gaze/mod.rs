@@ -52,10 +52,10 @@
 //! # Ok(()) }
 //! ```
 
-pub mod adapter;
+mod adapter;
 mod im2col;
-pub mod interp;
-pub mod loss;
+mod interp;
+mod loss;
 
 pub use adapter::{zscore, GazeAdapter, GazeAdapterConfig, MIDDLE_BLOCKS, ZSCORE_EPS};
 pub use interp::{bilinear_matrix, resize_bilinear};

@@ -9,7 +9,7 @@
 //! token, eos included; prompt tokens masked — App. A.3.2).
 //! What it is not: the network ([`crate::padt::FocusModel`]) or a task's choice of texts.
 
-use super::error::{ModelError, Result};
+use crate::error::{ModelError, Result};
 use crate::padt::{LmTargets, ReferenceTokenizer};
 use crate::qwen3vl::{ChatTokenizer, GridThw, ImageProcessor};
 use candle_core::{Device, Tensor};

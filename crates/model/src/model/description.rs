@@ -7,7 +7,7 @@
 //! serves gaze training, warm-up, SFT, GRPO and inference alike.
 //! What it is not: the Qwen3-VL config (`config.json`, read by [`crate::qwen3vl`]).
 
-use super::error::{ModelError, Result};
+use crate::error::{ModelError, Result};
 use crate::gaze::GazeAdapterConfig;
 use crate::padt::PadtConfig;
 use serde::{Deserialize, Serialize};

@@ -28,11 +28,10 @@
 
 mod codec;
 mod description;
-mod error;
 
+use crate::error::{ModelError, Result};
 pub use codec::{user_text, Codec, Encoded, ImageInput};
 pub use description::{ModelDescription, DESCRIPTION_FILE, DESCRIPTION_VERSION};
-pub use error::{ModelError, Result};
 
 use crate::gaze::{GazeAdapter, GazeAdapterConfig};
 use crate::padt::{
@@ -49,7 +48,7 @@ use std::path::{Path, PathBuf};
 
 /// Files of a model directory that describe (not weigh) its Qwen3-VL part; copied along with
 /// every export and checkpoint.
-pub const CONFIG_FILES: [&str; 8] = [
+pub(crate) const CONFIG_FILES: [&str; 8] = [
     "config.json",
     "tokenizer.json",
     "tokenizer_config.json",
@@ -92,7 +91,7 @@ impl Default for LoadOptions {
 }
 
 /// Whether a checkpoint name belongs to a FocusDrive head (not to Qwen3-VL).
-pub fn is_head_tensor(name: &str) -> bool {
+pub(crate) fn is_head_tensor(name: &str) -> bool {
     ["vis_norm.", "vis_proj.", "vrt_id_embed.", "gaze_adapter."]
         .iter()
         .any(|p| name.starts_with(p))
@@ -319,7 +318,7 @@ impl FocusDriveModel {
     /// (the images in one vision call): hidden states `(B, L, D)` with L the longest sequence
     /// (rows past a sample's length are padding) and each sample's prototypes. Equal to
     /// [`FocusDriveModel::forward_one`] per sample within float rounding.
-    pub fn forward_batch(&self, samples: &[(&[u32], &ImageInput)]) -> Result<FocusOutput> {
+    pub(crate) fn forward_batch(&self, samples: &[(&[u32], &ImageInput)]) -> Result<FocusOutput> {
         let vlm = self.focus.vlm();
         let prompts: Vec<FocusPrompt<'_>> = samples
             .iter()

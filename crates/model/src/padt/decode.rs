@@ -14,12 +14,12 @@
 //! What it is not: PaDT's `parseVRTintoCompletion` / box decoder.
 
 use super::model::{FocusInput, FocusModel};
+use crate::error::{ModelError, Result};
 use crate::qwen3vl::decode::{decode, DecodeHook, Keep};
 use crate::qwen3vl::generate::{batch_ids, last_rows, row_samplers};
 use crate::qwen3vl::sampler::Sampler;
 use crate::qwen3vl::{
-    DType, GeneratedToken, GridThw, KvCache, Prompts, Qwen3VlError, Result, SamplingParams, Tensor,
-    VisionOutput,
+    DType, GeneratedToken, GridThw, KvCache, Prompts, SamplingParams, Tensor, VisionOutput,
 };
 use std::ops::Range;
 
@@ -285,7 +285,7 @@ pub fn generate_mixed(
     let samplers = vec![Sampler::new(params.clone())];
     run(model, pre, samplers, params, |_, t| on_token(t))?
         .pop()
-        .ok_or_else(|| Qwen3VlError::Input("mixed decoding returned no row".into()))
+        .ok_or(ModelError::NoRowDecoded)
 }
 
 /// Decodes a batch with the FocusDrive head: one shared prompt (image + text) prefilled once

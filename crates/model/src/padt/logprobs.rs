@@ -19,8 +19,9 @@
 
 use super::decode::{encode_images, prefill, FocusPrompt, Prefilled};
 use super::model::{FocusInput, FocusModel};
+use crate::error::{ModelError, Result};
 use crate::qwen3vl::generate::{batch_ids, log_softmax};
-use crate::qwen3vl::{DType, Prompts, Qwen3VlError, Result, Tensor};
+use crate::qwen3vl::{DType, Prompts, Tensor};
 
 /// How to score completions.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,17 +67,17 @@ pub fn completion_logprobs(
     opts: &LogprobOptions,
 ) -> Result<CompletionLogprobs> {
     if !(opts.temperature > 0.0 && opts.temperature.is_finite()) {
-        return Err(Qwen3VlError::Input(format!(
-            "log-probabilities: temperature {} must be a finite number > 0",
-            opts.temperature
-        )));
+        return Err(ModelError::Setting {
+            setting: "log-probabilities: temperature",
+            value: opts.temperature,
+            expected: "a finite number > 0",
+        });
     }
     if completions.len() != prompts.rows() {
-        return Err(Qwen3VlError::Input(format!(
-            "{} completions for {} rows; give one per row",
-            completions.len(),
-            prompts.rows()
-        )));
+        return Err(ModelError::PerRow {
+            completions: completions.len(),
+            rows: prompts.rows(),
+        });
     }
     // Every target must be text or a reference to the row's own image, checked up front.
     let v = model.vrt_base() as usize;
@@ -92,10 +93,13 @@ pub fn completion_logprobs(
             0
         };
         if let Some(t) = ys.iter().position(|&y| y as usize >= v + n) {
-            return Err(Qwen3VlError::Input(format!(
-                "completion {b}, token {t}: id {} is outside text ({v}) + the image's {n} references",
-                ys[t]
-            )));
+            return Err(ModelError::CompletionToken {
+                completion: b,
+                token: t,
+                id: ys[t],
+                text: v,
+                references: n,
+            });
         }
     }
     let pred = match prompts {

@@ -11,8 +11,8 @@
 //! What it is not: PaDT's box/score/mask decoder losses (spec §6.6 step 6).
 
 use super::model::{FocusModel, FocusOutput};
+use crate::error::{ModelError, Result};
 use crate::qwen3vl::generate::log_softmax;
-use crate::qwen3vl::{Qwen3VlError, Result};
 use candle_core::{DType, Tensor};
 
 /// One supervised completion token.
@@ -40,9 +40,7 @@ impl LmTargets {
     /// predicted at position `prompt_len − 1 + i` (the logits slice `[prompt_len−1 : −1]`).
     pub fn completion(prompt_len: usize, completion: &[u32]) -> Result<Self> {
         if prompt_len == 0 {
-            return Err(Qwen3VlError::Input(
-                "a completion needs a prompt of at least one token to predict from".into(),
-            ));
+            return Err(ModelError::CompletionWithoutPrompt);
         }
         Ok(Self {
             targets: completion
@@ -74,10 +72,11 @@ pub fn lm_losses(
 ) -> Result<Vec<Tensor>> {
     let (b, l, _) = out.hidden.dims3()?;
     if targets.len() != b {
-        return Err(Qwen3VlError::Input(format!(
-            "{} target sets for a batch of {b}; give one per sample",
-            targets.len()
-        )));
+        return Err(ModelError::PerSample {
+            what: "target sets",
+            given: targets.len(),
+            batch: b,
+        });
     }
     let v = model.vrt_base();
     let mut per_sample = Vec::with_capacity(b);
@@ -89,30 +88,36 @@ pub fn lm_losses(
         let mut mask = vec![0f32; t.targets.len() * width];
         for (i, tg) in t.targets.iter().enumerate() {
             if tg.position >= l {
-                return Err(Qwen3VlError::Input(format!(
-                    "sample {s}: target position {} is outside the sequence of {l}",
-                    tg.position
-                )));
+                return Err(ModelError::TargetPosition {
+                    sample: s,
+                    position: tg.position,
+                    len: l,
+                });
             }
             if tg.id as usize >= width {
-                return Err(Qwen3VlError::Input(format!(
-                    "sample {s}: target id {} at position {} is outside text ({v}) + {n} references",
-                    tg.id, tg.position
-                )));
+                return Err(ModelError::TargetId {
+                    sample: s,
+                    id: tg.id,
+                    position: tg.position,
+                    text: v,
+                    references: n,
+                });
             }
             if !tg.object_patches.is_empty() && tg.id < v {
-                return Err(Qwen3VlError::Input(format!(
-                    "sample {s}: object patches given for the text target {} at position {}; \
-                     the robust CE applies to reference targets only",
-                    tg.id, tg.position
-                )));
+                return Err(ModelError::PatchesOnText {
+                    sample: s,
+                    id: tg.id,
+                    position: tg.position,
+                });
             }
             for &k in &tg.object_patches {
                 if k as usize >= n {
-                    return Err(Qwen3VlError::Input(format!(
-                        "sample {s}: object patch {k} at position {} but the image has {n} cells",
-                        tg.position
-                    )));
+                    return Err(ModelError::PatchOutsideImage {
+                        sample: s,
+                        patch: k,
+                        position: tg.position,
+                        cells: n,
+                    });
                 }
                 if v + k != tg.id {
                     mask[i * width + v as usize + k as usize] = f32::NEG_INFINITY;

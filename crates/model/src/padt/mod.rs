@@ -19,7 +19,7 @@
 //! the reference to merged cell `k` (row-major over the merged grid) of the sample's **own**
 //! image (a *local* id). Inside a batch, [`FocusModel::extended_logits`] uses *global*
 //! columns `V + off_b + k` (`off_b` = merged tokens of the images before sample b); convert
-//! with [`to_global`] / [`to_local`].
+//! with [`to_global`] (PaDT's `assign_to_local_vrt_id`, the way back, is not needed here).
 //!
 //! Dimension letters as in [`crate::qwen3vl`]; in addition N_b = merged tokens of sample b's
 //! image and N_total = Σ_b N_b.
@@ -39,7 +39,7 @@ pub use model::{FocusInput, FocusModel, FocusOutput};
 pub use projector::VisualProjector;
 pub use tokenizer::ReferenceTokenizer;
 
-use crate::qwen3vl::{Qwen3VlError, Result};
+use crate::error::{ModelError, Result};
 pub use focusdrive_format::Variant;
 use serde::{Deserialize, Serialize};
 
@@ -80,22 +80,25 @@ impl PadtConfig {
 
     fn validate(&self) -> Result<()> {
         if self.rank == 0 {
-            return Err(Qwen3VlError::Input(
-                "padt config: rank 0; the projector needs a bottleneck rank ≥ 1 (PaDT uses 64)"
-                    .into(),
-            ));
+            return Err(ModelError::Setting {
+                setting: "padt config: rank",
+                value: 0.0,
+                expected: "≥ 1 (the projector's bottleneck rank; PaDT uses 64)",
+            });
         }
         if !(self.ln_eps > 0.0 && self.ln_eps.is_finite()) {
-            return Err(Qwen3VlError::Input(format!(
-                "padt config: ln_eps {} must be a finite number > 0 (PyTorch's default is 1e-5)",
-                self.ln_eps
-            )));
+            return Err(ModelError::Setting {
+                setting: "padt config: ln_eps",
+                value: self.ln_eps,
+                expected: "a finite number > 0 (PyTorch's default is 1e-5)",
+            });
         }
         if self.variant.learned_ids() && self.learned_id_rows == 0 {
-            return Err(Qwen3VlError::Input(
-                "padt config: learned_id_rows 0; the learned-id variant needs one row per reference cell"
-                    .into(),
-            ));
+            return Err(ModelError::Setting {
+                setting: "padt config: learned_id_rows",
+                value: 0.0,
+                expected: "≥ 1 for the learned-id variant (one row per reference cell)",
+            });
         }
         Ok(())
     }
@@ -110,24 +113,5 @@ pub fn to_global(id: u32, vrt_base: u32, offset: usize) -> Result<u32> {
     u32::try_from(offset)
         .ok()
         .and_then(|o| id.checked_add(o))
-        .ok_or_else(|| {
-            Qwen3VlError::Input(format!(
-                "reference id {id} with image offset {offset} overflows a u32 token id"
-            ))
-        })
-}
-
-/// Global column `V + off_b + k` → local id `V + k`; text ids unchanged
-/// (PaDT `assign_to_local_vrt_id`). Errors when the column lies before sample b's image.
-pub fn to_local(id: u32, vrt_base: u32, offset: usize) -> Result<u32> {
-    if id < vrt_base {
-        return Ok(id);
-    }
-    id.checked_sub(offset as u32)
-        .filter(|&l| l >= vrt_base)
-        .ok_or_else(|| {
-            Qwen3VlError::Input(format!(
-                "global reference id {id} lies before its sample's image columns (base {vrt_base}, offset {offset})"
-            ))
-        })
+        .ok_or_else(|| ModelError::ReferenceOverflow { base: id, offset })
 }

@@ -9,10 +9,8 @@
 
 use super::projector::VisualProjector;
 use super::PadtConfig;
-use crate::qwen3vl::{
-    EmbedOverride, ForwardInput, KvCache, MropePositions, Qwen3Vl, Qwen3VlError, Result,
-    VisionOutput,
-};
+use crate::error::{ModelError, Result};
+use crate::qwen3vl::{EmbedOverride, ForwardInput, KvCache, MropePositions, Qwen3Vl, VisionOutput};
 use candle_core::{DType, Tensor};
 use candle_nn::{Init, VarBuilder};
 use std::ops::Range;
@@ -115,12 +113,11 @@ impl FocusModel {
     }
 
     fn projector(&self) -> Result<&VisualProjector> {
-        self.projector.as_ref().ok_or_else(|| {
-            Qwen3VlError::Input(format!(
-                "the {} variant has no visual references (use focusdrive or learned-id)",
-                self.cfg.variant
-            ))
-        })
+        self.projector
+            .as_ref()
+            .ok_or_else(|| ModelError::NoReferences {
+                variant: self.cfg.variant,
+            })
     }
 
     /// `P(I)` `(N, D)` from the merged embeddings `vision.embeds` (deepstack not part of P).
@@ -138,15 +135,17 @@ impl FocusModel {
             (Some(vision), _) => {
                 let n = vision.embeds.dim(0)?;
                 if input.images.len() != b {
-                    return Err(Qwen3VlError::Input(format!(
-                        "{} image row ranges for a batch of {b}; give one per sample",
-                        input.images.len()
-                    )));
+                    return Err(ModelError::PerSample {
+                        what: "image row ranges",
+                        given: input.images.len(),
+                        batch: b,
+                    });
                 }
                 if let Some(r) = input.images.iter().find(|r| r.start > r.end || r.end > n) {
-                    return Err(Qwen3VlError::Input(format!(
-                        "image rows {r:?} are outside the {n} merged embeddings"
-                    )));
+                    return Err(ModelError::ImageRows {
+                        rows: r.clone(),
+                        embeds: n,
+                    });
                 }
                 let all = self.prototypes(vision)?;
                 input
@@ -157,10 +156,11 @@ impl FocusModel {
             }
             (None, Some(p)) if p.len() == b => p.to_vec(),
             (None, Some(p)) => {
-                return Err(Qwen3VlError::Input(format!(
-                    "{} prototype sets for a batch of {b}; give one per sample",
-                    p.len()
-                )))
+                return Err(ModelError::PerSample {
+                    what: "prototype sets",
+                    given: p.len(),
+                    batch: b,
+                })
             }
             (None, None) => Vec::new(),
         };
@@ -187,33 +187,41 @@ impl FocusModel {
                 }
                 let k = (*id - v) as usize;
                 if !self.cfg.has_references() {
-                    return Err(Qwen3VlError::Input(format!(
-                        "token id {id} at ({b}, {p}) is a visual reference, but the {} \
-                         variant has none (ids must be < {v})",
-                        self.cfg.variant
-                    )));
+                    return Err(ModelError::ReferenceInTextVariant {
+                        id: *id,
+                        row: b,
+                        position: p,
+                        variant: self.cfg.variant,
+                        vrt_base: v,
+                    });
                 }
                 let n_b = match protos.get(b) {
                     Some(t) => t.dim(0)?,
                     None => {
-                        return Err(Qwen3VlError::Input(format!(
-                            "reference id {id} at ({b}, {p}) but no image or prototypes were given"
-                        )))
+                        return Err(ModelError::ReferenceWithoutImage {
+                            id: *id,
+                            row: b,
+                            position: p,
+                        })
                     }
                 };
                 if k >= n_b {
-                    return Err(Qwen3VlError::Input(format!(
-                        "reference <|VRT_{k}|> (id {id}) at ({b}, {p}) but sample {b}'s image \
-                         has {n_b} cells (k must be < {n_b})"
-                    )));
+                    return Err(ModelError::ReferenceOutsideImage {
+                        cell: k,
+                        id: *id,
+                        row: b,
+                        position: p,
+                        cells: n_b,
+                    });
                 }
                 rows.push(match &self.id_table {
                     Some(t) if k >= t.dim(0)? => {
-                        return Err(Qwen3VlError::Input(format!(
-                            "reference <|VRT_{k}|> at ({b}, {p}) is beyond the learned-id table \
-                             of {} rows",
-                            t.dim(0)?
-                        )))
+                        return Err(ModelError::ReferenceOutsideIdTable {
+                            cell: k,
+                            row: b,
+                            position: p,
+                            table: t.dim(0)?,
+                        })
                     }
                     Some(_) => k as u32,
                     None => (offsets[b] + k) as u32,
@@ -272,20 +280,20 @@ impl FocusModel {
     pub fn extended_logits(&self, hidden: &Tensor, protos: &[Tensor]) -> Result<Tensor> {
         if !self.cfg.has_references() || protos.is_empty() {
             if !protos.is_empty() {
-                return Err(Qwen3VlError::Input(format!(
-                    "{} prototype sets given to the {} variant, which has no references",
-                    protos.len(),
-                    self.cfg.variant
-                )));
+                return Err(ModelError::PrototypesWithoutReferences {
+                    sets: protos.len(),
+                    variant: self.cfg.variant,
+                });
             }
             return self.vlm.logits(hidden);
         }
         let (b, _, _) = hidden.dims3()?;
         if protos.len() != b {
-            return Err(Qwen3VlError::Input(format!(
-                "{} prototype sets for a batch of {b}; give one per sample",
-                protos.len()
-            )));
+            return Err(ModelError::PerSample {
+                what: "prototype sets",
+                given: protos.len(),
+                batch: b,
+            });
         }
         let all = Tensor::cat(protos, 0)?;
         // 1. [W h ; P h]                         (B, L, V + N_total)

@@ -6,8 +6,8 @@
 //! `qwen3vl::VisionOutput::embeds`; deepstack features are not part of P, spec §8).
 
 use super::PadtConfig;
+use crate::error::Result;
 use crate::qwen3vl::ops::{LayerNorm, Linear};
-use crate::qwen3vl::Result;
 use candle_core::{Module, Tensor};
 use candle_nn::{Init, VarBuilder};
 

@@ -7,7 +7,8 @@
 //! as PaDT's `<|empty_token_i|>` (i counted from the tokenizer size).
 //! What it is not: the chat template (`qwen3vl::chat`).
 
-use crate::qwen3vl::{ChatTokenizer, Qwen3VlError, Result};
+use crate::error::{ModelError, Result};
+use crate::qwen3vl::ChatTokenizer;
 use focusdrive_format::vrt::{find_vrt, vrt_token};
 
 /// A checkpoint tokenizer plus the reference ids of one image of `n_cells` merged cells.
@@ -23,10 +24,10 @@ impl<'a> ReferenceTokenizer<'a> {
     pub fn new(tok: &'a ChatTokenizer, vrt_base: u32, n_cells: usize) -> Result<Self> {
         let size = tok.vocab_size();
         if size > vrt_base as usize {
-            return Err(Qwen3VlError::Input(format!(
-                "the tokenizer has {size} entries, more than the {vrt_base} embedding rows that \
-                 start the reference ids"
-            )));
+            return Err(ModelError::VocabOverlapsReferences {
+                vocab: size,
+                vrt_base,
+            });
         }
         Ok(Self {
             tok,
@@ -37,14 +38,17 @@ impl<'a> ReferenceTokenizer<'a> {
 
     fn reference(&self, n: u32) -> Result<u32> {
         if n as usize >= self.n_cells {
-            return Err(Qwen3VlError::Input(format!(
-                "<|VRT_{n}|> names cell {n}, but the image has {} cells (n must be < {})",
-                self.n_cells, self.n_cells
-            )));
+            return Err(ModelError::ReferenceTextOutsideImage {
+                cell: n,
+                cells: self.n_cells,
+            });
         }
         self.vrt_base
             .checked_add(n)
-            .ok_or_else(|| Qwen3VlError::Input(format!("<|VRT_{n}|> overflows a u32 token id")))
+            .ok_or(ModelError::ReferenceOverflow {
+                base: self.vrt_base,
+                offset: n as usize,
+            })
     }
 
     /// Encodes `text` without special-token additions; each well-formed `<|VRT_n|>` becomes

@@ -26,8 +26,8 @@
 //! Dimension letters: B batch, K key/value heads, R query heads per key head, L new positions,
 //! S keys, d head width; the vision tower calls with `(H_v, N_p, d)` per image (no mask).
 
-use super::error::{Qwen3VlError, Result};
 use super::ops::{scaled_softmax_last, softmax_last};
+use crate::error::{ModelError, Result};
 use candle_core::backend::BackendStorage;
 use candle_core::{
     CpuStorage, CudaStorage, CustomOp3, DType, Device, Layout, MetalStorage, Shape, Storage,
@@ -43,7 +43,7 @@ use std::sync::Mutex;
 /// already cheaper on CPU (one forward + backward at 16 heads of width 128, 2 threads: 338 ms
 /// and 132 MiB against 586 ms and 625 MiB); the real configuration (Qwen3-VL-2B on a
 /// 1920×1088 frame: ~8 160 patches per image, ~2.8k text tokens) is far above.
-pub const BOUNDED_FROM: usize = 1 << 20;
+pub(crate) const BOUNDED_FROM: usize = 1 << 20;
 
 /// Score elements per head (query rows × keys of one key head's score matrix) in a query block
 /// of the bounded path: 512 Ki, 2 MiB per head in f32, so rows per block = `BLOCK_SCORES / S`:
@@ -53,7 +53,7 @@ pub const BOUNDED_FROM: usize = 1 << 20;
 /// at the text shape 64–256 rows per block took 2.6–3.1 s and 512 / 1024 rows 4.7 / 5.1 s
 /// (the full path: 4.1 s); at the vision shape 64 rows took 15.3 s against 19.5 s for 32 and
 /// 21–29 s for 128–1024.
-pub const BLOCK_SCORES: usize = 1 << 19;
+pub(crate) const BLOCK_SCORES: usize = 1 << 19;
 
 /// When and how attention takes the memory-bounded path (defaults: [`BOUNDED_FROM`],
 /// [`BLOCK_SCORES`]).
@@ -213,10 +213,7 @@ pub fn attend_full(
             let (b, heads, rows, s) = att.dims4()?;
             let l = m.dim(3)?;
             if l == 0 || rows % l != 0 {
-                return Err(Qwen3VlError::Input(format!(
-                    "attention: {rows} query rows per head group are not a multiple of the \
-                     mask's {l} positions"
-                )));
+                return Err(ModelError::MaskRows { rows, positions: l });
             }
             masked_softmax(&att.reshape((b, heads, rows / l, l, s))?, scale, Some(m))?
                 .reshape((b, heads, rows, s))?
@@ -269,12 +266,12 @@ pub fn attend(
 /// Shape checks of [`attend`], with the shapes seen.
 fn check(q: &Tensor, k: &Tensor, v: &Tensor, mask: &KeyMask, block_rows: usize) -> Result<()> {
     let bad = |what: String| {
-        Err(Qwen3VlError::Input(format!(
-            "attention: {what} (q {:?}, k {:?}, v {:?})",
-            q.dims(),
-            k.dims(),
-            v.dims()
-        )))
+        Err(ModelError::AttentionShapes {
+            problem: what,
+            q: q.dims().to_vec(),
+            k: k.dims().to_vec(),
+            v: v.dims().to_vec(),
+        })
     };
     let rank = q.rank();
     if rank < 3 || k.rank() != rank || v.rank() != rank {

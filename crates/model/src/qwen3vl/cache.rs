@@ -21,7 +21,7 @@
 //! Dimension letters as in [`crate::qwen3vl`]: B rows, K key/value heads, C capacity,
 //! S attended positions, L new positions, d head width.
 
-use super::error::{Qwen3VlError, Result};
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Device, Tensor};
 
 /// Per-layer cached keys and values with per-row lengths (see the module doc).
@@ -53,7 +53,7 @@ pub(crate) struct RowSpans {
 
 impl RowSpans {
     /// Spans of a forward without cache.
-    pub fn fresh(new: &[usize], width: usize) -> Self {
+    pub(crate) fn fresh(new: &[usize], width: usize) -> Self {
         Self {
             past: vec![0; new.len()],
             new: new.to_vec(),
@@ -63,7 +63,7 @@ impl RowSpans {
 
     /// Attended positions S = max_b(past_b + new_b) (the padding of the longest row included
     /// when all rows share their past).
-    pub fn attended(&self) -> usize {
+    pub(crate) fn attended(&self) -> usize {
         let p0 = self.past.first().copied().unwrap_or(0);
         if self.past.iter().all(|&p| p == p0) {
             return p0 + self.width;
@@ -105,11 +105,6 @@ impl KvCache {
         }
     }
 
-    /// Cached positions of the longest row (0 when empty).
-    pub fn seq_len(&self) -> usize {
-        self.lens.iter().copied().max().unwrap_or(0)
-    }
-
     /// Cached positions of each row (empty before the first write).
     pub fn row_lens(&self) -> &[usize] {
         &self.lens
@@ -126,7 +121,7 @@ impl KvCache {
     }
 
     /// Whether row `row` was marked finished.
-    pub fn is_finished(&self, row: usize) -> bool {
+    pub(crate) fn is_finished(&self, row: usize) -> bool {
         self.finished.get(row).copied().unwrap_or(false)
     }
 
@@ -134,11 +129,14 @@ impl KvCache {
     /// length stays), until [`KvCache::drop_finished`] removes it.
     pub fn mark_finished(&mut self, row: usize) -> Result<()> {
         let rows = self.rows();
-        let slot = self.finished.get_mut(row).ok_or_else(|| {
-            Qwen3VlError::Input(format!(
-                "KV cache: cannot finish row {row}, the cache has {rows} rows"
-            ))
-        })?;
+        let slot = self
+            .finished
+            .get_mut(row)
+            .ok_or_else(|| ModelError::CacheRow {
+                action: "finish",
+                row,
+                rows,
+            })?;
         *slot = true;
         Ok(())
     }
@@ -147,11 +145,10 @@ impl KvCache {
     /// Differentiable for a graph-keeping cache (the gradients of the rows add up).
     pub fn expand_rows(&mut self, rows: usize) -> Result<()> {
         if self.rows() != 1 || rows == 0 {
-            return Err(Qwen3VlError::Input(format!(
-                "KV cache: expand_rows({rows}) needs a cache of exactly one row and rows ≥ 1, \
-                 the cache has {} rows",
-                self.rows()
-            )));
+            return Err(ModelError::CacheExpand {
+                rows,
+                cache_rows: self.rows(),
+            });
         }
         for (k, v) in self.layers.iter_mut().flatten() {
             let expand = |t: &Tensor| -> Result<Tensor> {
@@ -166,12 +163,13 @@ impl KvCache {
     }
 
     /// Keeps rows `keep` (indices into the current rows, in the new order) and drops the others.
-    pub fn select_rows(&mut self, keep: &[usize]) -> Result<()> {
+    pub(crate) fn select_rows(&mut self, keep: &[usize]) -> Result<()> {
         if let Some(&bad) = keep.iter().find(|&&r| r >= self.rows()) {
-            return Err(Qwen3VlError::Input(format!(
-                "KV cache: cannot keep row {bad}, the cache has {} rows",
-                self.rows()
-            )));
+            return Err(ModelError::CacheRow {
+                action: "keep",
+                row: bad,
+                rows: self.rows(),
+            });
         }
         if keep.is_empty() {
             // Nothing left: an empty cache that can be written afresh.
@@ -214,10 +212,10 @@ impl KvCache {
     ) -> Result<RowSpans> {
         if self.layers.len() != n_layers {
             if self.rows() > 0 {
-                return Err(Qwen3VlError::Input(format!(
-                    "KV cache of {} layers used with a decoder of {n_layers}",
-                    self.layers.len()
-                )));
+                return Err(ModelError::CacheLayers {
+                    cache: self.layers.len(),
+                    decoder: n_layers,
+                });
             }
             self.layers = vec![None; n_layers];
         }
@@ -226,29 +224,21 @@ impl KvCache {
         } else if self.rows() == new.len() {
             self.lens.clone()
         } else {
-            return Err(Qwen3VlError::Input(format!(
-                "a batch of {} sequences given to a KV cache of {} rows",
-                new.len(),
-                self.rows()
-            )));
+            return Err(ModelError::CacheBatch {
+                batch: new.len(),
+                rows: self.rows(),
+            });
         };
         for (b, (&p, &n)) in past.iter().zip(new).enumerate() {
             if n > 0 && self.is_finished(b) {
-                return Err(Qwen3VlError::Input(format!(
-                    "row {b} is finished but was given {n} new tokens"
-                )));
+                return Err(ModelError::FinishedRow { row: b, tokens: n });
             }
             if n == 0 && p == 0 {
-                return Err(Qwen3VlError::Input(format!(
-                    "row {b} has no tokens: neither new ones nor cached ones"
-                )));
+                return Err(ModelError::NoTokens { row: b });
             }
         }
         if self.keep_graph && past.iter().any(|&p| p != past[0]) {
-            return Err(Qwen3VlError::Input(format!(
-                "a graph-keeping KV cache appends only to rows of equal length, not {past:?}; \
-                 decode with an in-place cache"
-            )));
+            return Err(ModelError::UnevenGraphCache { lens: past });
         }
         Ok(RowSpans {
             past,
@@ -380,7 +370,7 @@ mod tests {
     #[test]
     fn in_place_writes_land_at_each_rows_length() {
         let mut c = KvCache::with_capacity(1, 8);
-        assert_eq!(c.seq_len(), 0);
+        assert!(c.lens.iter().all(|&n| n == 0));
         // A padded prefill: row 0 has 3 tokens, row 1 has 1 (2 pads).
         let pre = block(2, 3, 0.0);
         write(&mut c, &[3, 1], 3, &pre);

@@ -9,18 +9,18 @@
 //! What it is not: a Jinja engine — multi-turn, system and tool messages are not rendered here.
 
 use super::config::Config;
-use super::error::{Qwen3VlError, Result};
+use crate::error::{ModelError, Result};
 use std::path::Path;
 use tokenizers::Tokenizer;
 
 /// `<|image_pad|>`, the placeholder the processor expands.
-pub const IMAGE_PAD: &str = "<|image_pad|>";
+pub(crate) const IMAGE_PAD: &str = "<|image_pad|>";
 
 /// The Qwen3-VL Instruct chat template (Jinja, as in `chat_template.jinja` of a transformers
 /// checkpoint) without the tool-calling branches: system, user (text, images, videos) and
 /// assistant turns and the generation prompt; [`render_user_image_turn`] is its output for one
 /// `[image, text]` user turn.
-pub const CHAT_TEMPLATE: &str = r#"{%- if messages[0].role == 'system' %}
+pub(crate) const CHAT_TEMPLATE: &str = r#"{%- if messages[0].role == 'system' %}
     {{- '<|im_start|>system\n' }}
     {%- if messages[0].content is string %}
         {{- messages[0].content }}
@@ -108,19 +108,19 @@ impl ChatTokenizer {
     pub fn from_dir(dir: &Path, cfg: &Config) -> Result<Self> {
         let path = dir.join("tokenizer.json");
         if !path.exists() {
-            return Err(Qwen3VlError::Missing {
+            return Err(ModelError::Missing {
                 dir: dir.to_path_buf(),
                 what: "tokenizer.json".into(),
             });
         }
-        let tok = Tokenizer::from_file(&path).map_err(|e| Qwen3VlError::Tokenizer {
+        let tok = Tokenizer::from_file(&path).map_err(|e| ModelError::Tokenizer {
             context: path.display().to_string(),
             message: e.to_string(),
         })?;
         match tok.token_to_id(IMAGE_PAD) {
             Some(id) if id == cfg.image_token_id => {}
             other => {
-                return Err(Qwen3VlError::Tokenizer {
+                return Err(ModelError::Tokenizer {
                     context: path.display().to_string(),
                     message: format!(
                         "`{IMAGE_PAD}` has id {other:?}, but config.json image_token_id is {}",
@@ -148,13 +148,13 @@ impl ChatTokenizer {
     }
 
     fn encode_with(&self, text: &str, add_special_tokens: bool) -> Result<Vec<u32>> {
-        let enc =
-            self.tok
-                .encode(text, add_special_tokens)
-                .map_err(|e| Qwen3VlError::Tokenizer {
-                    context: "encode".into(),
-                    message: e.to_string(),
-                })?;
+        let enc = self
+            .tok
+            .encode(text, add_special_tokens)
+            .map_err(|e| ModelError::Tokenizer {
+                context: "encode".into(),
+                message: e.to_string(),
+            })?;
         Ok(enc.get_ids().to_vec())
     }
 
@@ -177,7 +177,7 @@ impl ChatTokenizer {
     pub fn decode(&self, ids: &[u32]) -> Result<String> {
         self.tok
             .decode(ids, false)
-            .map_err(|e| Qwen3VlError::Tokenizer {
+            .map_err(|e| ModelError::Tokenizer {
                 context: "decode".into(),
                 message: e.to_string(),
             })

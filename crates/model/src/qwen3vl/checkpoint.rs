@@ -10,9 +10,9 @@
 
 use super::chat::ChatTokenizer;
 use super::config::{Config, GenerationConfig, PreprocessorConfig};
-use super::error::{Qwen3VlError, Result};
 use super::model::Qwen3Vl;
 use super::processor::ImageProcessor;
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Device};
 use candle_nn::VarBuilder;
 use std::collections::BTreeSet;
@@ -52,7 +52,7 @@ pub struct Checkpoint {
 }
 
 fn read(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Qwen3VlError::io(path, e))
+    std::fs::read_to_string(path).map_err(|e| ModelError::io(path, e))
 }
 
 /// Gives `path` the permissions of a file freshly created in its folder (what the umask allows,
@@ -77,18 +77,18 @@ pub fn safetensors_files(dir: &Path) -> Result<Vec<PathBuf>> {
     if index.exists() {
         let text = read(&index)?;
         let v: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| Qwen3VlError::json(&index, e))?;
+            serde_json::from_str(&text).map_err(|e| ModelError::json(&index, e))?;
         let map = v
             .get("weight_map")
             .and_then(|m| m.as_object())
-            .ok_or_else(|| Qwen3VlError::Unsupported {
+            .ok_or_else(|| ModelError::Unsupported {
                 path: index.clone(),
                 field: "weight_map".into(),
                 message: "expected an object mapping tensor names to shard files".into(),
             })?;
         let mut files = BTreeSet::new();
         for (name, file) in map {
-            let file = file.as_str().ok_or_else(|| Qwen3VlError::Unsupported {
+            let file = file.as_str().ok_or_else(|| ModelError::Unsupported {
                 path: index.clone(),
                 field: format!("weight_map.{name}"),
                 message: format!("expected a file name, got {file}"),
@@ -97,7 +97,7 @@ pub fn safetensors_files(dir: &Path) -> Result<Vec<PathBuf>> {
         }
         let files: Vec<PathBuf> = files.into_iter().map(|f| dir.join(f)).collect();
         if let Some(missing) = files.iter().find(|f| !f.exists()) {
-            return Err(Qwen3VlError::Missing {
+            return Err(ModelError::Missing {
                 dir: dir.to_path_buf(),
                 what: format!(
                     "shard {} named by model.safetensors.index.json",
@@ -111,7 +111,7 @@ pub fn safetensors_files(dir: &Path) -> Result<Vec<PathBuf>> {
     if single.exists() {
         return Ok(vec![single]);
     }
-    Err(Qwen3VlError::Missing {
+    Err(ModelError::Missing {
         dir: dir.to_path_buf(),
         what: "weights: expected model.safetensors or model.safetensors.index.json with its shards"
             .into(),
@@ -120,7 +120,7 @@ pub fn safetensors_files(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// [`safetensors_files`], every tensor checked finite ([`check_finite`]): what every loader
 /// reads its weights from.
-pub fn weight_files(dir: &Path) -> Result<Vec<PathBuf>> {
+pub(crate) fn weight_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let files = safetensors_files(dir)?;
     check_finite(&files)?;
     Ok(files)
@@ -129,13 +129,13 @@ pub fn weight_files(dir: &Path) -> Result<Vec<PathBuf>> {
 /// Refuses weights holding a NaN or an infinity, naming the first such tensor (in name
 /// order, file by file) and element. The check reads each float tensor's stored bits in
 /// place (exponent all ones), without converting anything, the tensors in parallel.
-pub fn check_finite(files: &[PathBuf]) -> Result<()> {
+pub(crate) fn check_finite(files: &[PathBuf]) -> Result<()> {
     use rayon::prelude::*;
     for file in files {
         // SAFETY: read-only mmap of a checkpoint file that is not modified while loaded.
         let st =
             unsafe { candle_core::safetensors::MmapedSafetensors::new(file) }.map_err(|e| {
-                Qwen3VlError::Weights {
+                ModelError::Weights {
                     path: file.clone(),
                     message: e.to_string(),
                 }
@@ -146,7 +146,7 @@ pub fn check_finite(files: &[PathBuf]) -> Result<()> {
             first_non_finite(view.dtype(), view.data()).map(|(index, value)| (name, index, value))
         });
         if let Some((name, index, value)) = bad {
-            return Err(Qwen3VlError::NonFinite {
+            return Err(ModelError::NonFinite {
                 path: file.clone(),
                 name: name.clone(),
                 index,
@@ -195,7 +195,7 @@ fn first_non_finite(dtype: safetensors::Dtype, data: &[u8]) -> Option<(usize, &'
 pub fn load_config(dir: &Path) -> Result<Config> {
     let path = dir.join("config.json");
     if !path.exists() {
-        return Err(Qwen3VlError::Missing {
+        return Err(ModelError::Missing {
             dir: dir.to_path_buf(),
             what: "config.json".into(),
         });
@@ -204,14 +204,14 @@ pub fn load_config(dir: &Path) -> Result<Config> {
 }
 
 /// Reads the image processor config (`preprocessor_config.json` or `processor_config.json`).
-pub fn load_preprocessor(dir: &Path) -> Result<PreprocessorConfig> {
+pub(crate) fn load_preprocessor(dir: &Path) -> Result<PreprocessorConfig> {
     for name in ["preprocessor_config.json", "processor_config.json"] {
         let path = dir.join(name);
         if path.exists() {
             return PreprocessorConfig::from_json(&read(&path)?, &path);
         }
     }
-    Err(Qwen3VlError::Missing {
+    Err(ModelError::Missing {
         dir: dir.to_path_buf(),
         what: "preprocessor_config.json (or processor_config.json with an `image_processor` entry)"
             .into(),
@@ -229,7 +229,7 @@ pub fn load_model(dir: &Path, cfg: &Config, opts: &LoadOptions) -> Result<Qwen3V
         "model.visual.patch_embed.proj.weight",
     ] {
         if !vb.contains_tensor(name) {
-            return Err(Qwen3VlError::Missing {
+            return Err(ModelError::Missing {
                 dir: dir.to_path_buf(),
                 what: format!(
                     "tensor `{name}` (expected the transformers ≥ 4.57 Qwen3-VL layout `model.visual.*`, `model.language_model.*`)"
@@ -238,7 +238,7 @@ pub fn load_model(dir: &Path, cfg: &Config, opts: &LoadOptions) -> Result<Qwen3V
         }
     }
     if !cfg.tied() && !vb.contains_tensor("lm_head.weight") {
-        return Err(Qwen3VlError::Missing {
+        return Err(ModelError::Missing {
             dir: dir.to_path_buf(),
             what: "tensor `lm_head.weight` (tie_word_embeddings is false)".into(),
         });

@@ -8,7 +8,7 @@
 //! What it is not: a general HF config reader — fields this port does not use are ignored,
 //! and values it cannot honour (another rope type, an unknown activation) are errors.
 
-use super::error::{Qwen3VlError, Result};
+use crate::error::{ModelError, Result};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -178,14 +178,13 @@ pub struct Config {
 impl Config {
     /// Reads and validates `config.json`.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Qwen3VlError::io(path, e))?;
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::io(path, e))?;
         Self::from_json(&text, path)
     }
 
     /// Parses and validates config JSON; `path` is only used in messages.
-    pub fn from_json(text: &str, path: &Path) -> Result<Self> {
-        let mut cfg: Config =
-            serde_json::from_str(text).map_err(|e| Qwen3VlError::json(path, e))?;
+    pub(crate) fn from_json(text: &str, path: &Path) -> Result<Self> {
+        let mut cfg: Config = serde_json::from_str(text).map_err(|e| ModelError::json(path, e))?;
         cfg.validate(path)?;
         Ok(cfg)
     }
@@ -197,13 +196,8 @@ impl Config {
             .unwrap_or(false)
     }
 
-    /// The storage dtype named by the config (`None` when absent).
-    pub fn storage_dtype(&self) -> Option<&str> {
-        self.dtype.as_deref().or(self.torch_dtype.as_deref())
-    }
-
     /// The resolved text rope (always present after validation).
-    pub fn text_rope(&self) -> &TextRope {
+    pub(crate) fn text_rope(&self) -> &TextRope {
         self.text_config
             .rope
             .as_ref()
@@ -211,7 +205,7 @@ impl Config {
     }
 
     /// Vision rope θ (10000 unless `vision_config.rope_parameters.rope_theta` says otherwise).
-    pub fn vision_rope_theta(&self) -> f64 {
+    pub(crate) fn vision_rope_theta(&self) -> f64 {
         self.vision_config
             .rope_parameters
             .as_ref()
@@ -220,7 +214,7 @@ impl Config {
     }
 
     fn validate(&mut self, path: &Path) -> Result<()> {
-        let bad = |field: &str, message: String| Qwen3VlError::Unsupported {
+        let bad = |field: &str, message: String| ModelError::Unsupported {
             path: path.to_path_buf(),
             field: field.to_string(),
             message,
@@ -390,11 +384,11 @@ impl Config {
 
 impl TextConfig {
     /// Key/value heads (resolved).
-    pub fn kv_heads(&self) -> usize {
+    pub(crate) fn kv_heads(&self) -> usize {
         self.num_key_value_heads.unwrap_or(self.num_attention_heads)
     }
     /// Per-head width (resolved).
-    pub fn head_dim(&self) -> usize {
+    pub(crate) fn head_dim(&self) -> usize {
         self.head_dim
             .unwrap_or(self.hidden_size / self.num_attention_heads)
     }
@@ -462,13 +456,13 @@ fn default_true() -> bool {
 
 impl PreprocessorConfig {
     /// Parses and validates processor JSON (either layout); `path` is only used in messages.
-    pub fn from_json(text: &str, path: &Path) -> Result<Self> {
+    pub(crate) fn from_json(text: &str, path: &Path) -> Result<Self> {
         let value: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| Qwen3VlError::json(path, e))?;
+            serde_json::from_str(text).map_err(|e| ModelError::json(path, e))?;
         let inner = value.get("image_processor").cloned().unwrap_or(value);
         let cfg: PreprocessorConfig =
-            serde_json::from_value(inner).map_err(|e| Qwen3VlError::json(path, e))?;
-        let bad = |field: &str, message: String| Qwen3VlError::Unsupported {
+            serde_json::from_value(inner).map_err(|e| ModelError::json(path, e))?;
+        let bad = |field: &str, message: String| ModelError::Unsupported {
             path: path.to_path_buf(),
             field: field.to_string(),
             message,
@@ -529,8 +523,8 @@ pub struct GenerationConfig {
 
 impl GenerationConfig {
     /// Parses generation JSON; `path` is only used in messages.
-    pub fn from_json(text: &str, path: &Path) -> Result<Self> {
-        serde_json::from_str(text).map_err(|e| Qwen3VlError::json(path, e))
+    pub(crate) fn from_json(text: &str, path: &Path) -> Result<Self> {
+        serde_json::from_str(text).map_err(|e| ModelError::json(path, e))
     }
 
     /// The stop ids it names (empty when absent).
@@ -586,7 +580,10 @@ mod tests {
             }
         );
         assert!(cfg.tied());
-        assert_eq!(cfg.storage_dtype(), Some("bfloat16"));
+        assert_eq!(
+            cfg.dtype.as_deref().or(cfg.torch_dtype.as_deref()),
+            Some("bfloat16")
+        );
         assert_eq!(cfg.text_config.kv_heads(), 8);
         assert_eq!(cfg.vision_rope_theta(), 10000.0);
     }

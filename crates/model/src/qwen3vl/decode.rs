@@ -13,11 +13,11 @@
 //! one padded batch of prompts) or beam search. Transformers keeps finished rows in the batch
 //! and feeds them padding; dropping them changes no live row's result.
 
-use super::error::Result;
 use super::generate::GeneratedToken;
 use super::sampler::Sampler;
 use super::text::KvCache;
 use super::Tensor;
+use crate::error::Result;
 use rayon::prelude::*;
 
 /// What a decoding loop needs of its model.

@@ -26,7 +26,7 @@ const SQRT_2_OVER_PI: f32 = 0.797_884_6;
 /// the normal range), written branch-free so that loops over slices vectorise. Inputs below
 /// −87 (where `eˣ` is subnormal) give 0, `−∞` included; inputs above 88 saturate at `e⁸⁸`.
 #[inline(always)]
-pub fn exp_f32(x: f32) -> f32 {
+pub(crate) fn exp_f32(x: f32) -> f32 {
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
     // 1.5·2²³: adding it rounds to the nearest integer n and leaves n in the low mantissa bits.
@@ -127,7 +127,7 @@ wide_fn! {
 }
 
 /// `gelu_pytorch_tanh`: `0.5x(1 + tanh(√(2/π)(x + 0.044715x³)))`.
-pub struct GeluTanh;
+pub(crate) struct GeluTanh;
 
 impl CustomOp1 for GeluTanh {
     fn name(&self) -> &'static str {
@@ -159,7 +159,7 @@ impl CustomOp1 for GeluTanh {
 
 /// Exact-erf GELU `0.5x(1 + erf(x/√2))`, f32, with erf as Abramowitz–Stegun 7.1.26
 /// (|error| ≤ 1.5·10⁻⁷), the formula of ATen's vectorised CPU `erf`.
-pub struct GeluErf;
+pub(crate) struct GeluErf;
 
 impl CustomOp1 for GeluErf {
     fn name(&self) -> &'static str {
@@ -214,7 +214,7 @@ wide_fn! {
 /// Row normalisation over the last dimension, f32, without the affine part: RMSNorm's
 /// `x / √(mean(x²) + ε)` or, with `centre`, LayerNorm's `(x − μ) / √(mean((x − μ)²) + ε)`
 /// (biased variance). Means are sums times `1/n`, as candle's `mean_keepdim`.
-pub struct Normalize {
+pub(crate) struct Normalize {
     /// Subtract the row mean first (LayerNorm) or not (RMSNorm).
     pub centre: bool,
     /// ε added to the mean square.
@@ -281,7 +281,7 @@ wide_fn! {
 }
 
 /// SiLU `x / (1 + e^{−x})`, f32.
-pub struct Silu;
+pub(crate) struct Silu;
 
 impl CustomOp1 for Silu {
     fn name(&self) -> &'static str {
@@ -317,7 +317,7 @@ wide_fn! {
 /// Softmax over the last dimension of `x · scale`, f32, `scale > 0`. The scaled scores are
 /// the same f32 products `x · scale` that a separate multiply gives (and, `scale` being
 /// positive, their row maximum is the scaled row maximum).
-pub struct SoftmaxLast {
+pub(crate) struct SoftmaxLast {
     /// Factor applied to the scores first (1 for a plain softmax).
     pub scale: f32,
 }
@@ -367,7 +367,7 @@ wide_fn! {
 /// Rotary embedding of `x` `(R, H, d)` with per-row tables `cos`, `sin` `(R, d)`, all
 /// contiguous f32: `x·cos + rotate_half(x)·sin`, the same products and sum, element by
 /// element, as the elementary form in `ops.rs` (so the result is bit-identical).
-pub struct RopeRows;
+pub(crate) struct RopeRows;
 
 wide_fn! {
     /// [`RopeRows`] of one row's heads `x` `(H·d)` with its tables `c`, `s` `(d)`.

@@ -15,11 +15,11 @@
 //! [`super::sampler`]).
 
 use super::decode::{decode, DecodeHook, Keep};
-use super::error::{Qwen3VlError, Result};
 use super::model::{ForwardInput, Qwen3Vl};
 use super::processor::GridThw;
 use super::sampler::Sampler;
 use super::text::KvCache;
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Tensor, D};
 
 /// How to pick tokens.
@@ -54,16 +54,18 @@ impl SamplingParams {
 
     pub(crate) fn validate(&self) -> Result<()> {
         if !(self.temperature >= 0.0 && self.temperature.is_finite()) {
-            return Err(Qwen3VlError::Input(format!(
-                "temperature {} must be a finite number ≥ 0",
-                self.temperature
-            )));
+            return Err(ModelError::Setting {
+                setting: "temperature",
+                value: self.temperature,
+                expected: "a finite number ≥ 0",
+            });
         }
         if !(self.top_p > 0.0 && self.top_p <= 1.0) {
-            return Err(Qwen3VlError::Input(format!(
-                "top_p {} must be in (0, 1]",
-                self.top_p
-            )));
+            return Err(ModelError::Setting {
+                setting: "top_p",
+                value: self.top_p,
+                expected: "in (0, 1]",
+            });
         }
         Ok(())
     }
@@ -134,9 +136,7 @@ pub(crate) fn row_samplers(
     rows: usize,
 ) -> Result<Vec<Sampler>> {
     if rows == 0 {
-        return Err(Qwen3VlError::Input(
-            "a batched generation needs at least one row".into(),
-        ));
+        return Err(ModelError::NoRows);
     }
     if seeds.len() == rows {
         return Ok(seeds
@@ -147,10 +147,10 @@ pub(crate) fn row_samplers(
     if seeds.is_empty() && params.temperature == 0.0 {
         return Ok((0..rows).map(|_| Sampler::new(params.clone())).collect());
     }
-    Err(Qwen3VlError::Input(format!(
-        "{} seeds for {rows} rows: sampling needs one seed per row (row_seed derives them)",
-        seeds.len()
-    )))
+    Err(ModelError::Seeds {
+        seeds: seeds.len(),
+        rows,
+    })
 }
 
 /// The last hidden state `(B, D)` of each row of a padded forward `hidden` `(B, L, D)` whose
@@ -172,7 +172,7 @@ pub(crate) fn batch_ids<'a>(
 ) -> Result<(Vec<Vec<u32>>, Vec<usize>)> {
     let ids: Vec<Vec<u32>> = prompts.map(<[u32]>::to_vec).collect();
     if let Some(row) = ids.iter().position(Vec::is_empty) {
-        return Err(Qwen3VlError::Input(format!("prompt {row} is empty")));
+        return Err(ModelError::EmptyPrompt { row });
     }
     let lens = ids.iter().map(Vec::len).collect();
     Ok((ids, lens))

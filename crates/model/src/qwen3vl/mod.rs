@@ -14,23 +14,22 @@
 //! N_p image patches, N merged image tokens (N_p / merge²), D_v vision width, V vocabulary rows.
 
 pub mod attention;
-pub mod cache;
+pub(crate) mod cache;
 pub mod chat;
 pub mod checkpoint;
 pub mod config;
 pub(crate) mod decode;
-pub mod error;
 pub(crate) mod fast;
 pub mod generate;
-pub mod model;
-pub mod ops;
-pub mod processor;
-pub mod resize;
-pub mod rope;
-pub mod sampler;
-pub mod text;
-pub mod tiny;
-pub mod vision;
+pub(crate) mod model;
+pub(crate) mod ops;
+pub(crate) mod processor;
+pub(crate) mod resize;
+pub(crate) mod rope;
+pub(crate) mod sampler;
+pub(crate) mod text;
+pub(crate) mod tiny;
+pub(crate) mod vision;
 
 pub use attention::AttentionOptions;
 /// candle types that appear in this module's API.
@@ -38,7 +37,6 @@ pub use candle_core::{DType, Device, Tensor};
 pub use chat::ChatTokenizer;
 pub use checkpoint::{Checkpoint, LoadOptions};
 pub use config::{Config, GenerationConfig, PreprocessorConfig};
-pub use error::{Qwen3VlError, Result};
 pub use generate::{
     generate, generate_batch, GeneratedToken, Generation, Prompt, Prompts, SamplingParams,
 };

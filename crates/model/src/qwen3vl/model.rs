@@ -22,12 +22,12 @@
 use super::attention::AttentionOptions;
 use super::cache::RowSpans;
 use super::config::Config;
-use super::error::{Qwen3VlError, Result};
 use super::ops::replace_rows;
 use super::processor::GridThw;
 use super::rope::{get_rope_index, MropePositions, MropeSlice, TextRotary};
 use super::text::{Deepstack, KvCache, TextModel};
 use super::vision::{VisionModel, VisionOutput};
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{Init, VarBuilder};
 
@@ -148,9 +148,7 @@ impl Qwen3Vl {
     /// before changes nothing. Errors on a dtype that is not a float of at most 32 bits.
     pub fn with_compute_dtype(mut self, dtype: DType) -> Result<Self> {
         if !matches!(dtype, DType::F32 | DType::BF16 | DType::F16) {
-            return Err(Qwen3VlError::Input(format!(
-                "compute dtype {dtype:?}: expected f32, bf16 or f16"
-            )));
+            return Err(ModelError::Dtype { dtype });
         }
         self.dtype = dtype;
         self.visual.set_dtype(dtype);
@@ -168,12 +166,12 @@ impl Qwen3Vl {
     }
 
     /// A fresh in-place KV cache holding `capacity` positions per row without reallocating.
-    pub fn new_cache_with_capacity(&self, capacity: usize) -> KvCache {
+    pub(crate) fn new_cache_with_capacity(&self, capacity: usize) -> KvCache {
         KvCache::with_capacity(self.text.n_layers(), capacity)
     }
 
     /// A fresh KV cache that keeps the autograd graph (see [`KvCache::keeping_graph`]).
-    pub fn new_graph_cache(&self) -> KvCache {
+    pub(crate) fn new_graph_cache(&self) -> KvCache {
         KvCache::keeping_graph(self.text.n_layers())
     }
 
@@ -213,10 +211,12 @@ impl Qwen3Vl {
         let mut flat = Vec::with_capacity(lens.len() * l);
         for (b, seq) in input.input_ids.iter().enumerate() {
             if let Some(p) = seq.iter().position(|&t| t >= v) {
-                return Err(Qwen3VlError::Input(format!(
-                    "token id {} at ({b}, {p}) is outside the embedding table of {v} rows",
-                    seq[p]
-                )));
+                return Err(ModelError::TokenOutsideTable {
+                    id: seq[p],
+                    row: b,
+                    position: p,
+                    table: v as usize,
+                });
             }
             flat.extend_from_slice(seq);
             flat.extend(std::iter::repeat_n(pad, l - seq.len()));
@@ -236,10 +236,10 @@ impl Qwen3Vl {
         if let Some(vis) = input.vision {
             let n = vis.embeds.dim(0)?;
             if n != image_rows.len() {
-                return Err(Qwen3VlError::Input(format!(
-                    "image features and image tokens do not match: {} tokens, {n} features",
-                    image_rows.len()
-                )));
+                return Err(ModelError::ImageFeatures {
+                    tokens: image_rows.len(),
+                    features: n,
+                });
             }
             x = replace_rows(&x, &image_rows, &vis.embeds)?;
         }
@@ -249,19 +249,18 @@ impl Qwen3Vl {
                 .iter()
                 .map(|&(b, p)| match lens.get(b) {
                     Some(&n) if p < n => Ok((b * l + p) as u32),
-                    _ => Err(Qwen3VlError::Input(format!(
-                        "embedding override at ({b}, {p}) is outside the batch of {} \
-                         sequences of lengths {lens:?}",
-                        lens.len()
-                    ))),
+                    _ => Err(ModelError::OverrideOutside {
+                        row: b,
+                        position: p,
+                        lens: lens.to_vec(),
+                    }),
                 })
                 .collect::<Result<_>>()?;
             if ov.rows.dim(0)? != rows.len() {
-                return Err(Qwen3VlError::Input(format!(
-                    "{} override positions but {} override rows",
-                    rows.len(),
-                    ov.rows.dim(0)?
-                )));
+                return Err(ModelError::OverrideRows {
+                    positions: rows.len(),
+                    rows: ov.rows.dim(0)?,
+                });
             }
             x = replace_rows(&x, &rows, &ov.rows)?;
         }
@@ -280,18 +279,14 @@ impl Qwen3Vl {
         let lens: Vec<usize> = input.input_ids.iter().map(Vec::len).collect();
         let l = lens.iter().copied().max().unwrap_or(0);
         if l == 0 {
-            return Err(Qwen3VlError::Input(
-                "forward needs a batch with at least one token".into(),
-            ));
+            return Err(ModelError::EmptyBatch);
         }
         // 1. Where each row's tokens go: after its cached positions, in a block of L.
         let spans = match cache.as_deref_mut() {
             Some(c) => c.plan(self.text.n_layers(), &lens, l)?,
             None => {
                 if let Some(row) = lens.iter().position(|&n| n == 0) {
-                    return Err(Qwen3VlError::Input(format!(
-                        "sequence {row} of the batch is empty (and there is no cache)"
-                    )));
+                    return Err(ModelError::EmptySequence { row });
                 }
                 RowSpans::fresh(&lens, l)
             }
@@ -304,10 +299,11 @@ impl Qwen3Vl {
         let slices: Vec<MropeSlice<'_>> = match input.positions {
             Some(ps) => {
                 if ps.len() != b {
-                    return Err(Qwen3VlError::Input(format!(
-                        "positions for {} sequences given to a batch of {b}",
-                        ps.len()
-                    )));
+                    return Err(ModelError::PerSample {
+                        what: "position sets",
+                        given: ps.len(),
+                        batch: b,
+                    });
                 }
                 ps.iter()
                     .zip(spans.past.iter().zip(&lens))
@@ -315,11 +311,12 @@ impl Qwen3Vl {
                     .map(|(row, (p, (&past, &n)))| {
                         let have = p.axes[0].len();
                         if have != past + n && have != n {
-                            return Err(Qwen3VlError::Input(format!(
-                                "sequence {row}: {have} positions given, expected {n} (its new \
-                                 tokens) or {} (cached + new)",
-                                past + n
-                            )));
+                            return Err(ModelError::PositionCount {
+                                row,
+                                given: have,
+                                new: n,
+                                total: past + n,
+                            });
                         }
                         Ok(MropeSlice::Axes(&p.axes, have - n, n))
                     })

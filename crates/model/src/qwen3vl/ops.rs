@@ -26,14 +26,14 @@ use candle_nn::{Init, VarBuilder};
 /// order, measured 3–20 % faster on the benchmark shapes (CPU, 1 thread). Trainable weights
 /// (`VarMap`) keep candle's layout, since an optimiser updates them in place.
 #[derive(Debug, Clone)]
-pub struct Linear {
+pub(crate) struct Linear {
     inner: candle_nn::Linear,
     weight_t: Option<Tensor>,
 }
 
 impl Linear {
     /// Loads `weight` `(out, in)` and, with `bias`, `bias` `(out)`.
-    pub fn new(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
+    pub(crate) fn new(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
         let inner = candle_nn::linear_b(in_dim, out_dim, bias, vb)?;
         if inner.weight().is_variable() {
             return Ok(Self {
@@ -97,14 +97,14 @@ fn normalize(xf: &Tensor, centre: bool, eps: f64) -> Result<Tensor> {
 /// RMSNorm as `Qwen3VLTextRMSNorm`: `w * (x_f32 * rsqrt(mean(x_f32²) + eps)).to(dtype)`, with
 /// `w` cast to the input dtype (as a bf16 checkpoint's weight is).
 #[derive(Debug, Clone)]
-pub struct RmsNorm {
+pub(crate) struct RmsNorm {
     weight: Tensor,
     eps: f64,
 }
 
 impl RmsNorm {
     /// Loads `weight` of shape `[dim]`.
-    pub fn new(dim: usize, eps: f64, vb: VarBuilder) -> Result<Self> {
+    pub(crate) fn new(dim: usize, eps: f64, vb: VarBuilder) -> Result<Self> {
         let weight = vb.get_with_hints(dim, "weight", Init::Const(1.0))?;
         Ok(Self { weight, eps })
     }
@@ -123,7 +123,7 @@ impl Module for RmsNorm {
 /// LayerNorm with affine weight and bias, as `nn.LayerNorm` (biased variance): normalised and
 /// scaled in f32, cast to the input dtype once at the end.
 #[derive(Debug, Clone)]
-pub struct LayerNorm {
+pub(crate) struct LayerNorm {
     weight: Tensor,
     bias: Tensor,
     eps: f64,
@@ -131,7 +131,7 @@ pub struct LayerNorm {
 
 impl LayerNorm {
     /// Loads `weight` and `bias` of shape `[dim]`.
-    pub fn new(dim: usize, eps: f64, vb: VarBuilder) -> Result<Self> {
+    pub(crate) fn new(dim: usize, eps: f64, vb: VarBuilder) -> Result<Self> {
         let weight = vb.get_with_hints(dim, "weight", Init::Const(1.0))?;
         let bias = vb.get_with_hints(dim, "bias", Init::Const(0.0))?;
         Ok(Self { weight, bias, eps })
@@ -152,7 +152,7 @@ impl Module for LayerNorm {
 
 /// Softmax over the last dimension in f32, cast back to the input dtype (as
 /// `softmax(..., dtype=torch.float32).to(query.dtype)`); the max shift is detached.
-pub fn softmax_last(x: &Tensor) -> Result<Tensor> {
+pub(crate) fn softmax_last(x: &Tensor) -> Result<Tensor> {
     let dtype = x.dtype();
     let xf = x.to_dtype(DType::F32)?;
     if xf.device().is_cpu() {
@@ -168,7 +168,7 @@ pub fn softmax_last(x: &Tensor) -> Result<Tensor> {
 }
 
 /// SiLU `x·σ(x)` (the fused CPU f32 path in `fast.rs`, candle's `silu` elsewhere).
-pub fn silu(x: &Tensor) -> Result<Tensor> {
+pub(crate) fn silu(x: &Tensor) -> Result<Tensor> {
     if x.device().is_cpu() && x.dtype() == DType::F32 {
         x.contiguous()?.apply_op1(super::fast::Silu)
     } else {
@@ -178,7 +178,7 @@ pub fn silu(x: &Tensor) -> Result<Tensor> {
 
 /// `softmax_last(x · scale)` (attention scores); on CPU in f32 the scaling is fused into the
 /// softmax pass, with the same f32 products.
-pub fn scaled_softmax_last(x: &Tensor, scale: f64) -> Result<Tensor> {
+pub(crate) fn scaled_softmax_last(x: &Tensor, scale: f64) -> Result<Tensor> {
     if x.device().is_cpu() && x.dtype() == DType::F32 && scale > 0.0 {
         return x.contiguous()?.apply_op1(super::fast::SoftmaxLast {
             scale: scale as f32,
@@ -188,7 +188,7 @@ pub fn scaled_softmax_last(x: &Tensor, scale: f64) -> Result<Tensor> {
 }
 
 /// `rotate_half(u) = [−u[d/2:], u[:d/2]]` over the last dimension.
-pub fn rotate_half(x: &Tensor) -> Result<Tensor> {
+pub(crate) fn rotate_half(x: &Tensor) -> Result<Tensor> {
     let d = x.dim(D::Minus1)?;
     let x1 = x.narrow(D::Minus1, 0, d / 2)?;
     let x2 = x.narrow(D::Minus1, d / 2, d - d / 2)?;
@@ -196,14 +196,14 @@ pub fn rotate_half(x: &Tensor) -> Result<Tensor> {
 }
 
 /// `x·cos + rotate_half(x)·sin`, with `cos`/`sin` broadcast against `x`.
-pub fn apply_rope(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
+pub(crate) fn apply_rope(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
     x.broadcast_mul(cos)?
         .add(&rotate_half(x)?.broadcast_mul(sin)?)
 }
 
 /// [`apply_rope`] for `x` `(R, H, d)` with per-row tables `cos`, `sin` `(R, d)` shared by
 /// the H heads (the fused CPU f32 path in `fast.rs`, the elementary form elsewhere).
-pub fn rope_rows(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
+pub(crate) fn rope_rows(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
     if x.device().is_cpu() && [x.dtype(), cos.dtype(), sin.dtype()] == [DType::F32; 3] {
         x.contiguous()?.apply_op3(
             &cos.contiguous()?,
@@ -217,7 +217,7 @@ pub fn rope_rows(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
 
 /// The vision MLP activation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Gelu {
+pub(crate) enum Gelu {
     /// `gelu_pytorch_tanh`: `0.5x(1 + tanh(√(2/π)(x + 0.044715x³)))`.
     Tanh,
     /// Exact erf GELU (`nn.GELU()`), used by the mergers.
@@ -226,7 +226,7 @@ pub enum Gelu {
 
 impl Gelu {
     /// Applies the activation.
-    pub fn apply(self, x: &Tensor) -> Result<Tensor> {
+    pub(crate) fn apply(self, x: &Tensor) -> Result<Tensor> {
         match self {
             Gelu::Tanh if x.device().is_cpu() && x.dtype() == DType::F32 => {
                 x.contiguous()?.apply_op1(super::fast::GeluTanh)
@@ -242,7 +242,7 @@ impl Gelu {
 
 /// Replaces rows `idx` of a 2-D tensor `x` `(R, D)` by `rows` `(K, D)`, differentiably in
 /// both (as `masked_scatter`): `x·keep + index_add(0, idx, rows)`.
-pub fn replace_rows(x: &Tensor, idx: &[u32], rows: &Tensor) -> Result<Tensor> {
+pub(crate) fn replace_rows(x: &Tensor, idx: &[u32], rows: &Tensor) -> Result<Tensor> {
     let (r, _) = x.dims2()?;
     let mut keep = vec![1f32; r];
     for &i in idx {
@@ -255,7 +255,7 @@ pub fn replace_rows(x: &Tensor, idx: &[u32], rows: &Tensor) -> Result<Tensor> {
 }
 
 /// Adds `rows` `(K, D)` to rows `idx` of `x` `(R, D)` (the deepstack injection).
-pub fn add_rows(x: &Tensor, idx: &[u32], rows: &Tensor) -> Result<Tensor> {
+pub(crate) fn add_rows(x: &Tensor, idx: &[u32], rows: &Tensor) -> Result<Tensor> {
     let idx_t = Tensor::from_slice(idx, idx.len(), x.device())?;
     x.index_add(&idx_t, &rows.to_dtype(x.dtype())?, 0)
 }

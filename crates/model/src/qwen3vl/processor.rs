@@ -13,8 +13,8 @@
 //! as `(v − mean·255) / (std·255)` in f32, as the fast processor does.
 
 use super::config::PreprocessorConfig;
-use super::error::{Qwen3VlError, Result};
 use super::resize::resize_bicubic_rgb8;
+use crate::error::{ModelError, Result};
 use candle_core::{Device, Tensor};
 
 /// The patch grid of one image in patch units (not merged): `[t, h, w]`.
@@ -41,7 +41,7 @@ impl GridThw {
 
 /// `smart_resize` (factor = patch·merge): the resized `(height, width)` in pixels,
 /// computed by [`focusdrive_format::grid::smart_resize`].
-pub fn smart_resize(
+pub(crate) fn smart_resize(
     height: usize,
     width: usize,
     factor: usize,
@@ -57,7 +57,7 @@ pub fn smart_resize(
         max_pixels,
     )
     .map(|(h, w)| (h as usize, w as usize))
-    .map_err(|e| Qwen3VlError::Image {
+    .map_err(|e| ModelError::Image {
         context: format!("{width}×{height}"),
         message: e.to_string(),
     })
@@ -87,7 +87,7 @@ impl ImageProcessor {
     }
 
     /// Columns of one `pixel_values` row: `3·T·P·P` (1536 for Qwen3-VL).
-    pub fn row_len(&self) -> usize {
+    pub(crate) fn row_len(&self) -> usize {
         3 * self.cfg.temporal_patch_size * self.cfg.patch_size * self.cfg.patch_size
     }
 
@@ -111,7 +111,7 @@ impl ImageProcessor {
         } else if h % factor == 0 && w % factor == 0 {
             (h, w)
         } else {
-            return Err(Qwen3VlError::Image {
+            return Err(ModelError::Image {
                 context: format!("{w}×{h}"),
                 message: format!("do_resize is false but the size is not a multiple of {factor}"),
             });
@@ -156,10 +156,10 @@ impl ImageProcessor {
     pub fn pixel_values(&self, levels: &[u8], device: &Device) -> Result<Tensor> {
         let row_len = self.row_len();
         if levels.len() % row_len != 0 {
-            return Err(Qwen3VlError::Input(format!(
-                "pixel levels: {} values is not a multiple of the row length {row_len}",
-                levels.len()
-            )));
+            return Err(ModelError::PixelLevels {
+                values: levels.len(),
+                row_len,
+            });
         }
         let inv = (1.0 / self.cfg.rescale_factor) as f32;
         let mean: Vec<f32> = self.cfg.image_mean.iter().map(|m| m * inv).collect();

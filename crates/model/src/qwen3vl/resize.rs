@@ -127,7 +127,13 @@ fn resize_vertical(src: &[u8], w: usize, h: usize, out_h: usize) -> Vec<u8> {
 
 /// Resizes interleaved RGB8 `src` (`w×h`, row-major) to `out_w×out_h`.
 /// Same size returns a copy (torchvision skips the resize then).
-pub fn resize_bicubic_rgb8(src: &[u8], w: usize, h: usize, out_w: usize, out_h: usize) -> Vec<u8> {
+pub(crate) fn resize_bicubic_rgb8(
+    src: &[u8],
+    w: usize,
+    h: usize,
+    out_w: usize,
+    out_h: usize,
+) -> Vec<u8> {
     let mut buf = src.to_vec();
     if out_w != w {
         buf = resize_horizontal(&buf, w, h, out_w);

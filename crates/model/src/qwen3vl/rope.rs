@@ -5,8 +5,8 @@
 //! transformers computes them), turned into candle tensors at the end.
 //! What it is not: video positions (per-frame timestamps) — out of scope here.
 
-use super::error::{Qwen3VlError, Result};
 use super::processor::GridThw;
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Device, Tensor};
 
 /// MRoPE position ids of one sequence: three axes (t, h, w), each of the sequence length.
@@ -25,7 +25,7 @@ pub struct MropePositions {
 /// Reproduced quirk: two images with no token between their pad runs would form one run and
 /// consume a single grid (transformers groups by token type the same way); here that surfaces
 /// as a token-count error instead of silently wrong positions.
-pub fn get_rope_index(
+pub(crate) fn get_rope_index(
     ids: &[u32],
     image_token_id: u32,
     grids: &[GridThw],
@@ -52,21 +52,20 @@ pub fn get_rope_index(
             i += 1;
         }
         let run = i - start;
-        let grid = grid_iter.next().ok_or_else(|| {
-            Qwen3VlError::Input(format!(
-                "image token run at position {start} has no image grid left ({} grids given)",
-                grids.len()
-            ))
-        })?;
+        let grid = grid_iter
+            .next()
+            .ok_or_else(|| ModelError::ImageRunWithoutGrid {
+                start,
+                grids: grids.len(),
+            })?;
         let (gt, gh, gw) = (grid.t, grid.h / merge, grid.w / merge);
         if run != gt * gh * gw {
-            return Err(Qwen3VlError::Input(format!(
-                "image token run at position {start} has {run} tokens but its grid {}×{}×{} needs {}",
-                grid.t,
-                grid.h,
-                grid.w,
-                gt * gh * gw
-            )));
+            return Err(ModelError::ImageRunLength {
+                start,
+                run,
+                grid: *grid,
+                needs: gt * gh * gw,
+            });
         }
         let mut k = start;
         let mut run_max = current;
@@ -86,10 +85,7 @@ pub fn get_rope_index(
         current = run_max + 1;
     }
     if grid_iter.next().is_some() {
-        return Err(Qwen3VlError::Input(format!(
-            "{} image grids given but the tokens hold fewer image runs",
-            grids.len()
-        )));
+        return Err(ModelError::ExtraImageGrids { grids: grids.len() });
     }
     Ok(MropePositions {
         axes,
@@ -99,7 +95,7 @@ pub fn get_rope_index(
 
 /// Text rope: inverse frequencies and the interleaved axis of each frequency slot.
 #[derive(Debug, Clone)]
-pub struct TextRotary {
+pub(crate) struct TextRotary {
     inv_freq: Vec<f32>,
     /// Axis (0 = T, 1 = H, 2 = W) of each slot j < head_dim / 2.
     axis: Vec<usize>,
@@ -108,7 +104,7 @@ pub struct TextRotary {
 impl TextRotary {
     /// `inv_freq[j] = θ^(−2j/head_dim)` (computed in f32 as torch does) and the
     /// `THW THW … TTTT` slot pattern from `mrope_section`.
-    pub fn new(head_dim: usize, theta: f64, section: [usize; 3]) -> Self {
+    pub(crate) fn new(head_dim: usize, theta: f64, section: [usize; 3]) -> Self {
         let half = head_dim / 2;
         let inv_freq = (0..half)
             .map(|j| {
@@ -133,7 +129,7 @@ impl TextRotary {
     /// cos and sin tables `(B, L, head_dim)` for per-sample positions, cast to `dtype`; a
     /// sample with fewer than `width` = L positions is right-padded with position 0 (its
     /// padding is masked out of attention, so any finite value would do).
-    pub fn cos_sin(
+    pub(crate) fn cos_sin(
         &self,
         positions: &[MropeSlice<'_>],
         width: usize,
@@ -147,10 +143,11 @@ impl TextRotary {
         let mut theta = vec![0f32; half];
         for (row, p) in positions.iter().enumerate() {
             if p.len() > width {
-                return Err(Qwen3VlError::Input(format!(
-                    "sequence {row} has {} positions, more than the batch width {width}",
-                    p.len()
-                )));
+                return Err(ModelError::PositionsWiderThanBatch {
+                    row,
+                    positions: p.len(),
+                    width,
+                });
             }
             for i in 0..p.len() {
                 for (j, th) in theta.iter_mut().enumerate() {
@@ -175,7 +172,7 @@ impl TextRotary {
 /// Positions of one sequence for a forward call: either an explicit MRoPE slice (prefill) or
 /// a uniform offset on all axes (text-only and decode steps).
 #[derive(Debug, Clone, Copy)]
-pub enum MropeSlice<'a> {
+pub(crate) enum MropeSlice<'a> {
     /// Three explicit axes, each `L` long.
     Axes(&'a [Vec<i64>; 3], usize, usize),
     /// All axes equal to `start + i`, `len` positions.
@@ -204,7 +201,7 @@ impl MropeSlice<'_> {
 
 /// Vision 2-D rope tables `(N_p, head_dim)` in block order: `θ = [row·f (D/4), col·f (D/4)]`,
 /// `emb = cat(θ, θ)`, with `f[k] = θ_base^(−2k/(D/2))`.
-pub fn vision_cos_sin(
+pub(crate) fn vision_cos_sin(
     grids: &[GridThw],
     merge: usize,
     head_dim: usize,

@@ -15,8 +15,8 @@
 //! caller ([`row_seed`] derives one from (seed, step, scene, row)); a row decoded alone with
 //! the same seed draws the same numbers.
 
-use super::error::{Qwen3VlError, Result};
 use super::generate::{GeneratedToken, SamplingParams};
+use crate::error::{ModelError, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -72,7 +72,7 @@ impl Sampler {
 
     fn pick(&mut self, logits: &[f32]) -> Result<usize> {
         if logits.is_empty() {
-            return Err(Qwen3VlError::Input("empty logits".into()));
+            return Err(ModelError::EmptyLogits);
         }
         if self.params.temperature == 0.0 {
             return Ok(argmax(logits));

@@ -24,8 +24,8 @@ use super::attention::{attend, attend_full, AttentionOptions, KeyMask};
 pub use super::cache::KvCache;
 use super::cache::RowSpans;
 use super::config::TextConfig;
-use super::error::{Qwen3VlError, Result};
 use super::ops::{add_rows, rope_rows, silu, Linear, RmsNorm};
+use crate::error::{ModelError, Result};
 use candle_core::{Module, Tensor};
 use candle_nn::VarBuilder;
 
@@ -185,7 +185,7 @@ impl TextDecoderLayer {
 /// Deepstack injection for one forward: flat row indices `b·L + pos` of the image tokens and
 /// one `(N, D)` feature per early layer.
 #[derive(Debug, Clone, Copy)]
-pub struct Deepstack<'a> {
+pub(crate) struct Deepstack<'a> {
     /// Row indices into the flattened `(B·L, D)` hidden states.
     pub rows: &'a [u32],
     /// Features added after layers 0, 1, … in order.
@@ -194,7 +194,7 @@ pub struct Deepstack<'a> {
 
 /// The decoder stack and final norm, weights under `model.language_model`.
 #[derive(Debug, Clone)]
-pub struct TextModel {
+pub(crate) struct TextModel {
     layers: Vec<TextDecoderLayer>,
     norm: RmsNorm,
     attention: AttentionOptions,
@@ -202,7 +202,7 @@ pub struct TextModel {
 
 impl TextModel {
     /// Loads the layers and the final norm (`vb` at `model.language_model`).
-    pub fn new(cfg: &TextConfig, vb: VarBuilder) -> Result<Self> {
+    pub(crate) fn new(cfg: &TextConfig, vb: VarBuilder) -> Result<Self> {
         let layers = (0..cfg.num_hidden_layers)
             .map(|i| TextDecoderLayer::new(cfg, vb.pp(format!("layers.{i}"))))
             .collect::<Result<Vec<_>>>()?;
@@ -220,7 +220,7 @@ impl TextModel {
     }
 
     /// Number of layers.
-    pub fn n_layers(&self) -> usize {
+    pub(crate) fn n_layers(&self) -> usize {
         self.layers.len()
     }
 
@@ -254,11 +254,10 @@ impl TextModel {
         let sin = sin.reshape((b * l, ()))?;
         if let Some(ds) = deepstack {
             if ds.features.len() > self.layers.len() {
-                return Err(Qwen3VlError::Input(format!(
-                    "{} deepstack features for {} decoder layers",
-                    ds.features.len(),
-                    self.layers.len()
-                )));
+                return Err(ModelError::DeepstackLayers {
+                    features: ds.features.len(),
+                    layers: self.layers.len(),
+                });
             }
         }
         // 2. Layers: h = x + attn(norm(x)); x = h + mlp(norm(h)); then deepstack at image rows.

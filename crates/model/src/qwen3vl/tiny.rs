@@ -14,8 +14,8 @@
 //! What it is not: a distilled or pretrained model — it starts from noise.
 
 use super::checkpoint::load_config;
-use super::error::{Qwen3VlError, Result};
 use super::model::Qwen3Vl;
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{Init, VarBuilder, VarMap};
 use rand::{Rng, SeedableRng};
@@ -89,8 +89,8 @@ impl Default for TinySpec {
     }
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Qwen3VlError + '_ {
-    move |source| Qwen3VlError::Io {
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ModelError + '_ {
+    move |source| ModelError::Io {
         path: path.to_path_buf(),
         source,
     }
@@ -98,8 +98,8 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Qwen3VlError + '_ {
 
 fn tok_err(
     context: &str,
-) -> impl FnOnce(Box<dyn std::error::Error + Send + Sync>) -> Qwen3VlError + '_ {
-    move |e| Qwen3VlError::Tokenizer {
+) -> impl FnOnce(Box<dyn std::error::Error + Send + Sync>) -> ModelError + '_ {
+    move |e| ModelError::Tokenizer {
         context: context.to_string(),
         message: e.to_string(),
     }
@@ -164,8 +164,8 @@ pub fn reinit_seeded(
     select: impl Fn(&str) -> bool,
     rule: impl Fn(&str, &[usize]) -> Option<Init>,
 ) -> Result<()> {
-    let data = varmap.data().lock().map_err(|_| {
-        Qwen3VlError::Input("the variable map is poisoned by an earlier panic".into())
+    let data = varmap.data().lock().map_err(|_| ModelError::Poisoned {
+        what: "variable map",
     })?;
     let mut names: Vec<&String> = data.keys().filter(|n| select(n)).collect();
     names.sort();
@@ -203,11 +203,7 @@ pub fn reinit_seeded(
             Init::Uniform { lo, up } => (0..n)
                 .map(|_| (lo + (up - lo) * rng.gen::<f64>()) as f32)
                 .collect(),
-            Init::Kaiming { .. } => {
-                return Err(Qwen3VlError::Input(format!(
-                    "initialiser of `{name}`: give Kaiming as an explicit Uniform/Randn bound"
-                )))
-            }
+            Init::Kaiming { .. } => return Err(ModelError::KaimingInit { name: name.clone() }),
         };
         let t = Tensor::from_vec(values, shape.as_slice(), var.device())?.to_dtype(var.dtype())?;
         var.set(&t)?;
@@ -232,10 +228,9 @@ pub fn write_tiny_checkpoint(
     seed: u64,
 ) -> Result<()> {
     if dir.exists() {
-        return Err(Qwen3VlError::Input(format!(
-            "{}: already exists; the tiny model is written to a new directory",
-            dir.display()
-        )));
+        return Err(ModelError::AlreadyExists {
+            path: dir.to_path_buf(),
+        });
     }
     let tmp = dir.with_extension("partial");
     if tmp.exists() {
@@ -246,7 +241,7 @@ pub fn write_tiny_checkpoint(
     // 1. Tokenizer; the embedding table has unused rows past it, like the real one.
     let tok = train_tokenizer(corpus, spec.bpe_vocab)?;
     let id = |s: &str| {
-        tok.token_to_id(s).ok_or_else(|| Qwen3VlError::Tokenizer {
+        tok.token_to_id(s).ok_or_else(|| ModelError::Tokenizer {
             context: "tiny tokenizer".into(),
             message: format!("`{s}` was not added"),
         })
@@ -336,7 +331,7 @@ pub fn write_tiny_checkpoint(
     ] {
         let path = tmp.join(name);
         let text = serde_json::to_string_pretty(value)
-            .map_err(|e| Qwen3VlError::Input(format!("serialising {name}: {e}")))?;
+            .map_err(|source| ModelError::Serialize { name, source })?;
         std::fs::write(&path, text).map_err(io(&path))?;
     }
 
@@ -409,7 +404,7 @@ impl TinyOrigin {
         let text = std::fs::read_to_string(&path).map_err(io(&path))?;
         serde_json::from_str(&text)
             .map(Some)
-            .map_err(|e| Qwen3VlError::json(&path, e))
+            .map_err(|e| ModelError::json(&path, e))
     }
 
     fn to_json(&self) -> String {

@@ -13,10 +13,10 @@
 
 use super::attention::{attend, attend_full, AttentionOptions, KeyMask};
 use super::config::{Config, VisionConfig};
-use super::error::{Qwen3VlError, Result};
 use super::ops::{rope_rows, Gelu, LayerNorm, Linear};
 use super::processor::GridThw;
 use super::rope::vision_cos_sin;
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Module, Tensor};
 use candle_nn::{Init, VarBuilder};
 
@@ -209,7 +209,7 @@ impl PatchMerger {
 
 /// The vision tower, weights under `model.visual`.
 #[derive(Debug, Clone)]
-pub struct VisionModel {
+pub(crate) struct VisionModel {
     patch_weight: Tensor,
     patch_bias: Tensor,
     pos_embed: Tensor,
@@ -229,7 +229,7 @@ pub struct VisionModel {
 
 impl VisionModel {
     /// Loads the tower; `vb` points at `model.visual`.
-    pub fn new(cfg: &Config, vb: VarBuilder) -> Result<Self> {
+    pub(crate) fn new(cfg: &Config, vb: VarBuilder) -> Result<Self> {
         let v = &cfg.vision_config;
         let (d, p, t) = (v.hidden_size, v.patch_size, v.temporal_patch_size);
         let in_dim = v.in_channels * t * p * p;
@@ -335,23 +335,24 @@ impl VisionModel {
     }
 
     /// `pixel_values` `(N_p, C_in)` for `grids` (packed in order) → embeddings and deepstack.
-    pub fn forward(&self, pixel_values: &Tensor, grids: &[GridThw]) -> Result<VisionOutput> {
+    pub(crate) fn forward(&self, pixel_values: &Tensor, grids: &[GridThw]) -> Result<VisionOutput> {
         let (n, cols) = pixel_values.dims2()?;
         let expected: usize = grids.iter().map(|g| g.patches()).sum();
         if cols != self.in_dim || n != expected {
-            return Err(Qwen3VlError::Input(format!(
-                "pixel_values is {n}×{cols}, but the grids {grids:?} need {expected}×{}",
-                self.in_dim
-            )));
+            return Err(ModelError::PixelValuesShape {
+                found: [n, cols],
+                expected: [expected, self.in_dim],
+                grids: grids.to_vec(),
+            });
         }
         if let Some(g) = grids
             .iter()
             .find(|g| g.h % self.merge != 0 || g.w % self.merge != 0)
         {
-            return Err(Qwen3VlError::Input(format!(
-                "grid {g:?} is not divisible by the merge size {}",
-                self.merge
-            )));
+            return Err(ModelError::GridNotMergeable {
+                grid: *g,
+                merge: self.merge,
+            });
         }
         let dtype = self.dtype;
         // 1. Patch embedding (N_p, D_v) in the compute dtype plus the resampled absolute

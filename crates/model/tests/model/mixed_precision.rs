@@ -27,13 +27,14 @@ use crate::padt::{EOS, GRID, V};
 use candle_core::backprop::GradStore;
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarMap;
-use focusdrive_model::model::{LoadOptions, ModelError, WEIGHTS_FILE};
+use focusdrive_model::model::{LoadOptions, WEIGHTS_FILE};
 use focusdrive_model::padt::{
     completion_logprobs, generate_mixed, lm_loss, FocusModel, FocusPrompt, LmTargets,
     LogprobOptions, PadtConfig, Variant,
 };
 use focusdrive_model::qwen3vl::{reinit_seeded, Prompts, SamplingParams};
 use focusdrive_model::FocusDriveModel;
+use focusdrive_model::ModelError;
 
 /// `padt::model` with the fresh projector linears and learned-id table drawn from a fixed
 /// seed (candle's own draws are unseeded), so that the measured differences are the same on

@@ -91,7 +91,7 @@ fn try_forward(
     model: &FocusModel,
     vis: &VisionOutput,
     ids: &[Vec<u32>],
-) -> focusdrive_model::qwen3vl::Result<focusdrive_model::padt::FocusOutput> {
+) -> focusdrive_model::Result<focusdrive_model::padt::FocusOutput> {
     let positions: Vec<_> = ids
         .iter()
         .map(|s| model.vlm().rope_index(s, &[GRID]).unwrap())

@@ -92,7 +92,7 @@ fn an_existing_directory_is_not_overwritten() {
 #[test]
 fn a_non_finite_weight_is_refused_at_load_naming_the_tensor() {
     use focusdrive_model::model::{FocusDriveModel, LoadOptions as ModelLoadOptions};
-    use focusdrive_model::qwen3vl::Qwen3VlError;
+    use focusdrive_model::ModelError;
     let tmp = tempfile::tempdir().expect("tmp");
     let dir = tmp.path().join("tiny");
     write_tiny_checkpoint(&dir, &corpus(), &TinySpec::default(), 7).expect("writes");
@@ -112,8 +112,8 @@ fn a_non_finite_weight_is_refused_at_load_naming_the_tensor() {
         .expect("tensor");
     tensors.insert(name.to_string(), poisoned);
     candle_core::safetensors::save(&tensors, &file).expect("saves");
-    let check = |e: &Qwen3VlError| match e {
-        Qwen3VlError::NonFinite {
+    let check = |e: &ModelError| match e {
+        ModelError::NonFinite {
             name: n,
             index,
             value,
@@ -123,8 +123,7 @@ fn a_non_finite_weight_is_refused_at_load_naming_the_tensor() {
     };
     check(&Checkpoint::load(&dir, &LoadOptions::default()).expect_err("refused"));
     match FocusDriveModel::load(&dir, &ModelLoadOptions::default()) {
-        Err(focusdrive_model::model::ModelError::Vlm(e)) => check(&e),
-        Err(other) => panic!("expected a Vlm error, got {other}"),
+        Err(e) => check(&e),
         Ok(_) => panic!("a model with a NaN weight loaded"),
     }
 }

@@ -117,7 +117,7 @@ pub fn evaluate(
         .description
         .gaze_adapter
         .as_ref()
-        .ok_or(focusdrive_model::model::ModelError::NoGazeAdapter)?
+        .ok_or(focusdrive_model::ModelError::NoGazeAdapter)?
         .out_size;
     let centre = centre_bias((w, h));
     let mut predict_model = |ex: &GazeExample| predict(model, &ex.image, &ex.scene);

@@ -175,7 +175,7 @@ impl GazeTask {
             .description
             .gaze_adapter
             .as_ref()
-            .ok_or(focusdrive_model::model::ModelError::NoGazeAdapter)?;
+            .ok_or(focusdrive_model::ModelError::NoGazeAdapter)?;
         let [h, w] = adapter.out_size;
         let frames = list_frames(&train)?;
         let eval = eval

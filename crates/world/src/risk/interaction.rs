@@ -27,9 +27,9 @@ use crate::geometry::{wrap_angle, Path, Pose, V2};
 pub const TAU_PET: f64 = 1.5;
 /// Angle between a user's heading and the path tangent above which its entry is a crossing
 /// rather than a merge, rad (45°).
-pub const CROSSING_ANGLE: f64 = std::f64::consts::FRAC_PI_4;
+pub(crate) const CROSSING_ANGLE: f64 = std::f64::consts::FRAC_PI_4;
 /// Angle above which an entry is oncoming rather than crossing, rad (135°).
-pub const ONCOMING_ANGLE: f64 = 3.0 * std::f64::consts::FRAC_PI_4;
+pub(crate) const ONCOMING_ANGLE: f64 = 3.0 * std::f64::consts::FRAC_PI_4;
 
 /// A pose at a time: `t` in seconds from t0, the pose in a frame shared by all tracks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,13 +51,6 @@ pub struct Encroachment {
     pub t_other: f64,
     /// The ego's position at `t_ego`.
     pub point: V2,
-}
-
-impl Encroachment {
-    /// Whether the other user reached the conflict place before the ego.
-    pub fn other_first(&self) -> bool {
-        self.t_other < self.t_ego
-    }
 }
 
 /// The discrete post-encroachment time of two recorded tracks whose bodies are discs of
@@ -102,7 +95,7 @@ pub enum ConflictKind {
 
 impl ConflictKind {
     /// The kind of an entry at `angle` (rad) between the user's heading and the tangent.
-    pub fn of_angle(angle: f64) -> Self {
+    pub(crate) fn of_angle(angle: f64) -> Self {
         let a = wrap_angle(angle).abs();
         if a < CROSSING_ANGLE {
             ConflictKind::Merging
@@ -183,7 +176,7 @@ mod tests {
         // Radius 0.1 m: only the samples at exactly that place overlap.
         let e = post_encroachment_time(&ego, &ped, 0.1).expect("paths cross");
         assert!((e.pet - 1.0).abs() < 1e-9, "{e:?}");
-        assert!(!e.other_first());
+        assert!(e.t_other >= e.t_ego, "the ego reached the place first");
         // Wider bodies meet sooner: at radius 2 m the ego at x = 21 (2.1 s) already
         // overlaps the pedestrian at y = −1.65 (1.9 s).
         let wide = post_encroachment_time(&ego, &ped, 2.0).unwrap();
