@@ -18,12 +18,12 @@ mod common;
 use common::{config, peak_rss_mib, print_threads, prompt, random_image, random_model};
 use focusdrive_model::qwen3vl::GridThw;
 use focusdrive_model::qwen3vl::{
-    generate, generate_batch, row_seed, Prompt, Prompts, Qwen3Vl, SamplingParams, Tensor,
+    generate, generate_batch, row_seed, Prompt, Prompts, Qwen3Vl, SamplingOptions, Tensor,
 };
 use std::time::Instant;
 
-fn params(tokens: usize) -> SamplingParams {
-    SamplingParams {
+fn params(tokens: usize) -> SamplingOptions {
+    SamplingOptions {
         temperature: 1.1,
         top_p: 1.0,
         top_k: None,
@@ -66,7 +66,7 @@ impl Scene {
         let image = Some((&self.pixels, std::slice::from_ref(&self.grid)));
         Self::seeds(rows)
             .map(|seed| {
-                let p = SamplingParams {
+                let p = SamplingOptions {
                     seed,
                     ..params(tokens)
                 };

@@ -15,7 +15,7 @@
 mod common;
 
 use common::{config, peak_rss_mib, print_threads, prompt, random_image, random_model};
-use focusdrive_model::qwen3vl::{generate, Config, SamplingParams};
+use focusdrive_model::qwen3vl::{generate, Config, SamplingOptions};
 use std::time::Instant;
 
 const DECODE_TOKENS: usize = 32;
@@ -28,7 +28,7 @@ fn run(name: &str, cfg: &Config, (w, h): (usize, usize), n_text: usize) {
     let ids = prompt(cfg, grid.merged_tokens(v.spatial_merge_size), n_text);
     let image = Some((&pixels, &[grid][..]));
     let time = |n: usize| {
-        let params = SamplingParams::greedy(n, vec![]);
+        let params = SamplingOptions::greedy(n, vec![]);
         let t0 = Instant::now();
         let out = generate(&model, &ids, image, &params, false, |_| Ok(())).expect("generate");
         assert_eq!(out.tokens.len(), n);

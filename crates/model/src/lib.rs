@@ -35,15 +35,15 @@
 //!
 //! # Example
 //! ```no_run
-//! use focusdrive_model::qwen3vl::{generate, Checkpoint, LoadOptions, SamplingParams};
+//! use focusdrive_model::qwen3vl::{generate, Checkpoint, CheckpointLoadOptions, SamplingOptions};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let ckpt = Checkpoint::load("Qwen3-VL-2B-Instruct".as_ref(), &LoadOptions::default())?;
+//! let ckpt = Checkpoint::load("Qwen3-VL-2B-Instruct".as_ref(), &CheckpointLoadOptions::default())?;
 //! let image = image::open("front.png")?.to_rgb8();
 //! let processed = ckpt.processor.process(&image)?;
 //! let pixels = ckpt.processor.pixel_values(&processed.levels, ckpt.model.device())?;
 //! let merge = ckpt.model.config().vision_config.spatial_merge_size;
 //! let ids = ckpt.tokenizer.chat_ids("Describe the scene.", processed.grid.merged_tokens(merge))?;
-//! let params = SamplingParams::greedy(32, ckpt.tokenizer.default_stop_ids());
+//! let params = SamplingOptions::greedy(32, ckpt.tokenizer.default_stop_ids());
 //! let out = generate(&ckpt.model, &ids, Some((&pixels, &[processed.grid])), &params, false, |_| Ok(()))?;
 //! let ids: Vec<u32> = out.tokens.iter().map(|t| t.id).collect();
 //! println!("{}", ckpt.tokenizer.decode(&ids)?);

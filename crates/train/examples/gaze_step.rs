@@ -21,7 +21,7 @@
 use candle_core::{DType, Device, Tensor};
 use focusdrive_data::w3da::QUESTION_TEMPLATE;
 use focusdrive_model::gaze::GazeAdapterConfig;
-use focusdrive_model::model::{LoadOptions, ModelDescription};
+use focusdrive_model::model::{ModelDescription, ModelLoadOptions};
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::gaze::{
@@ -144,7 +144,7 @@ fn main() -> Result<(), Error> {
     };
     let model = FocusDriveModel::load(
         &base,
-        &LoadOptions {
+        &ModelLoadOptions {
             description: Some(description),
             seed: a.seed,
             device: Device::Cpu,

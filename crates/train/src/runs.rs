@@ -29,7 +29,7 @@ use crate::plan::{
 };
 use crate::LogEntry;
 use focusdrive_format::{PatchGrid, Variant};
-use focusdrive_model::model::{LoadOptions, ModelDescription};
+use focusdrive_model::model::{ModelDescription, ModelLoadOptions};
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, DType, Device, TinyOrigin, TinySpec};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
@@ -85,7 +85,7 @@ impl RunSetup {
     fn load(&self, dir: &Path, description: Option<ModelDescription>) -> Result<FocusDriveModel> {
         let model = FocusDriveModel::load(
             dir,
-            &LoadOptions {
+            &ModelLoadOptions {
                 description,
                 seed: self.run.seed,
                 device: self.device.clone(),

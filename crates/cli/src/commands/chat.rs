@@ -12,7 +12,9 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use focusdrive_imageio::{read_rgb, ReadLimits};
-use focusdrive_model::qwen3vl::{generate, Checkpoint, DType, LoadOptions, SamplingParams};
+use focusdrive_model::qwen3vl::{
+    generate, Checkpoint, CheckpointLoadOptions, DType, SamplingOptions,
+};
 use serde::Serialize;
 use std::io::Write;
 use std::path::PathBuf;
@@ -121,7 +123,7 @@ struct ChatOut {
 /// Validated options of one chat run.
 struct ChatOptions {
     args: ChatArgs,
-    params: SamplingParams,
+    params: SamplingOptions,
 }
 
 impl ChatOptions {
@@ -151,7 +153,7 @@ impl ChatOptions {
         stop.extend(ckpt.tokenizer.default_stop_ids());
         stop.sort_unstable();
         stop.dedup();
-        let params = SamplingParams {
+        let params = SamplingOptions {
             temperature,
             top_p,
             top_k,
@@ -166,9 +168,9 @@ impl ChatOptions {
 /// Runs `focusdrive chat`.
 pub fn run(args: ChatArgs) -> Result<()> {
     check_flags(&args)?;
-    let opts = LoadOptions {
+    let opts = CheckpointLoadOptions {
         dtype: if args.bf16 { DType::BF16 } else { DType::F32 },
-        ..LoadOptions::default()
+        ..CheckpointLoadOptions::default()
     };
     let ckpt = Checkpoint::load(&args.model, &opts)
         .with_context(|| format!("loading checkpoint {}", args.model.display()))?;

@@ -67,7 +67,7 @@ const INIT_STD: f64 = 0.02;
 
 /// How to load a model directory for training.
 #[derive(Debug, Clone)]
-pub struct LoadOptions {
+pub struct ModelLoadOptions {
     /// The heads to build; `None` uses the directory's `focusdrive.json` (a plain Qwen3-VL
     /// directory then gets the default FocusDrive planner heads). With an explicit description
     /// a head the files lack starts fresh and tensors of heads it does not have are ignored
@@ -80,7 +80,7 @@ pub struct LoadOptions {
     pub device: Device,
 }
 
-impl Default for LoadOptions {
+impl Default for ModelLoadOptions {
     fn default() -> Self {
         Self {
             description: None,
@@ -118,7 +118,7 @@ fn head_init(name: &str, shape: &[usize]) -> Option<Init> {
 /// A FocusDrive model with its codec (module doc).
 pub struct FocusDriveModel {
     /// Qwen3-VL + references.
-    pub focus: FocusModel,
+    pub network: FocusModel,
     /// The gaze readout `f_φ`, when the description has one.
     pub gaze: Option<GazeAdapter>,
     /// Tokenizer, processor and reference ids.
@@ -147,8 +147,8 @@ fn tensors_error(path: &Path) -> impl FnOnce(candle_core::Error) -> ModelError +
 }
 
 impl FocusDriveModel {
-    /// Loads `dir` trainable (module doc; [`LoadOptions`] says which heads).
-    pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Self> {
+    /// Loads `dir` trainable (module doc; [`ModelLoadOptions`] says which heads).
+    pub fn load(dir: &Path, opts: &ModelLoadOptions) -> Result<Self> {
         let stored = ModelDescription::read(dir)?;
         let own = opts.description.is_none() && stored.is_some();
         let description = match (&opts.description, stored) {
@@ -161,7 +161,7 @@ impl FocusDriveModel {
         };
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &opts.device);
-        let (focus, gaze, codec) = build(dir, &description, vb)?;
+        let (network, gaze, codec) = build(dir, &description, vb)?;
         // The directory's own heads must all be there; heads of another description may start fresh.
         let fresh = load_weights(dir, &varmap, |name| !own && is_head_tensor(name))?;
         if !fresh.is_empty() {
@@ -177,7 +177,7 @@ impl FocusDriveModel {
             head_init,
         )?;
         Ok(Self {
-            focus,
+            network,
             gaze,
             codec,
             description,
@@ -229,9 +229,9 @@ impl FocusDriveModel {
         // SAFETY: as above.
         let vb = unsafe { VarBuilder::from_mmaped_safetensors(&files, DType::F32, device) }
             .map_err(tensors_error(dir))?;
-        let (focus, gaze, codec) = build(dir, &description, vb)?;
+        let (network, gaze, codec) = build(dir, &description, vb)?;
         Ok(Self {
-            focus,
+            network,
             gaze,
             codec,
             description,
@@ -257,13 +257,13 @@ impl FocusDriveModel {
 
     /// Where the model runs.
     pub fn device(&self) -> &Device {
-        self.focus.vlm().device()
+        self.network.vlm().device()
     }
 
     /// The dtype the forward computes in (f32 unless [`FocusDriveModel::with_compute_dtype`]
     /// set bf16); the parameters are f32 either way.
     pub fn compute_dtype(&self) -> DType {
-        self.focus.vlm().dtype()
+        self.network.vlm().dtype()
     }
 
     /// The model computing in `dtype`: [`DType::F32`] (the default) or [`DType::BF16`]
@@ -291,7 +291,7 @@ impl FocusDriveModel {
         if !matches!(dtype, DType::F32 | DType::BF16) {
             return Err(ModelError::ComputeDtype { dtype });
         }
-        self.focus = self.focus.with_compute_dtype(dtype)?;
+        self.network = self.network.with_compute_dtype(dtype)?;
         Ok(self)
     }
 
@@ -319,7 +319,7 @@ impl FocusDriveModel {
     /// (rows past a sample's length are padding) and each sample's prototypes. Equal to
     /// [`FocusDriveModel::forward_one`] per sample within float rounding.
     pub(crate) fn forward_batch(&self, samples: &[(&[u32], &ImageInput)]) -> Result<FocusOutput> {
-        let vlm = self.focus.vlm();
+        let vlm = self.network.vlm();
         let prompts: Vec<FocusPrompt<'_>> = samples
             .iter()
             .map(|&(ids, image)| FocusPrompt {
@@ -328,13 +328,13 @@ impl FocusDriveModel {
                 grid: image.grid,
             })
             .collect();
-        let (vision, images) = encode_images(&self.focus, &prompts)?;
+        let (vision, images) = encode_images(&self.network, &prompts)?;
         let positions = samples
             .iter()
             .map(|(ids, image)| vlm.rope_index(ids, &[image.grid]))
             .collect::<std::result::Result<Vec<_>, _>>()?;
         let batch: Vec<Vec<u32>> = samples.iter().map(|(ids, _)| ids.to_vec()).collect();
-        Ok(self.focus.forward(
+        Ok(self.network.forward(
             &FocusInput {
                 input_ids: &batch,
                 vision: Some(&vision),
@@ -354,7 +354,7 @@ impl FocusDriveModel {
             encs.iter().map(|e| (e.ids.as_slice(), &e.image)).collect();
         let out = self.forward_batch(&samples)?;
         let targets: Vec<LmTargets> = encs.iter().map(|e| e.targets.clone()).collect();
-        let losses = lm_losses(&self.focus, &out, &targets)?;
+        let losses = lm_losses(&self.network, &out, &targets)?;
         Ok((out, losses))
     }
 
@@ -373,7 +373,7 @@ impl FocusDriveModel {
             .get(sample)
             .ok_or(ModelError::NoGazeAdapter)?;
         let h = out.hidden.get(sample)?.narrow(0, position, 1)?; // (1, D)
-        let z = self.focus.reference_scores(&h, protos)?; // (1, N)
+        let z = self.network.reference_scores(&h, protos)?; // (1, N)
         Ok(adapter.forward(&z, image.shape())?)
     }
 
@@ -426,7 +426,7 @@ impl FocusDriveModel {
 
     /// What the model is, for people and logs.
     pub fn describe(&self) -> ModelSummary {
-        let cfg = self.focus.vlm().config();
+        let cfg = self.network.vlm().config();
         let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
         for (name, var) in self.params() {
             let part = match name.split('.').next().unwrap_or("") {
@@ -568,7 +568,7 @@ fn build(
     let processor = ImageProcessor::new(load_preprocessor(dir)?);
     let tokenizer = ChatTokenizer::from_dir(dir, &cfg)?;
     let vlm = Qwen3Vl::new(&cfg, vb.clone())?;
-    let focus = FocusModel::new(vlm, &description.padt, vb.clone())?;
+    let network = FocusModel::new(vlm, &description.padt, vb.clone())?;
     let gaze = description
         .gaze_adapter
         .as_ref()
@@ -577,11 +577,11 @@ fn build(
     let codec = Codec::new(
         tokenizer,
         processor,
-        focus.vrt_base(),
+        network.vrt_base(),
         cfg.vision_config.spatial_merge_size,
         dir.to_path_buf(),
     )?;
-    Ok((focus, gaze, codec))
+    Ok((network, gaze, codec))
 }
 
 /// Sets every variable of `varmap` the directory's safetensors hold (any float dtype → f32)

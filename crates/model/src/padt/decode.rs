@@ -19,7 +19,7 @@ use crate::qwen3vl::decode::{decode, DecodeHook, Keep};
 use crate::qwen3vl::generate::{batch_ids, last_rows, row_samplers};
 use crate::qwen3vl::sampler::Sampler;
 use crate::qwen3vl::{
-    DType, GeneratedToken, GridThw, KvCache, Prompts, SamplingParams, Tensor, VisionOutput,
+    DType, GeneratedToken, GridThw, KvCache, Prompts, SamplingOptions, Tensor, VisionOutput,
 };
 use std::ops::Range;
 
@@ -210,7 +210,7 @@ fn run(
     model: &FocusModel,
     pre: Prefilled,
     samplers: Vec<Sampler>,
-    params: &SamplingParams,
+    params: &SamplingOptions,
     on_token: impl FnMut(usize, &GeneratedToken) -> Result<()>,
 ) -> Result<Vec<MixedGeneration>> {
     let Prefilled {
@@ -272,7 +272,7 @@ pub fn generate_mixed(
     prompt_ids: &[u32],
     pixel_values: &Tensor,
     grid: GridThw,
-    params: &SamplingParams,
+    params: &SamplingOptions,
     mut on_token: impl FnMut(&GeneratedToken) -> Result<()>,
 ) -> Result<MixedGeneration> {
     params.validate()?;
@@ -296,7 +296,7 @@ pub fn generate_mixed(
 pub fn generate_mixed_batch(
     model: &FocusModel,
     prompts: &Prompts<'_, FocusPrompt<'_>>,
-    params: &SamplingParams,
+    params: &SamplingOptions,
     seeds: &[u64],
 ) -> Result<Vec<MixedGeneration>> {
     params.validate()?;

@@ -20,14 +20,14 @@ use std::path::{Path, PathBuf};
 
 /// How to load a checkpoint.
 #[derive(Debug, Clone)]
-pub struct LoadOptions {
+pub struct CheckpointLoadOptions {
     /// Activation and weight dtype (f32 by default; bf16 where candle supports it).
     pub dtype: DType,
     /// Where the weights live.
     pub device: Device,
 }
 
-impl Default for LoadOptions {
+impl Default for CheckpointLoadOptions {
     fn default() -> Self {
         Self {
             dtype: DType::F32,
@@ -219,7 +219,7 @@ pub(crate) fn load_preprocessor(dir: &Path) -> Result<PreprocessorConfig> {
 }
 
 /// Builds the model from the directory's safetensors.
-pub fn load_model(dir: &Path, cfg: &Config, opts: &LoadOptions) -> Result<Qwen3Vl> {
+pub fn load_model(dir: &Path, cfg: &Config, opts: &CheckpointLoadOptions) -> Result<Qwen3Vl> {
     let files = weight_files(dir)?;
     // SAFETY: the files are memory-mapped read-only; they must not be modified while loaded,
     // which is the contract of every safetensors mmap loader.
@@ -248,7 +248,7 @@ pub fn load_model(dir: &Path, cfg: &Config, opts: &LoadOptions) -> Result<Qwen3V
 
 impl Checkpoint {
     /// Loads everything a checkpoint directory holds.
-    pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Self> {
+    pub fn load(dir: &Path, opts: &CheckpointLoadOptions) -> Result<Self> {
         let cfg = load_config(dir)?;
         let processor = ImageProcessor::new(load_preprocessor(dir)?);
         let tokenizer = ChatTokenizer::from_dir(dir, &cfg)?;

@@ -24,7 +24,7 @@ use candle_core::{DType, Tensor, D};
 
 /// How to pick tokens.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SamplingParams {
+pub struct SamplingOptions {
     /// 0 (or `do_sample = false`) means greedy.
     pub temperature: f64,
     /// Nucleus mass in (0, 1]; 1 keeps everything.
@@ -39,7 +39,7 @@ pub struct SamplingParams {
     pub stop_tokens: Vec<u32>,
 }
 
-impl SamplingParams {
+impl SamplingOptions {
     /// Greedy decoding of at most `max_new_tokens` with the given stop ids.
     pub fn greedy(max_new_tokens: usize, stop_tokens: Vec<u32>) -> Self {
         Self {
@@ -131,7 +131,7 @@ impl<P> Prompts<'_, P> {
 /// One sampler per row: row r draws from `seeds[r]`; without seeds (greedy only) every row
 /// uses `params.seed`.
 pub(crate) fn row_samplers(
-    params: &SamplingParams,
+    params: &SamplingOptions,
     seeds: &[u64],
     rows: usize,
 ) -> Result<Vec<Sampler>> {
@@ -259,7 +259,7 @@ fn prefill_rows(
 pub fn generate_batch(
     model: &Qwen3Vl,
     prompts: &Prompts<'_>,
-    params: &SamplingParams,
+    params: &SamplingOptions,
     seeds: &[u64],
 ) -> Result<Vec<Generation>> {
     params.validate()?;
@@ -309,7 +309,7 @@ pub fn generate(
     model: &Qwen3Vl,
     prompt_ids: &[u32],
     image: Option<(&Tensor, &[GridThw])>,
-    params: &SamplingParams,
+    params: &SamplingOptions,
     keep_step_logits: bool,
     mut on_token: impl FnMut(&GeneratedToken) -> Result<()>,
 ) -> Result<Generation> {
@@ -355,7 +355,7 @@ mod tests {
 
     #[test]
     fn bad_parameters_are_errors() {
-        let mut p = SamplingParams::greedy(1, vec![]);
+        let mut p = SamplingOptions::greedy(1, vec![]);
         p.top_p = 0.0;
         assert!(p.validate().is_err());
         p.top_p = 1.0;
@@ -365,9 +365,9 @@ mod tests {
 
     #[test]
     fn sampling_rows_need_one_seed_each() {
-        let greedy = SamplingParams::greedy(1, vec![]);
+        let greedy = SamplingOptions::greedy(1, vec![]);
         assert_eq!(row_samplers(&greedy, &[], 3).unwrap().len(), 3);
-        let sampled = SamplingParams {
+        let sampled = SamplingOptions {
             temperature: 1.1,
             ..greedy
         };

@@ -35,10 +35,10 @@ pub use attention::AttentionOptions;
 /// candle types that appear in this module's API.
 pub use candle_core::{DType, Device, Tensor};
 pub use chat::ChatTokenizer;
-pub use checkpoint::{Checkpoint, LoadOptions};
+pub use checkpoint::{Checkpoint, CheckpointLoadOptions};
 pub use config::{Config, GenerationConfig, PreprocessorConfig};
 pub use generate::{
-    generate, generate_batch, GeneratedToken, Generation, Prompt, Prompts, SamplingParams,
+    generate, generate_batch, GeneratedToken, Generation, Prompt, Prompts, SamplingOptions,
 };
 pub use model::{EmbedOverride, ForwardInput, ForwardOutput, Qwen3Vl};
 pub use processor::{GridThw, ImageProcessor, ProcessedImage};

@@ -15,7 +15,7 @@
 //! caller ([`row_seed`] derives one from (seed, step, scene, row)); a row decoded alone with
 //! the same seed draws the same numbers.
 
-use super::generate::{GeneratedToken, SamplingParams};
+use super::generate::{GeneratedToken, SamplingOptions};
 use crate::error::{ModelError, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -38,19 +38,19 @@ pub fn row_seed(seed: u64, step: u64, scene: u64, row: u64) -> u64 {
 /// The token picker of one row (shared by every decoding path).
 #[derive(Debug)]
 pub(crate) struct Sampler {
-    params: SamplingParams,
+    params: SamplingOptions,
     rng: ChaCha8Rng,
 }
 
 impl Sampler {
     /// A picker drawing from the stream of `params.seed`.
-    pub(crate) fn new(params: SamplingParams) -> Self {
+    pub(crate) fn new(params: SamplingOptions) -> Self {
         let seed = params.seed;
         Self::with_seed(params, seed)
     }
 
     /// A picker drawing from the stream of `seed` (a batch row's own seed).
-    pub(crate) fn with_seed(params: SamplingParams, seed: u64) -> Self {
+    pub(crate) fn with_seed(params: SamplingOptions, seed: u64) -> Self {
         Self {
             params,
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -210,8 +210,8 @@ fn inverse_cdf(logits: &[f32], t: f32, u: f64) -> usize {
 mod tests {
     use super::*;
 
-    fn params(temperature: f64, top_p: f64, top_k: Option<usize>, seed: u64) -> SamplingParams {
-        SamplingParams {
+    fn params(temperature: f64, top_p: f64, top_k: Option<usize>, seed: u64) -> SamplingOptions {
+        SamplingOptions {
             temperature,
             top_p,
             top_k,
@@ -223,7 +223,7 @@ mod tests {
 
     #[test]
     fn greedy_takes_the_first_maximum() {
-        let mut s = Sampler::new(SamplingParams::greedy(4, vec![]));
+        let mut s = Sampler::new(SamplingOptions::greedy(4, vec![]));
         assert_eq!(s.pick(&[0.1, 3.0, 3.0, -1.0]).unwrap(), 1);
     }
 

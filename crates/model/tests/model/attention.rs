@@ -13,7 +13,7 @@ use common::tiny;
 use compare::{max_abs_diff, rel_err};
 use focusdrive_model::qwen3vl::attention::{attend, attend_full, KeyMask};
 use focusdrive_model::qwen3vl::{
-    checkpoint, AttentionOptions, Checkpoint, ForwardInput, KvCache, LoadOptions, Qwen3Vl,
+    checkpoint, AttentionOptions, Checkpoint, CheckpointLoadOptions, ForwardInput, KvCache, Qwen3Vl,
 };
 use std::collections::HashMap;
 
@@ -311,7 +311,7 @@ fn same_gradients(
 #[test]
 fn the_vision_tower_with_bounded_attention_matches_the_full_path() {
     let (mut model, varmap) = trainable();
-    let ckpt = Checkpoint::load(&tiny().model_dir(), &LoadOptions::default()).unwrap();
+    let ckpt = Checkpoint::load(&tiny().model_dir(), &CheckpointLoadOptions::default()).unwrap();
     let img = image::open(tiny().dir.join("images/large.png"))
         .unwrap()
         .to_rgb8();
@@ -396,9 +396,9 @@ fn the_decoder_with_bounded_attention_matches_the_full_path_on_a_padded_batch() 
 fn a_cached_prefix_with_bounded_attention_matches_the_full_path() {
     let mut ckpt = Checkpoint::load(
         &tiny().model_dir(),
-        &LoadOptions {
+        &CheckpointLoadOptions {
             device: common::device(),
-            ..LoadOptions::default()
+            ..CheckpointLoadOptions::default()
         },
     )
     .unwrap();

@@ -17,8 +17,8 @@ use focusdrive_model::padt::{
     FocusPrompt, LmTargets, LogprobOptions, MixedGeneration, PadtConfig,
 };
 use focusdrive_model::qwen3vl::{
-    checkpoint, generate, generate_batch, row_seed, Checkpoint, ForwardInput, GridThw, LoadOptions,
-    Prompt, Prompts, Qwen3Vl, SamplingParams,
+    checkpoint, generate, generate_batch, row_seed, Checkpoint, CheckpointLoadOptions,
+    ForwardInput, GridThw, Prompt, Prompts, Qwen3Vl, SamplingOptions,
 };
 use std::collections::HashMap;
 
@@ -26,7 +26,8 @@ const DEV: &Device = &Device::Cpu;
 
 /// The tiny golden checkpoint, weights held as constants (inference).
 fn checkpoint() -> Checkpoint {
-    Checkpoint::load(&tiny().model_dir(), &LoadOptions::default()).expect("checkpoint loads")
+    Checkpoint::load(&tiny().model_dir(), &CheckpointLoadOptions::default())
+        .expect("checkpoint loads")
 }
 
 /// A fixture image through the processor: pixel rows and grid.
@@ -138,7 +139,7 @@ fn a_padded_batch_gives_every_row_its_own_states_and_logits() {
 fn batched_greedy_decoding_equals_one_scene_at_a_time() {
     let ckpt = checkpoint();
     let s = scenes(&ckpt);
-    let params = SamplingParams::greedy(12, ckpt.tokenizer.default_stop_ids());
+    let params = SamplingOptions::greedy(12, ckpt.tokenizer.default_stop_ids());
     let prompts: Vec<Prompt> = s
         .iter()
         .map(|(ids, pv, g)| Prompt {
@@ -175,8 +176,8 @@ fn frequent_stops() -> Vec<u32> {
     (0..448).step_by(9).collect()
 }
 
-fn sampled(top_k: Option<usize>, top_p: f64) -> SamplingParams {
-    SamplingParams {
+fn sampled(top_k: Option<usize>, top_p: f64) -> SamplingOptions {
+    SamplingOptions {
         temperature: 1.1,
         top_p,
         top_k,
@@ -207,7 +208,7 @@ fn group_sampling_reproduces_sequential_sampling_row_by_row() {
         .unwrap();
         let mut lens = Vec::new();
         for (r, got) in group.iter().enumerate() {
-            let one = SamplingParams {
+            let one = SamplingOptions {
                 seed: seeds[r],
                 ..params.clone()
             };
@@ -326,7 +327,7 @@ fn batched_mixed_greedy_decoding_equals_one_scene_at_a_time() {
     let s = scenes(&ckpt);
     let (model, _vars) = focus_model(0.35);
     let prompts = focus_prompts(&s);
-    let params = SamplingParams::greedy(10, vec![]);
+    let params = SamplingOptions::greedy(10, vec![]);
     let batch = generate_mixed_batch(&model, &Prompts::PerRow(&prompts), &params, &[]).unwrap();
     let mut references = 0;
     for (b, (p, got)) in prompts.iter().zip(&batch).enumerate() {
@@ -370,7 +371,7 @@ fn mixed_group_sampling_reproduces_sequential_sampling_row_by_row() {
     let mut lens = Vec::new();
     let mut references = 0;
     for (r, got) in group.iter().enumerate() {
-        let one = SamplingParams {
+        let one = SamplingOptions {
             seed: seeds[r],
             ..params.clone()
         };

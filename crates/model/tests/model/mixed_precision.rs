@@ -27,12 +27,12 @@ use crate::padt::{EOS, GRID, V};
 use candle_core::backprop::GradStore;
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarMap;
-use focusdrive_model::model::{LoadOptions, WEIGHTS_FILE};
+use focusdrive_model::model::{ModelLoadOptions, WEIGHTS_FILE};
 use focusdrive_model::padt::{
     completion_logprobs, generate_mixed, lm_loss, FocusModel, FocusPrompt, LmTargets,
     LogprobOptions, PadtConfig, Variant,
 };
-use focusdrive_model::qwen3vl::{reinit_seeded, Prompts, SamplingParams};
+use focusdrive_model::qwen3vl::{reinit_seeded, Prompts, SamplingOptions};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_model::ModelError;
 
@@ -215,7 +215,7 @@ fn bf16_log_probabilities_are_f32_and_decoding_runs() {
         diff > 0.0 && diff < 2e-2 * scale,
         "bf16 log-probabilities {a:?} vs f32 {b:?}"
     );
-    let params = SamplingParams::greedy(4, vec![EOS]);
+    let params = SamplingOptions::greedy(4, vec![EOS]);
     let gen = generate_mixed(&m16, &ids, &pv, GRID, &params, |_| Ok(())).unwrap();
     assert!(!gen.tokens.is_empty());
     assert!(gen
@@ -228,9 +228,9 @@ fn bf16_log_probabilities_are_f32_and_decoding_runs() {
 #[test]
 fn the_compute_dtype_is_a_run_setting_not_part_of_the_model_directory() {
     let dir = common::tiny().model_dir();
-    let model = FocusDriveModel::load(&dir, &LoadOptions::default()).unwrap();
+    let model = FocusDriveModel::load(&dir, &ModelLoadOptions::default()).unwrap();
     assert_eq!(model.compute_dtype(), DType::F32);
-    let err = FocusDriveModel::load(&dir, &LoadOptions::default())
+    let err = FocusDriveModel::load(&dir, &ModelLoadOptions::default())
         .unwrap()
         .with_compute_dtype(DType::F16)
         .unwrap_err();
@@ -257,6 +257,6 @@ fn the_compute_dtype_is_a_run_setting_not_part_of_the_model_directory() {
         !description.contains("dtype") && !description.contains("bf16"),
         "{description}"
     );
-    let back = FocusDriveModel::load(&out, &LoadOptions::default()).unwrap();
+    let back = FocusDriveModel::load(&out, &ModelLoadOptions::default()).unwrap();
     assert_eq!(back.compute_dtype(), DType::F32);
 }

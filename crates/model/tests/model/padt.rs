@@ -13,7 +13,7 @@ use focusdrive_model::padt::{
     ReferenceTokenizer, Variant,
 };
 use focusdrive_model::qwen3vl::{
-    checkpoint, ChatTokenizer, EmbedOverride, ForwardInput, GridThw, Qwen3Vl, SamplingParams,
+    checkpoint, ChatTokenizer, EmbedOverride, ForwardInput, GridThw, Qwen3Vl, SamplingOptions,
     VisionOutput,
 };
 
@@ -360,7 +360,7 @@ fn greedy_decoding_emits_the_dominating_reference_and_feeds_its_prototype() {
     let h = last_hidden(&model, &vis);
     let chosen = 4;
     aim_projector(&mut varmap, &vis, &model, chosen, &h);
-    let params = SamplingParams::greedy(3, vec![EOS]);
+    let params = SamplingOptions::greedy(3, vec![EOS]);
     let mut streamed = Vec::new();
     let gen = generate_mixed(&model, &prompt(), &pv, GRID, &params, |t| {
         streamed.push(t.id);
@@ -684,7 +684,7 @@ fn text_variants_have_the_plain_head_and_reject_references() {
             &prompt(),
             &pixels(0.37),
             GRID,
-            &SamplingParams::greedy(2, vec![]),
+            &SamplingOptions::greedy(2, vec![]),
             |_| Ok(()),
         )
         .unwrap();

@@ -9,15 +9,15 @@ use candle_nn::{VarBuilder, VarMap};
 use common::{all_cases, tiny, Case};
 use compare::{abs_sum, max_abs_diff};
 use focusdrive_model::qwen3vl::{
-    checkpoint, generate, Checkpoint, EmbedOverride, ForwardInput, GridThw, LoadOptions, Qwen3Vl,
-    SamplingParams,
+    checkpoint, generate, Checkpoint, CheckpointLoadOptions, EmbedOverride, ForwardInput, GridThw,
+    Qwen3Vl, SamplingOptions,
 };
 
 /// The case's checkpoint on the tests' device ([`common::device`]).
 fn load(case: &Case) -> Checkpoint {
-    let options = LoadOptions {
+    let options = CheckpointLoadOptions {
         device: common::device(),
-        ..LoadOptions::default()
+        ..CheckpointLoadOptions::default()
     };
     Checkpoint::load(&case.model_dir(), &options).expect("checkpoint loads")
 }
@@ -198,7 +198,7 @@ fn greedy_continuation_is_identical_and_decode_logits_match() {
         let ckpt = load(&case);
         let (pv, g) = golden_pixels(&case, &ckpt);
         let want = case.tensor("greedy.tokens").to_vec1::<i64>().unwrap();
-        let params = SamplingParams::greedy(16, ckpt.tokenizer.default_stop_ids());
+        let params = SamplingOptions::greedy(16, ckpt.tokenizer.default_stop_ids());
         let out = generate(
             &ckpt.model,
             &chat_ids(&case),
@@ -262,7 +262,7 @@ fn sharded_checkpoint_with_index_loads_the_same_weights() {
     )
     .unwrap();
     assert_eq!(checkpoint::safetensors_files(tmp.path()).unwrap().len(), 2);
-    let ckpt = Checkpoint::load(tmp.path(), &LoadOptions::default()).unwrap();
+    let ckpt = Checkpoint::load(tmp.path(), &CheckpointLoadOptions::default()).unwrap();
     let (_, logits) = prefill(&ckpt, &case);
     let d = max_abs_diff(&logits, case.tensor("prefill.logits"));
     assert!(d < 1e-4, "sharded logits differ by {d}");
@@ -284,7 +284,7 @@ fn bf16_storage_loads_and_stays_close() {
         .collect();
     candle_core::safetensors::save(&bf, tmp.path().join("model.safetensors")).unwrap();
     // bf16 weights, f32 compute: only the weight rounding separates it from the reference.
-    let ckpt = Checkpoint::load(tmp.path(), &LoadOptions::default()).unwrap();
+    let ckpt = Checkpoint::load(tmp.path(), &CheckpointLoadOptions::default()).unwrap();
     let (_, logits) = prefill(&ckpt, &case);
     let want = case.tensor("prefill.logits");
     let d = max_abs_diff(&logits, want);
@@ -292,7 +292,7 @@ fn bf16_storage_loads_and_stays_close() {
     eprintln!("bf16-stored weights: logits max |Δ| = {d:e} (logit scale {scale:e})");
     assert!(d < 0.05 * scale.max(1.0), "bf16 logits differ by {d}");
     // bf16 compute also runs end to end.
-    let opts = LoadOptions {
+    let opts = CheckpointLoadOptions {
         dtype: DType::BF16,
         device: Device::Cpu,
     };
@@ -421,7 +421,7 @@ fn every_parameter_receives_a_nonzero_gradient_from_a_logit_loss() {
 fn missing_pieces_are_named() {
     let case = tiny();
     let tmp = tempfile::tempdir().unwrap();
-    let err = Checkpoint::load(tmp.path(), &LoadOptions::default())
+    let err = Checkpoint::load(tmp.path(), &CheckpointLoadOptions::default())
         .unwrap_err()
         .to_string();
     assert!(err.contains("config.json"), "{err}");
@@ -440,12 +440,12 @@ fn missing_pieces_are_named() {
         tmp.path().join("tokenizer.json"),
     )
     .unwrap();
-    let err = Checkpoint::load(tmp.path(), &LoadOptions::default())
+    let err = Checkpoint::load(tmp.path(), &CheckpointLoadOptions::default())
         .unwrap_err()
         .to_string();
     assert!(err.contains("model.safetensors"), "{err}");
     std::fs::write(tmp.path().join("config.json"), "{\"text_config\": 3}").unwrap();
-    let err = Checkpoint::load(tmp.path(), &LoadOptions::default())
+    let err = Checkpoint::load(tmp.path(), &CheckpointLoadOptions::default())
         .unwrap_err()
         .to_string();
     assert!(

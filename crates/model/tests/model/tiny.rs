@@ -2,7 +2,8 @@
 //! with a tokenizer trained on the given corpus and weights reproducible from the seed.
 
 use focusdrive_model::qwen3vl::{
-    checkpoint, generate, write_tiny_checkpoint, Checkpoint, LoadOptions, SamplingParams, TinySpec,
+    checkpoint, generate, write_tiny_checkpoint, Checkpoint, CheckpointLoadOptions,
+    SamplingOptions, TinySpec,
 };
 
 fn corpus() -> Vec<String> {
@@ -21,7 +22,7 @@ fn tiny_checkpoint_loads_tokenises_and_generates() {
     let tmp = tempfile::tempdir().expect("tmp");
     let dir = tmp.path().join("tiny");
     write_tiny_checkpoint(&dir, &corpus(), &TinySpec::default(), 7).expect("writes");
-    let ckpt = Checkpoint::load(&dir, &LoadOptions::default()).expect("loads");
+    let ckpt = Checkpoint::load(&dir, &CheckpointLoadOptions::default()).expect("loads");
     let cfg = ckpt.model.config();
     // The table has unused rows past the tokenizer, as the real Qwen3-VL table does.
     let tok_size = ckpt.tokenizer.vocab_size();
@@ -54,7 +55,7 @@ fn tiny_checkpoint_loads_tokenises_and_generates() {
         .tokenizer
         .chat_ids("Describe.", processed.grid.merged_tokens(2))
         .expect("ids");
-    let params = SamplingParams::greedy(4, ckpt.tokenizer.default_stop_ids());
+    let params = SamplingOptions::greedy(4, ckpt.tokenizer.default_stop_ids());
     let out = generate(
         &ckpt.model,
         &prompt,
@@ -91,7 +92,7 @@ fn an_existing_directory_is_not_overwritten() {
 
 #[test]
 fn a_non_finite_weight_is_refused_at_load_naming_the_tensor() {
-    use focusdrive_model::model::{FocusDriveModel, LoadOptions as ModelLoadOptions};
+    use focusdrive_model::model::{FocusDriveModel, ModelLoadOptions};
     use focusdrive_model::ModelError;
     let tmp = tempfile::tempdir().expect("tmp");
     let dir = tmp.path().join("tiny");
@@ -121,7 +122,7 @@ fn a_non_finite_weight_is_refused_at_load_naming_the_tensor() {
         } => assert_eq!((n.as_str(), *index, *value), (name, 5, "NaN"), "{e}"),
         other => panic!("expected NonFinite, got {other}"),
     };
-    check(&Checkpoint::load(&dir, &LoadOptions::default()).expect_err("refused"));
+    check(&Checkpoint::load(&dir, &CheckpointLoadOptions::default()).expect_err("refused"));
     match FocusDriveModel::load(&dir, &ModelLoadOptions::default()) {
         Err(e) => check(&e),
         Ok(_) => panic!("a model with a NaN weight loaded"),

@@ -11,7 +11,7 @@ use crate::error::Result;
 use crate::frame::fit_frame;
 use focusdrive_model::gaze::sigmoid;
 use focusdrive_model::padt::generate_mixed;
-use focusdrive_model::qwen3vl::SamplingParams;
+use focusdrive_model::qwen3vl::SamplingOptions;
 use focusdrive_model::FocusDriveModel;
 use image::RgbImage;
 
@@ -38,9 +38,9 @@ pub fn explain(
     let frame = fit_frame(model, frame.clone());
     let image = model.codec.image(&frame, model.device())?;
     let ids = prompt_ids(model, &image, scene)?;
-    let params = SamplingParams::greedy(max_new_tokens, model.codec.stop_ids());
+    let params = SamplingOptions::greedy(max_new_tokens, model.codec.stop_ids());
     let out = generate_mixed(
-        &model.focus,
+        &model.network,
         &ids,
         &image.pixel_values,
         image.grid,

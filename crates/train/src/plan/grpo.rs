@@ -48,7 +48,7 @@ use focusdrive_model::model::ImageInput;
 use focusdrive_model::padt::{
     completion_logprobs, generate_mixed_batch, FocusPrompt, LogprobOptions,
 };
-use focusdrive_model::qwen3vl::{row_seed, Prompts, SamplingParams};
+use focusdrive_model::qwen3vl::{row_seed, Prompts, SamplingOptions};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_pdm::score::{ScoreOptions, Scorer};
@@ -286,7 +286,7 @@ pub fn group_logprobs(
         temperature,
         with_grad,
     };
-    let out = completion_logprobs(&model.focus, &prompts, completions, &opts)?;
+    let out = completion_logprobs(&model.network, &prompts, completions, &opts)?;
     let rows = out
         .lengths
         .iter()
@@ -460,7 +460,7 @@ impl GrpoTask {
             .codec
             .prompt_ids(&plan_prompt(self.train.sample(i), model.variant())?, &image)?;
         let stops = model.codec.stop_ids();
-        let params = SamplingParams {
+        let params = SamplingOptions {
             temperature: s.temperature,
             top_p: s.top_p,
             top_k: None,
@@ -484,7 +484,7 @@ impl GrpoTask {
             rows: seeds.len(),
         };
         let mut completions = Vec::with_capacity(seeds.len());
-        for out in generate_mixed_batch(&model.focus, &prompts, &params, &seeds)? {
+        for out in generate_mixed_batch(&model.network, &prompts, &params, &seeds)? {
             let generated: Vec<u32> = out.tokens.iter().map(|t| t.id).collect();
             let ids = up_to_stop(&generated, &stops).to_vec();
             let text: Vec<u32> = ids

@@ -15,7 +15,7 @@ use focusdrive_data::PlanningSample;
 use focusdrive_format::{parse_planning, FocusTarget, ParsedCompletion, PatchGrid, Variant};
 use focusdrive_model::model::ImageInput;
 use focusdrive_model::padt::{generate_mixed_batch, FocusPrompt};
-use focusdrive_model::qwen3vl::{Prompts, SamplingParams};
+use focusdrive_model::qwen3vl::{Prompts, SamplingOptions};
 use focusdrive_model::FocusDriveModel;
 use serde::Serialize;
 
@@ -194,8 +194,8 @@ fn decode_rows(
         })
         .collect();
     let stops = model.codec.stop_ids();
-    let params = SamplingParams::greedy(decode.max_new_tokens, stops.clone());
-    let outs = generate_mixed_batch(&model.focus, &Prompts::PerRow(&prompts), &params, &[])?;
+    let params = SamplingOptions::greedy(decode.max_new_tokens, stops.clone());
+    let outs = generate_mixed_batch(&model.network, &Prompts::PerRow(&prompts), &params, &[])?;
     outs.into_iter()
         .zip(rows)
         .map(|(out, (token, _, image))| {

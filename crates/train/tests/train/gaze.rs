@@ -5,7 +5,7 @@
 use candle_core::{Device, Tensor};
 use focusdrive_data::w3da::{frame_paths, W3daRecord, QUESTION_TEMPLATE};
 use focusdrive_model::gaze::GazeAdapterConfig;
-use focusdrive_model::model::{LoadOptions, ModelDescription};
+use focusdrive_model::model::{ModelDescription, ModelLoadOptions};
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::gaze::{
@@ -143,7 +143,7 @@ pub(crate) fn load(
 ) -> FocusDriveModel {
     FocusDriveModel::load(
         dir,
-        &LoadOptions {
+        &ModelLoadOptions {
             description,
             seed,
             device: Device::Cpu,

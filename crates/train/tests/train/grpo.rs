@@ -5,7 +5,7 @@
 use super::world::{planner, tiny_world, Run};
 use candle_core::Device;
 use focusdrive_format::Variant;
-use focusdrive_model::model::LoadOptions;
+use focusdrive_model::model::ModelLoadOptions;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::dist::{Collective, Solo};
 use focusdrive_train::plan::{
@@ -60,7 +60,7 @@ fn grpo_on(
     let set = PlanSet::read(&r.root, "navtrain").unwrap();
     let policy = FocusDriveModel::load(
         sft_dir,
-        &LoadOptions {
+        &ModelLoadOptions {
             description: None,
             seed: 0,
             device: Device::Cpu,

@@ -7,7 +7,7 @@
 use crate::common::max_abs_diff;
 use candle_core::{Device, Tensor};
 use focusdrive_format::{Focus, FocusTarget, PatchGrid, PlanningCompletion, Variant, Waypoint};
-use focusdrive_model::model::{ImageInput, LoadOptions, ModelDescription, DESCRIPTION_FILE};
+use focusdrive_model::model::{ImageInput, ModelDescription, ModelLoadOptions, DESCRIPTION_FILE};
 use focusdrive_model::padt::{lm_loss, LmTargets, PadtConfig};
 use focusdrive_model::qwen3vl::GridThw;
 use focusdrive_model::FocusDriveModel;
@@ -170,7 +170,7 @@ fn sft_loss_and_gradients_match_pytorch() {
     let tmp = tempfile::tempdir().unwrap();
     let model = FocusDriveModel::load(
         &model_dir(tmp.path(), &g, "policy"),
-        &LoadOptions::default(),
+        &ModelLoadOptions::default(),
     )
     .unwrap();
     let prompt = ids(&g.cases["prompt"]);
@@ -183,7 +183,7 @@ fn sft_loss_and_gradients_match_pytorch() {
     all.extend(&completion);
     let out = model.forward_one(&all, &image(&g)).unwrap();
     let targets = LmTargets::completion(prompt.len(), &completion).unwrap();
-    let loss = lm_loss(&model.focus, &out, std::slice::from_ref(&targets)).unwrap();
+    let loss = lm_loss(&model.network, &out, std::slice::from_ref(&targets)).unwrap();
     let value = f64::from(loss.to_scalar::<f32>().unwrap());
     let want = g.cases["sft"]["loss"].as_f64().unwrap();
     assert!(rel(value, want) < 1e-5, "sft loss {value} vs torch {want}");
@@ -202,7 +202,7 @@ fn multi_focus_sft_loss_and_gradients_match_pytorch() {
     let mut description = ModelDescription::read(&dir).unwrap().unwrap();
     description.padt.variant = Variant::MultiFocus;
     std::fs::write(dir.join(DESCRIPTION_FILE), description.to_json()).unwrap();
-    let model = FocusDriveModel::load(&dir, &LoadOptions::default()).unwrap();
+    let model = FocusDriveModel::load(&dir, &ModelLoadOptions::default()).unwrap();
     assert_eq!(model.variant(), Variant::MultiFocus);
     let case = &g.cases["multi_focus_sft"];
     let focus = |description: &str, cell| Focus {
@@ -228,7 +228,7 @@ fn multi_focus_sft_loss_and_gradients_match_pytorch() {
     all.extend(&tail);
     let out = model.forward_one(&all, &img).unwrap();
     let targets = LmTargets::completion(prompt.len(), &tail).unwrap();
-    let loss = lm_loss(&model.focus, &out, std::slice::from_ref(&targets)).unwrap();
+    let loss = lm_loss(&model.network, &out, std::slice::from_ref(&targets)).unwrap();
     let value = f64::from(loss.to_scalar::<f32>().unwrap());
     let want = case["loss"].as_f64().unwrap();
     assert!(
@@ -245,7 +245,7 @@ fn grpo_loss_and_gradients_match_pytorch() {
     let tmp = tempfile::tempdir().unwrap();
     let policy = FocusDriveModel::load(
         &model_dir(tmp.path(), &g, "policy"),
-        &LoadOptions::default(),
+        &ModelLoadOptions::default(),
     )
     .unwrap();
     let reference =

@@ -4,7 +4,7 @@
 use candle_core::Device;
 use focusdrive_data::layout::{image_rel_path, samples_to_jsonl, SAMPLES_FILE, SCENES_FILE};
 use focusdrive_format::Variant;
-use focusdrive_model::model::{LoadOptions, ModelDescription};
+use focusdrive_model::model::{ModelDescription, ModelLoadOptions};
 use focusdrive_model::padt::PadtConfig;
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, TinySpec};
 use focusdrive_model::FocusDriveModel;
@@ -67,7 +67,7 @@ pub fn tiny_world(train: u64) -> Run {
 pub fn planner(dir: &Path, variant: Variant) -> FocusDriveModel {
     FocusDriveModel::load(
         dir,
-        &LoadOptions {
+        &ModelLoadOptions {
             description: Some(ModelDescription {
                 padt: PadtConfig {
                     variant,
