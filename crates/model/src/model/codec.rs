@@ -138,29 +138,24 @@ impl Codec {
     }
 
     fn references(&self, image: &ImageInput) -> Result<ReferenceTokenizer<'_>> {
-        Ok(ReferenceTokenizer::new(
-            &self.tokenizer,
-            self.vrt_base,
-            image.num_cells(),
-        )?)
+        ReferenceTokenizer::new(&self.tokenizer, self.vrt_base, image.num_cells())
     }
 
     /// The chat-template ids of one user turn: `image` then `prompt` (a leading `<image>` is
     /// the image's place and is dropped), then the generation prompt.
     pub fn prompt_ids(&self, prompt: &str, image: &ImageInput) -> Result<Vec<u32>> {
-        Ok(self
-            .tokenizer
-            .chat_ids(user_text(prompt), image.num_cells())?)
+        self.tokenizer
+            .chat_ids(user_text(prompt), image.num_cells())
     }
 
     /// Text with `<|VRT_k|>` references (`k` a cell of `image`) as ids, nothing added.
     pub fn text_ids(&self, text: &str, image: &ImageInput) -> Result<Vec<u32>> {
-        Ok(self.references(image)?.encode(text)?)
+        self.references(image)?.encode(text)
     }
 
     /// Ids back to text, references printed as `<|VRT_k|>`, special tokens kept.
     pub fn decode(&self, ids: &[u32], image: &ImageInput) -> Result<String> {
-        Ok(self.references(image)?.decode(ids)?)
+        self.references(image)?.decode(ids)
     }
 
     /// Prompt + completion (+ `<|im_end|>`) with PaDT's completion targets.

@@ -334,7 +334,7 @@ impl FocusDriveModel {
             .map(|(ids, image)| vlm.rope_index(ids, &[image.grid]))
             .collect::<std::result::Result<Vec<_>, _>>()?;
         let batch: Vec<Vec<u32>> = samples.iter().map(|(ids, _)| ids.to_vec()).collect();
-        Ok(self.network.forward(
+        self.network.forward(
             &FocusInput {
                 input_ids: &batch,
                 vision: Some(&vision),
@@ -343,7 +343,7 @@ impl FocusDriveModel {
                 ..Default::default()
             },
             None,
-        )?)
+        )
     }
 
     /// Teacher-forced forward of encoded examples as one right-padded batch
@@ -374,7 +374,7 @@ impl FocusDriveModel {
             .ok_or(ModelError::NoGazeAdapter)?;
         let h = out.hidden.get(sample)?.narrow(0, position, 1)?; // (1, D)
         let z = self.network.reference_scores(&h, protos)?; // (1, N)
-        Ok(adapter.forward(&z, image.shape())?)
+        adapter.forward(&z, image.shape())
     }
 
     /// Writes the files that describe the model into `dest`: the Qwen3-VL config files of the
