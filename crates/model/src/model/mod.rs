@@ -28,11 +28,10 @@
 
 mod codec;
 mod description;
-mod error;
 
+use crate::error::{ModelError, Result};
 pub use codec::{user_text, Codec, Encoded, ImageInput};
 pub use description::{ModelDescription, DESCRIPTION_FILE, DESCRIPTION_VERSION};
-pub use error::{ModelError, Result};
 
 use crate::gaze::{GazeAdapter, GazeAdapterConfig};
 use crate::padt::{
@@ -49,7 +48,7 @@ use std::path::{Path, PathBuf};
 
 /// Files of a model directory that describe (not weigh) its Qwen3-VL part; copied along with
 /// every export and checkpoint.
-pub const CONFIG_FILES: [&str; 8] = [
+pub(crate) const CONFIG_FILES: [&str; 8] = [
     "config.json",
     "tokenizer.json",
     "tokenizer_config.json",
@@ -68,7 +67,7 @@ const INIT_STD: f64 = 0.02;
 
 /// How to load a model directory for training.
 #[derive(Debug, Clone)]
-pub struct LoadOptions {
+pub struct ModelLoadOptions {
     /// The heads to build; `None` uses the directory's `focusdrive.json` (a plain Qwen3-VL
     /// directory then gets the default FocusDrive planner heads). With an explicit description
     /// a head the files lack starts fresh and tensors of heads it does not have are ignored
@@ -81,7 +80,7 @@ pub struct LoadOptions {
     pub device: Device,
 }
 
-impl Default for LoadOptions {
+impl Default for ModelLoadOptions {
     fn default() -> Self {
         Self {
             description: None,
@@ -92,7 +91,7 @@ impl Default for LoadOptions {
 }
 
 /// Whether a checkpoint name belongs to a FocusDrive head (not to Qwen3-VL).
-pub fn is_head_tensor(name: &str) -> bool {
+pub(crate) fn is_head_tensor(name: &str) -> bool {
     ["vis_norm.", "vis_proj.", "vrt_id_embed.", "gaze_adapter."]
         .iter()
         .any(|p| name.starts_with(p))
@@ -119,7 +118,7 @@ fn head_init(name: &str, shape: &[usize]) -> Option<Init> {
 /// A FocusDrive model with its codec (module doc).
 pub struct FocusDriveModel {
     /// Qwen3-VL + references.
-    pub focus: FocusModel,
+    pub network: FocusModel,
     /// The gaze readout `f_φ`, when the description has one.
     pub gaze: Option<GazeAdapter>,
     /// Tokenizer, processor and reference ids.
@@ -148,8 +147,8 @@ fn tensors_error(path: &Path) -> impl FnOnce(candle_core::Error) -> ModelError +
 }
 
 impl FocusDriveModel {
-    /// Loads `dir` trainable (module doc; [`LoadOptions`] says which heads).
-    pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Self> {
+    /// Loads `dir` trainable (module doc; [`ModelLoadOptions`] says which heads).
+    pub fn load(dir: &Path, opts: &ModelLoadOptions) -> Result<Self> {
         let stored = ModelDescription::read(dir)?;
         let own = opts.description.is_none() && stored.is_some();
         let description = match (&opts.description, stored) {
@@ -162,7 +161,7 @@ impl FocusDriveModel {
         };
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &opts.device);
-        let (focus, gaze, codec) = build(dir, &description, vb)?;
+        let (network, gaze, codec) = build(dir, &description, vb)?;
         // The directory's own heads must all be there; heads of another description may start fresh.
         let fresh = load_weights(dir, &varmap, |name| !own && is_head_tensor(name))?;
         if !fresh.is_empty() {
@@ -178,7 +177,7 @@ impl FocusDriveModel {
             head_init,
         )?;
         Ok(Self {
-            focus,
+            network,
             gaze,
             codec,
             description,
@@ -230,9 +229,9 @@ impl FocusDriveModel {
         // SAFETY: as above.
         let vb = unsafe { VarBuilder::from_mmaped_safetensors(&files, DType::F32, device) }
             .map_err(tensors_error(dir))?;
-        let (focus, gaze, codec) = build(dir, &description, vb)?;
+        let (network, gaze, codec) = build(dir, &description, vb)?;
         Ok(Self {
-            focus,
+            network,
             gaze,
             codec,
             description,
@@ -258,13 +257,13 @@ impl FocusDriveModel {
 
     /// Where the model runs.
     pub fn device(&self) -> &Device {
-        self.focus.vlm().device()
+        self.network.vlm().device()
     }
 
     /// The dtype the forward computes in (f32 unless [`FocusDriveModel::with_compute_dtype`]
     /// set bf16); the parameters are f32 either way.
     pub fn compute_dtype(&self) -> DType {
-        self.focus.vlm().dtype()
+        self.network.vlm().dtype()
     }
 
     /// The model computing in `dtype`: [`DType::F32`] (the default) or [`DType::BF16`]
@@ -292,7 +291,7 @@ impl FocusDriveModel {
         if !matches!(dtype, DType::F32 | DType::BF16) {
             return Err(ModelError::ComputeDtype { dtype });
         }
-        self.focus = self.focus.with_compute_dtype(dtype)?;
+        self.network = self.network.with_compute_dtype(dtype)?;
         Ok(self)
     }
 
@@ -319,8 +318,8 @@ impl FocusDriveModel {
     /// (the images in one vision call): hidden states `(B, L, D)` with L the longest sequence
     /// (rows past a sample's length are padding) and each sample's prototypes. Equal to
     /// [`FocusDriveModel::forward_one`] per sample within float rounding.
-    pub fn forward_batch(&self, samples: &[(&[u32], &ImageInput)]) -> Result<FocusOutput> {
-        let vlm = self.focus.vlm();
+    pub(crate) fn forward_batch(&self, samples: &[(&[u32], &ImageInput)]) -> Result<FocusOutput> {
+        let vlm = self.network.vlm();
         let prompts: Vec<FocusPrompt<'_>> = samples
             .iter()
             .map(|&(ids, image)| FocusPrompt {
@@ -329,13 +328,13 @@ impl FocusDriveModel {
                 grid: image.grid,
             })
             .collect();
-        let (vision, images) = encode_images(&self.focus, &prompts)?;
+        let (vision, images) = encode_images(&self.network, &prompts)?;
         let positions = samples
             .iter()
             .map(|(ids, image)| vlm.rope_index(ids, &[image.grid]))
             .collect::<std::result::Result<Vec<_>, _>>()?;
         let batch: Vec<Vec<u32>> = samples.iter().map(|(ids, _)| ids.to_vec()).collect();
-        Ok(self.focus.forward(
+        self.network.forward(
             &FocusInput {
                 input_ids: &batch,
                 vision: Some(&vision),
@@ -344,7 +343,7 @@ impl FocusDriveModel {
                 ..Default::default()
             },
             None,
-        )?)
+        )
     }
 
     /// Teacher-forced forward of encoded examples as one right-padded batch
@@ -355,7 +354,7 @@ impl FocusDriveModel {
             encs.iter().map(|e| (e.ids.as_slice(), &e.image)).collect();
         let out = self.forward_batch(&samples)?;
         let targets: Vec<LmTargets> = encs.iter().map(|e| e.targets.clone()).collect();
-        let losses = lm_losses(&self.focus, &out, &targets)?;
+        let losses = lm_losses(&self.network, &out, &targets)?;
         Ok((out, losses))
     }
 
@@ -374,8 +373,8 @@ impl FocusDriveModel {
             .get(sample)
             .ok_or(ModelError::NoGazeAdapter)?;
         let h = out.hidden.get(sample)?.narrow(0, position, 1)?; // (1, D)
-        let z = self.focus.reference_scores(&h, protos)?; // (1, N)
-        Ok(adapter.forward(&z, image.shape())?)
+        let z = self.network.reference_scores(&h, protos)?; // (1, N)
+        adapter.forward(&z, image.shape())
     }
 
     /// Writes the files that describe the model into `dest`: the Qwen3-VL config files of the
@@ -427,7 +426,7 @@ impl FocusDriveModel {
 
     /// What the model is, for people and logs.
     pub fn describe(&self) -> ModelSummary {
-        let cfg = self.focus.vlm().config();
+        let cfg = self.network.vlm().config();
         let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
         for (name, var) in self.params() {
             let part = match name.split('.').next().unwrap_or("") {
@@ -569,7 +568,7 @@ fn build(
     let processor = ImageProcessor::new(load_preprocessor(dir)?);
     let tokenizer = ChatTokenizer::from_dir(dir, &cfg)?;
     let vlm = Qwen3Vl::new(&cfg, vb.clone())?;
-    let focus = FocusModel::new(vlm, &description.padt, vb.clone())?;
+    let network = FocusModel::new(vlm, &description.padt, vb.clone())?;
     let gaze = description
         .gaze_adapter
         .as_ref()
@@ -578,11 +577,11 @@ fn build(
     let codec = Codec::new(
         tokenizer,
         processor,
-        focus.vrt_base(),
+        network.vrt_base(),
         cfg.vision_config.spatial_merge_size,
         dir.to_path_buf(),
     )?;
-    Ok((focus, gaze, codec))
+    Ok((network, gaze, codec))
 }
 
 /// Sets every variable of `varmap` the directory's safetensors hold (any float dtype → f32)

@@ -15,16 +15,16 @@
 //! [`super::sampler`]).
 
 use super::decode::{decode, DecodeHook, Keep};
-use super::error::{Qwen3VlError, Result};
 use super::model::{ForwardInput, Qwen3Vl};
 use super::processor::GridThw;
 use super::sampler::Sampler;
 use super::text::KvCache;
+use crate::error::{ModelError, Result};
 use candle_core::{DType, Tensor, D};
 
 /// How to pick tokens.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SamplingParams {
+pub struct SamplingOptions {
     /// 0 (or `do_sample = false`) means greedy.
     pub temperature: f64,
     /// Nucleus mass in (0, 1]; 1 keeps everything.
@@ -39,7 +39,7 @@ pub struct SamplingParams {
     pub stop_tokens: Vec<u32>,
 }
 
-impl SamplingParams {
+impl SamplingOptions {
     /// Greedy decoding of at most `max_new_tokens` with the given stop ids.
     pub fn greedy(max_new_tokens: usize, stop_tokens: Vec<u32>) -> Self {
         Self {
@@ -54,16 +54,18 @@ impl SamplingParams {
 
     pub(crate) fn validate(&self) -> Result<()> {
         if !(self.temperature >= 0.0 && self.temperature.is_finite()) {
-            return Err(Qwen3VlError::Input(format!(
-                "temperature {} must be a finite number ≥ 0",
-                self.temperature
-            )));
+            return Err(ModelError::Setting {
+                setting: "temperature",
+                value: self.temperature,
+                expected: "a finite number ≥ 0",
+            });
         }
         if !(self.top_p > 0.0 && self.top_p <= 1.0) {
-            return Err(Qwen3VlError::Input(format!(
-                "top_p {} must be in (0, 1]",
-                self.top_p
-            )));
+            return Err(ModelError::Setting {
+                setting: "top_p",
+                value: self.top_p,
+                expected: "in (0, 1]",
+            });
         }
         Ok(())
     }
@@ -129,14 +131,12 @@ impl<P> Prompts<'_, P> {
 /// One sampler per row: row r draws from `seeds[r]`; without seeds (greedy only) every row
 /// uses `params.seed`.
 pub(crate) fn row_samplers(
-    params: &SamplingParams,
+    params: &SamplingOptions,
     seeds: &[u64],
     rows: usize,
 ) -> Result<Vec<Sampler>> {
     if rows == 0 {
-        return Err(Qwen3VlError::Input(
-            "a batched generation needs at least one row".into(),
-        ));
+        return Err(ModelError::NoRows);
     }
     if seeds.len() == rows {
         return Ok(seeds
@@ -147,10 +147,10 @@ pub(crate) fn row_samplers(
     if seeds.is_empty() && params.temperature == 0.0 {
         return Ok((0..rows).map(|_| Sampler::new(params.clone())).collect());
     }
-    Err(Qwen3VlError::Input(format!(
-        "{} seeds for {rows} rows: sampling needs one seed per row (row_seed derives them)",
-        seeds.len()
-    )))
+    Err(ModelError::Seeds {
+        seeds: seeds.len(),
+        rows,
+    })
 }
 
 /// The last hidden state `(B, D)` of each row of a padded forward `hidden` `(B, L, D)` whose
@@ -172,7 +172,7 @@ pub(crate) fn batch_ids<'a>(
 ) -> Result<(Vec<Vec<u32>>, Vec<usize>)> {
     let ids: Vec<Vec<u32>> = prompts.map(<[u32]>::to_vec).collect();
     if let Some(row) = ids.iter().position(Vec::is_empty) {
-        return Err(Qwen3VlError::Input(format!("prompt {row} is empty")));
+        return Err(ModelError::EmptyPrompt { row });
     }
     let lens = ids.iter().map(Vec::len).collect();
     Ok((ids, lens))
@@ -259,7 +259,7 @@ fn prefill_rows(
 pub fn generate_batch(
     model: &Qwen3Vl,
     prompts: &Prompts<'_>,
-    params: &SamplingParams,
+    params: &SamplingOptions,
     seeds: &[u64],
 ) -> Result<Vec<Generation>> {
     params.validate()?;
@@ -309,7 +309,7 @@ pub fn generate(
     model: &Qwen3Vl,
     prompt_ids: &[u32],
     image: Option<(&Tensor, &[GridThw])>,
-    params: &SamplingParams,
+    params: &SamplingOptions,
     keep_step_logits: bool,
     mut on_token: impl FnMut(&GeneratedToken) -> Result<()>,
 ) -> Result<Generation> {
@@ -355,7 +355,7 @@ mod tests {
 
     #[test]
     fn bad_parameters_are_errors() {
-        let mut p = SamplingParams::greedy(1, vec![]);
+        let mut p = SamplingOptions::greedy(1, vec![]);
         p.top_p = 0.0;
         assert!(p.validate().is_err());
         p.top_p = 1.0;
@@ -365,9 +365,9 @@ mod tests {
 
     #[test]
     fn sampling_rows_need_one_seed_each() {
-        let greedy = SamplingParams::greedy(1, vec![]);
+        let greedy = SamplingOptions::greedy(1, vec![]);
         assert_eq!(row_samplers(&greedy, &[], 3).unwrap().len(), 3);
-        let sampled = SamplingParams {
+        let sampled = SamplingOptions {
             temperature: 1.1,
             ..greedy
         };

@@ -6,7 +6,7 @@
 use super::world::{planner, tiny_world, Run};
 use candle_core::{Device, Tensor};
 use focusdrive_format::Variant;
-use focusdrive_model::model::LoadOptions;
+use focusdrive_model::model::ModelLoadOptions;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::dist::{Collective, Solo};
 use focusdrive_train::plan::{
@@ -61,7 +61,7 @@ fn grpo_on(
     let set = PlanSet::read(&r.root, "navtrain").unwrap();
     let policy = FocusDriveModel::load(
         sft_dir,
-        &LoadOptions {
+        &ModelLoadOptions {
             description: None,
             seed: 0,
             device: Device::Cpu,
@@ -311,7 +311,7 @@ fn grpo_logs_entropy_parse_rate_parsed_reward_and_focus_rate_of_its_samples() {
             .unwrap()
             .narrow(0, prompt.len() - 1, c.ids.len())
             .unwrap();
-        let vlm = model.focus.vlm();
+        let vlm = model.network.vlm();
         let logits = Tensor::cat(
             &[
                 vlm.logits(&h).unwrap(),

@@ -8,7 +8,7 @@
 use crate::common::max_abs_diff;
 use candle_core::{Device, Tensor};
 use focusdrive_format::{Focus, FocusTarget, PatchGrid, PlanningCompletion, Variant, Waypoint};
-use focusdrive_model::model::{ImageInput, LoadOptions, ModelDescription, DESCRIPTION_FILE};
+use focusdrive_model::model::{ImageInput, ModelDescription, ModelLoadOptions, DESCRIPTION_FILE};
 use focusdrive_model::padt::{lm_loss, LmTargets, PadtConfig};
 use focusdrive_model::qwen3vl::GridThw;
 use focusdrive_model::FocusDriveModel;
@@ -171,7 +171,7 @@ fn sft_loss_and_gradients_match_pytorch() {
     let tmp = tempfile::tempdir().unwrap();
     let model = FocusDriveModel::load(
         &model_dir(tmp.path(), &g, "policy"),
-        &LoadOptions::default(),
+        &ModelLoadOptions::default(),
     )
     .unwrap();
     let prompt = ids(&g.cases["prompt"]);
@@ -184,7 +184,7 @@ fn sft_loss_and_gradients_match_pytorch() {
     all.extend(&completion);
     let out = model.forward_one(&all, &image(&g)).unwrap();
     let targets = LmTargets::completion(prompt.len(), &completion).unwrap();
-    let loss = lm_loss(&model.focus, &out, std::slice::from_ref(&targets)).unwrap();
+    let loss = lm_loss(&model.network, &out, std::slice::from_ref(&targets)).unwrap();
     let value = f64::from(loss.to_scalar::<f32>().unwrap());
     let want = g.cases["sft"]["loss"].as_f64().unwrap();
     assert!(rel(value, want) < 1e-5, "sft loss {value} vs torch {want}");
@@ -200,7 +200,7 @@ fn multi_focus_case(tmp: &Path, g: &Golden) -> (FocusDriveModel, Vec<u32>) {
     let mut description = ModelDescription::read(&dir).unwrap().unwrap();
     description.padt.variant = Variant::MultiFocus;
     std::fs::write(dir.join(DESCRIPTION_FILE), description.to_json()).unwrap();
-    let model = FocusDriveModel::load(&dir, &LoadOptions::default()).unwrap();
+    let model = FocusDriveModel::load(&dir, &ModelLoadOptions::default()).unwrap();
     assert_eq!(model.variant(), Variant::MultiFocus);
     let case = &g.cases["multi_focus_sft"];
     let focus = |description: &str, cell| Focus {
@@ -236,7 +236,7 @@ fn check_completion_loss(
     let mut all = prompt.clone();
     all.extend(tail);
     let out = model.forward_one(&all, &image(g)).unwrap();
-    let loss = lm_loss(&model.focus, &out, std::slice::from_ref(&targets)).unwrap();
+    let loss = lm_loss(&model.network, &out, std::slice::from_ref(&targets)).unwrap();
     let value = f64::from(loss.to_scalar::<f32>().unwrap());
     let want = g.cases[case]["loss"].as_f64().unwrap();
     assert!(
@@ -296,7 +296,7 @@ fn grpo_loss_and_gradients_match_pytorch() {
     let tmp = tempfile::tempdir().unwrap();
     let policy = FocusDriveModel::load(
         &model_dir(tmp.path(), &g, "policy"),
-        &LoadOptions::default(),
+        &ModelLoadOptions::default(),
     )
     .unwrap();
     let reference =
