@@ -316,7 +316,7 @@ fn grpo_logs_entropy_parse_rate_parsed_reward_and_focus_rate_of_its_samples() {
             &[
                 vlm.logits(&h).unwrap(),
                 model
-                    .focus
+                    .network
                     .reference_scores(&h, &fwd.prototypes[0])
                     .unwrap(),
             ],
