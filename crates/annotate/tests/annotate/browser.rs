@@ -3,8 +3,9 @@
 //! Logs in with a token, opens a scene, clicks a patch, edits the description through the
 //! keyboard shortcut, accepts with the keyboard, reloads and sees the decision persisted,
 //! then undoes it with the keyboard. Screenshots go to
-//! `$CARGO_TARGET_TMPDIR/annotate-browser/`. Skips with a message when Chromium is absent
-//! (`.ci/run` installs Debian's `chromium`).
+//! `$CARGO_TARGET_TMPDIR/annotate-browser/`. Skips with a message when Chromium is absent,
+//! except under `CI=true` (`.ci/run` installs Debian's `chromium`, so a missing browser there
+//! fails the test instead of passing it silently).
 
 use crate::common::{items, served, Client, Served};
 use base64::Engine as _;
@@ -225,10 +226,12 @@ fn review_in_a_real_browser() {
     let binary =
         std::env::var_os("CHROMIUM").map_or_else(|| PathBuf::from(CHROMIUM), PathBuf::from);
     if !binary.is_file() {
-        eprintln!(
-            "skipping the browser test: {} not found (apt-get install chromium)",
-            binary.display()
+        let missing = format!("{} not found (apt-get install chromium)", binary.display());
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "CI=true and no browser: {missing}"
         );
+        eprintln!("skipping the browser test: {missing}");
         return;
     }
     let Served {
