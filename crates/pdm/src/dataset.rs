@@ -5,7 +5,8 @@
 //! independently (in parallel with rayon), EC filled in from the previous frame of the same log
 //! (`infer_start_adjacent_mapping`: original frames sorted by start time, previous frame within
 //! 0.55 s), then the per-column mean over valid rows (failed rows are NaN and skipped, as pandas'
-//! `mean(skipna=True)` does).
+//! `mean(skipna=True)` does). FocusDrive's own [`FailedRows::Zero`] instead counts a failed row
+//! as 0, and a pair of consecutive frames with a failed frame as EC 0 ([`counted_value`]).
 //! What it is not: the two-stage navhard aggregation.
 //! Reference: `../shared/spec/navsim-pdm.md` §2.10 (pairing), §3.2.
 
@@ -32,6 +33,9 @@ pub enum Row {
         token: String,
         /// Why.
         reason: String,
+        /// v2: the frame has a previous frame in its log ([`previous_frames`]), so it is the
+        /// current frame of a pair, which [`FailedRows::Zero`] scores EC 0.
+        paired: bool,
     },
 }
 
@@ -76,7 +80,8 @@ pub fn previous_frames_of<S: Borrow<Scorer>>(scorers: &[S]) -> Vec<Option<(usize
 }
 
 /// Scores every scene with its trajectory (`None`: missing → failed row), in parallel, then (v2)
-/// fills in extended comfort from the previous frame when both frames were scored.
+/// fills in extended comfort from the previous frame when both frames were scored, and marks
+/// the pairs with a failed frame (`Row::Failed::paired`, [`ScoreResult::previous_failed`]).
 pub fn score_all(
     scorers: &[Scorer],
     trajectories: &[Option<&[Se2]>],
@@ -114,12 +119,14 @@ pub fn score_rows<S: Borrow<Scorer> + Sync>(
                 None => Row::Failed {
                     token,
                     reason: "no trajectory for this token".to_string(),
+                    paired: false,
                 },
                 Some(poses) => match s.score(poses, opts) {
                     Ok(r) => Row::Scored(Box::new(r)),
                     Err(e) => Row::Failed {
                         token,
                         reason: e.to_string(),
+                        paired: false,
                     },
                 },
             }
@@ -136,9 +143,17 @@ pub fn score_rows<S: Borrow<Scorer> + Sync>(
                 _ => None,
             })
             .collect();
-        for (row, ec) in rows.iter_mut().zip(ecs) {
-            if let Row::Scored(r) = row {
-                r.set_extended_comfort(ec);
+        let previous_failed: Vec<bool> = prev
+            .iter()
+            .map(|p| p.is_some_and(|(j, _)| matches!(rows[j], Row::Failed { .. })))
+            .collect();
+        for (i, (row, ec)) in rows.iter_mut().zip(ecs).enumerate() {
+            match row {
+                Row::Scored(r) => {
+                    r.set_extended_comfort(ec);
+                    r.previous_failed = previous_failed[i];
+                }
+                Row::Failed { paired, .. } => *paired = prev[i].is_some(),
             }
         }
     }
@@ -190,8 +205,10 @@ pub enum FailedRows {
     /// Left out of every mean (NAVSIM: `mean(skipna=True)` over `valid` rows).
     #[default]
     Skip,
-    /// Counted as 0 in every column except EC (a planner that produced no usable trajectory
-    /// gets no credit; EC keeps its own previous-frame pairing, which a failed row lacks).
+    /// Counted as 0 in every column (a planner that produced no usable trajectory gets no
+    /// credit), and a pair of consecutive frames of a log with a failed frame scores EC 0:
+    /// in the failed frame's row, and in the next frame's (whose EPDMS then takes that 0).
+    /// EC stays undefined for a frame without a previous frame, failed or not.
     Zero,
 }
 
@@ -225,7 +242,25 @@ pub fn summarize(rows: &[Row], version: Version) -> Summary {
     summarize_with(rows, version, FailedRows::Skip)
 }
 
-/// Builds the dataset table with failed rows entering the means as `failed_rows` says.
+/// What `row` contributes to the mean of column `col` under `failed_rows` (`None`: nothing):
+/// a scored row its value ([`column_value`]); under [`FailedRows::Zero`] a failed row 0 (in
+/// `ec` only when it has a previous frame), and a scored row whose previous frame failed EC 0
+/// and its EPDMS with that 0 ([`ScoreResult::score_with_extended_comfort`]).
+pub fn counted_value(row: &Row, col: &str, failed_rows: FailedRows) -> Option<f64> {
+    match (row, failed_rows) {
+        (Row::Scored(s), FailedRows::Zero) if s.previous_failed => match col {
+            "ec" => Some(0.0),
+            "epdms" => Some(s.score_with_extended_comfort(Some(0.0))),
+            _ => column_value(s, col),
+        },
+        (Row::Scored(s), _) => column_value(s, col),
+        (Row::Failed { paired, .. }, FailedRows::Zero) => (col != "ec" || *paired).then_some(0.0),
+        (Row::Failed { .. }, FailedRows::Skip) => None,
+    }
+}
+
+/// Builds the dataset table with failed rows entering the means as `failed_rows` says
+/// ([`counted_value`]).
 pub fn summarize_with(rows: &[Row], version: Version, failed_rows: FailedRows) -> Summary {
     let failed = rows
         .iter()
@@ -236,11 +271,7 @@ pub fn summarize_with(rows: &[Row], version: Version, failed_rows: FailedRows) -
         .map(|col| {
             let vals: Vec<f64> = rows
                 .iter()
-                .filter_map(|r| match (r, failed_rows) {
-                    (Row::Scored(s), _) => column_value(s, col),
-                    (Row::Failed { .. }, FailedRows::Zero) if *col != "ec" => Some(0.0),
-                    (Row::Failed { .. }, _) => None,
-                })
+                .filter_map(|r| counted_value(r, col, failed_rows))
                 .collect();
             let mean = if vals.is_empty() {
                 f64::NAN

@@ -195,6 +195,11 @@ pub struct ScoreResult {
     pub filter_changed: Vec<&'static str>,
     /// Extended comfort against the previous frame, if paired.
     pub ec: Option<f64>,
+    /// v2, dataset scoring: the frame has a previous frame in its log, but that frame failed
+    /// (no trajectory or a scoring error), so `ec` is `None` here; under
+    /// [`crate::dataset::FailedRows::Zero`] the pair scores EC 0 (see
+    /// [`crate::dataset::counted_value`]).
+    pub previous_failed: bool,
     /// PDMS (v1) or EPDMS (v2) under the options used.
     pub score: f64,
     /// Raw progress of the agent (m).
@@ -212,12 +217,17 @@ impl ScoreResult {
     /// Sets the extended comfort (None: no previous frame) and recomputes the aggregate.
     pub fn set_extended_comfort(&mut self, ec: Option<f64>) {
         self.ec = ec;
+        self.score = self.score_with_extended_comfort(ec);
+    }
+
+    /// The aggregate this result would have with extended comfort `ec` (None: without EC).
+    pub fn score_with_extended_comfort(&self, ec: Option<f64>) -> f64 {
         let base = if self.pre_151 {
             &self.unfiltered
         } else {
             &self.scores
         };
-        self.score = base.aggregate(self.version, ec);
+        base.aggregate(self.version, ec)
     }
 
     /// Reports the sub-scores before the human filter, and the aggregate of them, as NAVSIM's
@@ -400,6 +410,7 @@ impl Scorer {
             human: base.human,
             filter_changed,
             ec: None,
+            previous_failed: false,
             score,
             agent_raw_progress: raw.raw_progress,
             pdm_raw_progress: base.pdm_raw.raw_progress,

@@ -803,7 +803,7 @@ impl PyBatch {
         self.rows
             .iter()
             .filter_map(|r| match r {
-                Row::Failed { token, reason } => Some((token.clone(), reason.clone())),
+                Row::Failed { token, reason, .. } => Some((token.clone(), reason.clone())),
                 Row::Scored(_) => None,
             })
             .collect()

@@ -73,8 +73,9 @@ pub struct ScoreArgs {
     /// Score tokens without a trajectory as failed (NaN) rows instead of stopping.
     #[arg(long)]
     allow_missing: bool,
-    /// Count failed rows as 0 in every column of the table (EC aside) instead of leaving them out
-    /// of the means (NAVSIM's); `plan eval` counts unparseable completions this way.
+    /// Count failed rows as 0 in every column of the table, and a pair of consecutive frames with
+    /// a failed frame as EC 0, instead of leaving them out of the means (NAVSIM's); `plan eval`
+    /// counts unparseable completions this way.
     #[arg(long)]
     failed_as_zero: bool,
 }
@@ -206,7 +207,7 @@ fn score(args: ScoreArgs) -> Result<()> {
     let rows = score_all_with_progress(&scorers, &lookup, opts, &|| scoring.inc());
     scoring.finish();
     for r in &rows {
-        if let Row::Failed { token, reason } = r {
+        if let Row::Failed { token, reason, .. } = r {
             tracing::info!("token {token} failed: {reason}");
         }
     }

@@ -6,8 +6,9 @@
 //! score` scores a trajectory file: PDMS with NAVSIM v1.1's scorer, EPDMS with v2's, the human
 //! filter on and the issue-#151 aggregation, extended comfort paired over consecutive frames of
 //! a log. A completion without a single readable waypoint is never dropped: its scene has no
-//! trajectory and **counts as 0** in every column of both tables (EC aside, which needs a
-//! scored pair) — [`FailedRows::Zero`]; `pdm score --allow-missing --failed-as-zero` on the
+//! trajectory and **counts as 0** in every column of both tables, and a pair of consecutive
+//! frames with such a scene scores EC 0 (in both frames' rows; the next frame's EPDMS takes
+//! that 0) — [`FailedRows::Zero`]; `pdm score --allow-missing --failed-as-zero` on the
 //! written trajectory file prints the same tables. Reference rows (human, constant velocity,
 //! PDM-Closed) are scored on the same scenes.
 //! What it is not: decoding itself ([`super::predict`]) or file writing (the CLI writes what
@@ -20,7 +21,7 @@ use focusdrive_format::Waypoint;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::baseline::{trajectory, Agent};
 use focusdrive_pdm::dataset::{
-    column_value, result_line, score_all, summarize_with, FailedRows, Row, Summary,
+    counted_value, result_line, score_all, summarize_with, FailedRows, Row, Summary,
 };
 use focusdrive_pdm::geometry::Se2;
 use focusdrive_pdm::metrics::Version;
@@ -422,18 +423,16 @@ impl PlanEval {
         })
     }
 
-    /// The model's per-scene values of column `col` under `version` (a failed or unparseable
-    /// scene counts 0, as in the tables; NaN where a scored scene has no such value).
+    /// The model's per-scene values of column `col` under `version`, as the tables count them
+    /// ([`counted_value`] under [`FailedRows::Zero`]: a failed or unparseable scene 0, a pair
+    /// with one EC 0; NaN where a scene has no such value, e.g. EC without a previous frame).
     pub fn per_scene(&self, version: Version, col: &str) -> Vec<f64> {
         let rows = match version {
             Version::V1 => &self.v1,
             Version::V2 => &self.v2,
         };
         rows.iter()
-            .map(|r| match r {
-                Row::Scored(s) => column_value(s, col).unwrap_or(f64::NAN),
-                Row::Failed { .. } => 0.0,
-            })
+            .map(|r| counted_value(r, col, FailedRows::Zero).unwrap_or(f64::NAN))
             .collect()
     }
 

@@ -11,22 +11,26 @@ use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::scene::scenes_to_jsonl;
 use focusdrive_train::plan::encode::tokenizer_corpus;
 use focusdrive_train::plan::PlanSet;
-use focusdrive_world::scene::{generate_scene, SceneOptions};
+use focusdrive_world::scene::{generate_scene, SceneOptions, WorldScene};
 use std::path::Path;
+
+/// The tests' image size, 256×144.
+pub const SMALL: SceneOptions = SceneOptions {
+    width: 256,
+    height: 144,
+};
 
 /// Writes `root/<split>` with the world scenes of `seeds` at 256×144.
 pub fn write_split(root: &Path, split: &str, seeds: std::ops::Range<u64>) {
+    write_scenes(root, split, seeds.map(|seed| generate_scene(seed, SMALL)));
+}
+
+/// Writes `root/<split>` with `scenes`, in order (e.g. the frames of a log).
+pub fn write_scenes(root: &Path, split: &str, world: impl IntoIterator<Item = WorldScene>) {
     let dir = root.join(split);
     std::fs::create_dir_all(dir.join("images")).unwrap();
     let (mut samples, mut scenes) = (Vec::new(), Vec::new());
-    for seed in seeds {
-        let s = generate_scene(
-            seed,
-            SceneOptions {
-                width: 256,
-                height: 144,
-            },
-        );
+    for s in world {
         s.image
             .save(dir.join(image_rel_path(&s.sample.token, "png")))
             .unwrap();
