@@ -2,9 +2,11 @@
 //! prompt masking, SFT's bit-exact resume, and plan evaluation equal to scoring its own
 //! trajectory file.
 
-use super::world::{planner, tiny_world, write_split};
+use super::world::{planner, tiny_world, write_scenes, write_split, SMALL};
 use focusdrive_format::{parse_planning, parse_warmup, FocusTarget, PatchGrid, Variant};
-use focusdrive_pdm::dataset::{score_all, summarize_with, FailedRows};
+use focusdrive_model::model::Encoded;
+use focusdrive_model::FocusDriveModel;
+use focusdrive_pdm::dataset::{score_all, summarize, Row};
 use focusdrive_pdm::geometry::Se2;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_pdm::scene::parse_trajectories;
@@ -15,6 +17,7 @@ use focusdrive_train::plan::{
     score_predictions, LmKind, LmSettings, PlanPrediction, PlanSet, PlanTask,
 };
 use focusdrive_train::{fit, Bookkeeping, RunConfig, Warmup};
+use focusdrive_world::scene::generate_log;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -66,14 +69,15 @@ fn every_completion_the_encoder_writes_parses_back() {
     assert!(focused > 0, "some world scenes carry a focus");
 }
 
-#[test]
-fn sft_masks_the_prompt_and_points_at_the_focus_cell() {
-    let r = tiny_world(12);
-    let set = PlanSet::read(&r.root, "navtrain").unwrap();
-    let i = (0..set.len())
-        .find(|&i| set.sample(i).focus.is_some())
-        .expect("a focus-annotated scene");
-    let model = planner(&r.base, Variant::FocusDrive);
+/// Sample `i`'s SFT encoding by a fresh `variant` planner on `base`, and the reference cells of
+/// its completion in order.
+fn sft_encoding(
+    base: &Path,
+    set: &PlanSet,
+    variant: Variant,
+    i: usize,
+) -> (FocusDriveModel, Encoded, Vec<u32>) {
+    let model = planner(base, variant);
     let task = PlanTask::new(
         &model,
         LmKind::Sft,
@@ -82,19 +86,30 @@ fn sft_masks_the_prompt_and_points_at_the_focus_cell() {
         None,
     )
     .unwrap();
-    let enc = task.encode(&model, &set, i).unwrap().unwrap();
-    // Only the completion is supervised, every token of it, <|im_end|> last.
-    assert_eq!(enc.targets.targets.len(), enc.ids.len() - enc.prompt_len);
-    assert_eq!(enc.targets.targets[0].position, enc.prompt_len - 1);
-    assert_eq!(*enc.ids.last().unwrap(), model.codec.eos());
-    // The one reference is the focus box centre's cell on the sample's own grid (144 cells here).
+    let enc = task.encode(&model, set, i).unwrap().unwrap();
     let v = model.codec.vrt_base();
-    let refs: Vec<u32> = enc
+    let refs = enc
         .completion()
         .iter()
         .filter(|&&t| t >= v)
         .map(|t| t - v)
         .collect();
+    (model, enc, refs)
+}
+
+#[test]
+fn sft_masks_the_prompt_and_points_at_the_focus_cell() {
+    let r = tiny_world(12);
+    let set = PlanSet::read(&r.root, "navtrain").unwrap();
+    let i = (0..set.len())
+        .find(|&i| set.sample(i).focus.is_some())
+        .expect("a focus-annotated scene");
+    let (model, enc, refs) = sft_encoding(&r.base, &set, Variant::FocusDrive, i);
+    // Only the completion is supervised, every token of it, <|im_end|> last.
+    assert_eq!(enc.targets.targets.len(), enc.ids.len() - enc.prompt_len);
+    assert_eq!(enc.targets.targets[0].position, enc.prompt_len - 1);
+    assert_eq!(*enc.ids.last().unwrap(), model.codec.eos());
+    // The one reference is the focus box centre's cell on the sample's own grid (144 cells here).
     let loc = set.sample(i).focus.as_ref().unwrap().object.location;
     let grid = PatchGrid::for_image(256, 144).unwrap();
     assert_eq!(refs, vec![grid.cell_of_normalised(loc[0], loc[1]).unwrap()]);
@@ -150,23 +165,7 @@ fn multi_focus_sft_writes_every_focus_in_order() {
         .collect();
     assert_eq!(descriptions, want);
     // The encoded completion carries the references in the same order.
-    let model = planner(&r.base, Variant::MultiFocus);
-    let task = PlanTask::new(
-        &model,
-        LmKind::Sft,
-        LmSettings::default(),
-        set.clone(),
-        None,
-    )
-    .unwrap();
-    let enc = task.encode(&model, &set, i).unwrap().unwrap();
-    let v = model.codec.vrt_base();
-    let refs: Vec<u32> = enc
-        .completion()
-        .iter()
-        .filter(|&&t| t >= v)
-        .map(|t| t - v)
-        .collect();
+    let (model, _, refs) = sft_encoding(&r.base, &set, Variant::MultiFocus, i);
     assert_eq!(refs, cells);
     // A scene with one focus reads exactly as FocusDrive.
     let j = (0..set.len())
@@ -296,11 +295,61 @@ fn plan_eval_tables_equal_scoring_its_own_trajectory_file() {
         (Version::V2, &report.methods[0].epdms),
     ] {
         let rows = score_all(&scorers, &lookup, ScoreOptions::new(version));
-        let theirs = summarize_with(&rows, version, FailedRows::Zero);
-        // Debug form: a column no row has (EC under V2 here) is NaN on both sides.
-        assert_eq!(format!("{ours:?}"), format!("{theirs:?}"), "{version:?}");
+        assert_eq!(rows.len(), 12);
         assert_eq!(ours.failed, 4);
-        assert_eq!(ours.to_string(), theirs.to_string());
+        // Each column's mean summed here from the file's rows: a scored row its field, a failed
+        // (unparseable) row 0; EC has no row (single frames, no previous frame).
+        let field = |r: &Row, col: &str| -> Option<f64> {
+            let Row::Scored(s) = r else {
+                return (col != "ec").then_some(0.0);
+            };
+            let v = &s.scores;
+            Some(match col {
+                "nc" => v.nc,
+                "dac" => v.dac,
+                "ddc" => v.ddc,
+                "tlc" => v.tlc,
+                "ep" => v.ep,
+                "ttc" => v.ttc,
+                "lk" => v.lk,
+                "hc" | "comfort" => v.comfort,
+                "ec" => return s.ec,
+                "pdms" | "epdms" => s.score,
+                _ => panic!("column {col}"),
+            })
+        };
+        let cols: &[&str] = match version {
+            Version::V1 => &["nc", "dac", "ddc", "ttc", "comfort", "ep", "pdms"],
+            Version::V2 => &[
+                "nc", "dac", "ddc", "tlc", "ep", "ttc", "lk", "hc", "ec", "epdms",
+            ],
+        };
+        assert_eq!(ours.means.len(), cols.len(), "{version:?}");
+        for (&col, &(name, mean, n)) in cols.iter().zip(&ours.means) {
+            assert_eq!(name, col);
+            let vals: Vec<f64> = rows.iter().filter_map(|r| field(r, col)).collect();
+            if col == "ec" {
+                assert!(
+                    vals.is_empty() && n == 0 && mean.is_nan(),
+                    "ec {mean} n {n}"
+                );
+                continue;
+            }
+            assert_eq!(n, 12, "{version:?} {col}: every scene counts");
+            let want = vals.iter().sum::<f64>() / 12.0;
+            assert!(
+                (mean - want).abs() <= 1e-12,
+                "{version:?} {col}: table {mean}, rows {want}"
+            );
+        }
+        // A table where the failed rows count nothing would differ: the 0s pull the mean down.
+        let scored: Vec<f64> = rows
+            .iter()
+            .filter(|r| matches!(r, Row::Scored(_)))
+            .filter_map(|r| field(r, cols[cols.len() - 1]))
+            .collect();
+        let skipping = scored.iter().sum::<f64>() / scored.len() as f64;
+        assert!(ours.mean_of(cols[cols.len() - 1]) < skipping, "{version:?}");
     }
     // The human row is the logged future: it beats constant velocity, and the tables say so.
     let epdms = |m: usize| {
@@ -324,6 +373,78 @@ fn plan_eval_tables_equal_scoring_its_own_trajectory_file() {
         text.contains("4 unparseable (counted as 0 in every column)"),
         "{text}"
     );
+}
+
+/// Extended comfort with an unparseable frame in a log: both pairs the frame is in score EC 0
+/// (the failed frame's row and the next frame's, whose EPDMS then takes that 0); NAVSIM's
+/// skipping means leave both pairs out.
+#[test]
+fn plan_eval_scores_a_pair_with_an_unparseable_frame_ec_0() {
+    let tmp = tempfile::tempdir().unwrap();
+    write_scenes(tmp.path(), "navtest", generate_log(7, 4, SMALL));
+    let set = PlanSet::read(tmp.path(), "navtest").unwrap();
+    // Every frame drives its logged future, except frame 1 (unparseable).
+    let predictions: Vec<PlanPrediction> = (0..set.len())
+        .map(|i| {
+            let s = set.sample(i);
+            let grid = PatchGrid::for_image(s.image_width, s.image_height).unwrap();
+            let text = match i {
+                1 => "<think><plan>Ego should stop.</plan></think>\n<answer>".to_string(),
+                _ => plan_completion(s, &grid, Variant::FocusDrive)
+                    .unwrap()
+                    .text(),
+            };
+            PlanPrediction::from_completion(&s.token, text, 1, grid.num_cells() as usize)
+        })
+        .collect();
+    let report = score_predictions(&set, "test", predictions, false).unwrap();
+    assert_eq!(report.rates.unparseable, 1);
+    let scored = |i: usize| match &report.v2[i] {
+        Row::Scored(r) => r.as_ref(),
+        other => panic!("frame {i}: {other:?}"),
+    };
+    let (f0, f2, f3) = (scored(0), scored(2), scored(3));
+    assert!(matches!(report.v2[1], Row::Failed { paired: true, .. }));
+    assert!(
+        f0.ec.is_none() && !f0.previous_failed,
+        "frame 0 has no pair"
+    );
+    assert!(f2.ec.is_none() && f2.previous_failed);
+    let ec3 = f3.ec.expect("frames 2 and 3 are both scored");
+    assert!(!f3.previous_failed);
+    // Frame 2's EPDMS with EC 0, from its sub-scores: NC·DAC·DDC·TLC·(5 EP + 5 TTC + 2 LK + 2 HC + 2·0)/16.
+    let v = &f2.scores;
+    let weighted = 5.0 * v.ep + 5.0 * v.ttc + 2.0 * v.lk + 2.0 * v.comfort;
+    let multiplier = v.nc * v.dac * v.ddc * v.tlc;
+    assert!(
+        (f2.score - multiplier * weighted / 14.0).abs() <= 1e-12,
+        "the row stays as scored"
+    );
+    let f2_zero = multiplier * weighted / 16.0;
+    let table = &report.methods[0].epdms;
+    let col =
+        |t: &focusdrive_pdm::dataset::Summary, c: &str| *t.means.iter().find(|m| m.0 == c).unwrap();
+    let (_, ec, n) = col(table, "ec");
+    assert_eq!(n, 3, "frames 1, 2 and 3 have a previous frame");
+    assert!(
+        (ec - ec3 / 3.0).abs() <= 1e-12,
+        "EC {ec}, pairs 0, 0, {ec3}"
+    );
+    let (_, epdms, n) = col(table, "epdms");
+    assert_eq!(n, 4);
+    let want = (f0.score + 0.0 + f2_zero + f3.score) / 4.0;
+    assert!((epdms - want).abs() <= 1e-12, "EPDMS {epdms}, rows {want}");
+    let per_scene = report.per_scene(Version::V2, "epdms");
+    assert_eq!(per_scene, [f0.score, 0.0, f2_zero, f3.score]);
+    let per_scene_ec = report.per_scene(Version::V2, "ec");
+    assert!(per_scene_ec[0].is_nan());
+    assert_eq!(per_scene_ec[1..], [0.0, 0.0, ec3]);
+    // NAVSIM's means (`pdm score --allow-missing`) leave the failed frame and its pairs out.
+    let navsim = summarize(&report.v2, Version::V2);
+    assert_eq!(col(&navsim, "ec"), ("ec", ec3, 1));
+    let (_, epdms, n) = col(&navsim, "epdms");
+    assert_eq!(n, 3);
+    assert!((epdms - (f0.score + f2.score + f3.score) / 3.0).abs() <= 1e-12);
 }
 
 /// Per-scene focus counts: every span of a parsed completion counts, an unparseable one
