@@ -1,7 +1,7 @@
 //! Integration tests of `focusdrive pdm score` and `focusdrive pdm baseline`, run on the built
 //! binary over the golden subset kept in `crates/pdm/tests/fixtures/pdm/`.
 
-use crate::common::text;
+use crate::common::{read_jsonl, s, text};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -10,14 +10,17 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_focusdrive"))
 }
 
+/// The JSON lines of the pdm crate's fixture `name` (`crates/pdm/tests/fixtures/pdm/`).
+fn pdm_fixture(name: &str) -> Vec<Value> {
+    read_jsonl(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../pdm/tests/fixtures/pdm")
+            .join(name),
+    )
+}
+
 fn fixture_cases() -> Vec<Value> {
-    let p =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../pdm/tests/fixtures/pdm/public_subset.jsonl");
-    std::fs::read_to_string(p)
-        .expect("fixture")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("json"))
-        .collect()
+    pdm_fixture("public_subset.jsonl")
 }
 
 /// Writes the fixture scenes and their golden trajectories; returns (scenes, trajectories).
@@ -38,12 +41,14 @@ fn run(cmd: &mut Command) -> Output {
     cmd.output().expect("run focusdrive")
 }
 
-fn read_lines(p: &Path) -> Vec<Value> {
-    std::fs::read_to_string(p)
-        .expect("output")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("json"))
-        .collect()
+/// `focusdrive pdm score --scenes SCENES --trajectories TRAJS FLAGS…`.
+fn score(scenes: &Path, trajs: &Path, flags: &[&str]) -> Output {
+    run(bin()
+        .args(["pdm", "score", "--scenes"])
+        .arg(scenes)
+        .arg("--trajectories")
+        .arg(trajs)
+        .args(flags))
 }
 
 #[test]
@@ -53,22 +58,12 @@ fn score_reproduces_golden_values_for_both_versions() {
     let (scenes, trajs) = write_inputs(dir.path(), &cases);
     for (version, key, agg) in [("v2", "v2", "epdms"), ("v1", "v1", "pdms")] {
         let out = dir.path().join(format!("r_{version}.jsonl"));
-        let o = run(bin()
-            // The golden trajectories have 1–8 poses at 0.5 s, scored as upstream scores any length.
-            .args([
-                "pdm",
-                "score",
-                "--horizon",
-                "any",
-                "--version",
-                version,
-                "--scenes",
-            ])
-            .arg(&scenes)
-            .arg("--trajectories")
-            .arg(&trajs)
-            .arg("--out")
-            .arg(&out));
+        // The golden trajectories have 1–8 poses at 0.5 s, scored as upstream scores any length.
+        let o = score(
+            &scenes,
+            &trajs,
+            &["--horizon", "any", "--version", version, "--out", s(&out)],
+        );
         let (stdout, stderr) = text(&o);
         assert!(o.status.success(), "{stderr}");
         assert!(
@@ -79,7 +74,7 @@ fn score_reproduces_golden_values_for_both_versions() {
             )),
             "{stdout}"
         );
-        let rows = read_lines(&out);
+        let rows = read_jsonl(&out);
         assert_eq!(rows.len(), cases.len());
         for (row, c) in rows.iter().zip(&cases) {
             assert_eq!(row["token"], c["scene"]["token"]);
@@ -101,15 +96,13 @@ fn pre_151_reports_the_unfiltered_final_score() {
     let cases = fixture_cases();
     let (scenes, trajs) = write_inputs(dir.path(), &cases);
     let out = dir.path().join("r.jsonl");
-    let o = run(bin()
-        .args(["pdm", "score", "--pre-151", "--horizon", "any", "--scenes"])
-        .arg(&scenes)
-        .arg("--trajectories")
-        .arg(&trajs)
-        .arg("--out")
-        .arg(&out));
+    let o = score(
+        &scenes,
+        &trajs,
+        &["--pre-151", "--horizon", "any", "--out", s(&out)],
+    );
     assert!(o.status.success(), "{}", text(&o).1);
-    for (row, c) in read_lines(&out).iter().zip(&cases) {
+    for (row, c) in read_jsonl(&out).iter().zip(&cases) {
         let want = c["expected"]["debug"]["v2"]["unfiltered"]["epdms"]
             .as_f64()
             .expect("expected");
@@ -130,20 +123,16 @@ fn baseline_agents_write_scorable_trajectories() {
             .arg("--out")
             .arg(&t));
         assert!(o.status.success(), "{}", text(&o).1);
-        let lines = read_lines(&t);
+        let lines = read_jsonl(&t);
         assert_eq!(lines.len(), cases.len());
         assert!(lines
             .iter()
             .all(|l| l["poses"].as_array().map(|a| a.len()) == Some(8)));
-        let o = run(bin()
-            .args(["pdm", "score", "--scenes"])
-            .arg(&scenes)
-            .arg("--trajectories")
-            .arg(&t));
+        let o = score(&scenes, &t, &[]);
         assert!(o.status.success(), "{}", text(&o).1);
     }
     // Constant velocity: x = 0.5·(k+1)·|v|, straight ahead.
-    let cv = read_lines(&dir.path().join("constant-velocity.jsonl"));
+    let cv = read_jsonl(&dir.path().join("constant-velocity.jsonl"));
     let vx = cases[0]["scene"]["ego"]["vx"].as_f64().expect("vx");
     let vy = cases[0]["scene"]["ego"]["vy"].as_f64().expect("vy");
     let x8 = cv[0]["poses"][7][0].as_f64().expect("x");
@@ -181,11 +170,7 @@ fn missing_trajectory_is_an_error_unless_allowed() {
     let all = std::fs::read_to_string(&trajs).expect("read");
     let kept: String = all.lines().skip(1).map(|l| format!("{l}\n")).collect();
     std::fs::write(&trajs, kept).expect("write");
-    let o = run(bin()
-        .args(["pdm", "score", "--horizon", "any", "--scenes"])
-        .arg(&scenes)
-        .arg("--trajectories")
-        .arg(&trajs));
+    let o = score(&scenes, &trajs, &["--horizon", "any"]);
     assert_eq!(o.status.code(), Some(1));
     let err = text(&o).1;
     assert!(
@@ -194,20 +179,11 @@ fn missing_trajectory_is_an_error_unless_allowed() {
     );
 
     let out = dir.path().join("r.jsonl");
-    let o = run(bin()
-        .args([
-            "pdm",
-            "score",
-            "--allow-missing",
-            "--horizon",
-            "any",
-            "--scenes",
-        ])
-        .arg(&scenes)
-        .arg("--trajectories")
-        .arg(&trajs)
-        .arg("--out")
-        .arg(&out));
+    let o = score(
+        &scenes,
+        &trajs,
+        &["--allow-missing", "--horizon", "any", "--out", s(&out)],
+    );
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stderr}");
     assert!(
@@ -219,7 +195,7 @@ fn missing_trajectory_is_an_error_unless_allowed() {
         stderr.contains("1 token of") && stderr.contains("1 × no trajectory for this token"),
         "{stderr}"
     );
-    let rows = read_lines(&out);
+    let rows = read_jsonl(&out);
     assert_eq!(rows[0]["valid"], Value::Bool(false));
     assert!(rows[0]["epdms"].is_null());
     assert_eq!(rows[1]["valid"], Value::Bool(true));
@@ -228,12 +204,7 @@ fn missing_trajectory_is_an_error_unless_allowed() {
 /// The golden cases of `tests/fixtures/pdm/sampling.jsonl` (`tools/golden/pdm_sampling.py`):
 /// upstream's scores of trajectories at 10, 4 and 2 Hz on the subset's scenes.
 fn sampling_cases() -> Vec<Value> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../pdm/tests/fixtures/pdm/sampling.jsonl");
-    std::fs::read_to_string(p)
-        .expect("fixture")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("json"))
-        .collect()
+    pdm_fixture("sampling.jsonl")
 }
 
 #[test]
@@ -263,22 +234,13 @@ fn ten_hz_trajectories_score_as_upstream_with_their_interval() {
             .collect();
         std::fs::write(&trajs, text_).expect("write");
         let out = dir.path().join(format!("{name}.out.jsonl"));
-        let o = run(bin()
-            .args([
-                "pdm",
-                "score",
-                "--interval",
-                "0.1",
-                "--allow-missing",
-                "--scenes",
-            ])
-            .arg(&scenes)
-            .arg("--trajectories")
-            .arg(&trajs)
-            .arg("--out")
-            .arg(&out));
+        let o = score(
+            &scenes,
+            &trajs,
+            &["--interval", "0.1", "--allow-missing", "--out", s(&out)],
+        );
         assert!(o.status.success(), "{}", text(&o).1);
-        let rows = read_lines(&out);
+        let rows = read_jsonl(&out);
         for c in &these {
             let row = rows
                 .iter()
@@ -289,11 +251,7 @@ fn ten_hz_trajectories_score_as_upstream_with_their_interval() {
             assert!((got - want).abs() < 1e-9, "{}: {got} vs {want}", c["id"]);
         }
         // Read as NAVSIM's default 2 Hz, the same poses are refused, naming both.
-        let o = run(bin()
-            .args(["pdm", "score", "--allow-missing", "--scenes"])
-            .arg(&scenes)
-            .arg("--trajectories")
-            .arg(&trajs));
+        let o = score(&scenes, &trajs, &["--allow-missing"]);
         assert_eq!(o.status.code(), Some(1));
         let err = text(&o).1;
         assert!(
@@ -311,11 +269,7 @@ fn a_trajectory_that_does_not_fit_the_sampling_is_refused_before_scoring() {
     let cases = fixture_cases();
     let (scenes, trajs) = write_inputs(dir.path(), &cases[..2]);
     // pub-0000 has 2 poses: not NAVSIM's 8 at 0.5 s.
-    let o = run(bin()
-        .args(["pdm", "score", "--scenes"])
-        .arg(&scenes)
-        .arg("--trajectories")
-        .arg(&trajs));
+    let o = score(&scenes, &trajs, &[]);
     assert_eq!(o.status.code(), Some(1));
     let err = text(&o).1;
     assert!(
@@ -340,12 +294,7 @@ fn a_trajectory_that_does_not_fit_the_sampling_is_refused_before_scoring() {
             "expected seconds (NAVSIM's: 4) or `any`",
         ),
     ] {
-        let o = run(bin()
-            .args(["pdm", "score", "--scenes"])
-            .arg(&scenes)
-            .arg("--trajectories")
-            .arg(&trajs)
-            .args(args));
+        let o = score(&scenes, &trajs, &args);
         assert_ne!(o.status.code(), Some(0));
         assert!(text(&o).1.contains(needle), "{needle}: {}", text(&o).1);
     }
@@ -361,11 +310,7 @@ fn bad_input_names_line_and_field() {
     let second = good.lines().nth(1).expect("line").to_string();
     let check = |bad_second: String, needle: &str| {
         std::fs::write(&scenes, format!("{first}\n{bad_second}\n")).expect("write");
-        let o = run(bin()
-            .args(["pdm", "score", "--scenes"])
-            .arg(&scenes)
-            .arg("--trajectories")
-            .arg(&trajs));
+        let o = score(&scenes, &trajs, &[]);
         assert_eq!(o.status.code(), Some(1));
         let err = text(&o).1;
         assert!(
@@ -386,23 +331,14 @@ fn bad_input_names_line_and_field() {
     // A trajectory with a non-finite pose.
     std::fs::write(&scenes, good).expect("write");
     std::fs::write(&trajs, "{\"token\":\"x\",\"poses\":[[1e999,0,0]]}\n").expect("write");
-    let o = run(bin()
-        .args(["pdm", "score", "--scenes"])
-        .arg(&scenes)
-        .arg("--trajectories")
-        .arg(&trajs));
+    let o = score(&scenes, &trajs, &[]);
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o).1.contains("line 1"), "{}", text(&o).1);
 }
 
 #[test]
 fn extended_comfort_pairs_consecutive_frames_of_a_log() {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../pdm/tests/fixtures/pdm/ec_subset.jsonl");
-    let pairs: Vec<Value> = std::fs::read_to_string(p)
-        .expect("fixture")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("json"))
-        .collect();
+    let pairs = pdm_fixture("ec_subset.jsonl");
     let dir = tempfile::tempdir().expect("tmp");
     let cases: Vec<Value> = pairs
         .iter()
@@ -410,15 +346,9 @@ fn extended_comfort_pairs_consecutive_frames_of_a_log() {
         .collect();
     let (scenes, trajs) = write_inputs(dir.path(), &cases);
     let out = dir.path().join("r.jsonl");
-    let o = run(bin()
-        .args(["pdm", "score", "--scenes"])
-        .arg(&scenes)
-        .arg("--trajectories")
-        .arg(&trajs)
-        .arg("--out")
-        .arg(&out));
+    let o = score(&scenes, &trajs, &["--out", s(&out)]);
     assert!(o.status.success(), "{}", text(&o).1);
-    let rows = read_lines(&out);
+    let rows = read_jsonl(&out);
     for (k, p) in pairs.iter().enumerate() {
         let (prev, cur) = (&rows[2 * k], &rows[2 * k + 1]);
         assert!(

@@ -1,8 +1,12 @@
-//! A toy problem shared by the tests: a 2-layer MLP regression with deterministic data.
+//! What the tests share: a toy problem (a 2-layer MLP regression with deterministic data) and
+//! the gaze task with each item's contribution passed through a test's hook ([`GazeWith`]).
 
 use candle_core::{Device, Tensor, Var};
+use focusdrive_model::FocusDriveModel;
+use focusdrive_train::gaze::{EvalReport, GazeTask};
 use focusdrive_train::{
-    clip_grad_norm, AdamW, AdamWConfig, Grads, Param, ParamGroup, Result, Schedule,
+    clip_grad_norm, AdamW, AdamWConfig, Contribution, Evaluated, Grads, Item, MicroBatch, Param,
+    ParamGroup, Result, Schedule, StepContext, Task,
 };
 
 /// Deterministic values in (−1, 1) (a fixed sine pattern, no RNG).
@@ -105,4 +109,50 @@ pub fn max_abs_diff(a: &Tensor, b: &Tensor) -> f32 {
     (a - b)
         .and_then(|d| d.abs()?.flatten_all()?.max(0)?.to_scalar::<f32>())
         .expect("same-shape f32 tensors")
+}
+
+/// What a test does to one item of the gaze task: drop its loss, record it, fail it, …
+pub trait ItemHook: Sync {
+    /// The item's contribution; `inner` computes the gaze task's own.
+    fn contribution(
+        &self,
+        inner: &GazeTask,
+        model: &FocusDriveModel,
+        item: Item,
+    ) -> Result<Contribution>;
+}
+
+/// The gaze task with every item's contribution through `hook` (micro-batches one by one);
+/// everything else is the gaze task's.
+pub struct GazeWith<H> {
+    pub inner: GazeTask,
+    pub hook: H,
+}
+
+impl<H: ItemHook> Task for GazeWith<H> {
+    type Report = EvalReport;
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn len(&self) -> usize {
+        self.inner.len()
+    }
+    fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup> {
+        self.inner.param_groups(model)
+    }
+    fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch> {
+        ctx.one_by_one(items, |item| {
+            self.hook.contribution(&self.inner, ctx.model, item)
+        })
+    }
+    fn evaluate(
+        &self,
+        model: &FocusDriveModel,
+        limit: Option<usize>,
+    ) -> Result<Option<Evaluated<EvalReport>>> {
+        self.inner.evaluate(model, limit)
+    }
+    fn identity(&self) -> Result<serde_json::Value> {
+        self.inner.identity()
+    }
 }

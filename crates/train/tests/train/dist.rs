@@ -3,15 +3,14 @@
 //! silent rank stops the others with an error naming it, a 2-rank run resumes on 2 ranks bit for
 //! bit, and a resume on another number of ranks is refused.
 
-use crate::common::max_abs_diff;
+use crate::common::{max_abs_diff, GazeWith, ItemHook};
 use crate::gaze::{book, description, load, run_config, settings, setup, source, Setup};
 use candle_core::{Device, Tensor};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::dist::{Collective, DistError, LaunchEnv, TcpGroup};
 use focusdrive_train::gaze::{EvalReport, GazeTask};
 use focusdrive_train::{
-    fit, fit_distributed, Evaluated, FitSummary, Item, MicroBatch, ParamGroup, RunConfig,
-    StepContext, Task, TrainError,
+    fit, fit_distributed, Contribution, FitSummary, Item, RunConfig, TrainError,
 };
 use std::path::Path;
 use std::sync::Mutex;
@@ -60,54 +59,40 @@ pub(crate) fn on_ranks<R: Send>(
     })
 }
 
-/// The gaze task, recording which items each step gave it and failing at one step on request.
-struct Watched {
-    inner: GazeTask,
+/// Records which items each step gave the gaze task, and fails at one step on request.
+struct Watch {
     seen: Mutex<Vec<(u64, usize)>>,
     fail_at_step: Option<u64>,
 }
 
-impl Task for Watched {
-    type Report = EvalReport;
-    fn name(&self) -> &'static str {
-        self.inner.name()
-    }
-    fn len(&self) -> usize {
-        self.inner.len()
-    }
-    fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup> {
-        self.inner.param_groups(model)
-    }
-    fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch, TrainError> {
-        ctx.one_by_one(items, |item| {
-            self.seen.lock().unwrap().push((item.step, item.index));
-            if self.fail_at_step == Some(item.step) {
-                return Err(TrainError::Item {
-                    task: "gaze",
-                    index: item.index.to_string(),
-                    message: "injected failure".into(),
-                });
-            }
-            self.inner.contribution(ctx.model, item)
-        })
-    }
-    fn evaluate(
+impl ItemHook for Watch {
+    fn contribution(
         &self,
+        inner: &GazeTask,
         model: &FocusDriveModel,
-        limit: Option<usize>,
-    ) -> Result<Option<Evaluated<EvalReport>>, TrainError> {
-        self.inner.evaluate(model, limit)
-    }
-    fn identity(&self) -> Result<serde_json::Value, TrainError> {
-        self.inner.identity()
+        item: Item,
+    ) -> Result<Contribution, TrainError> {
+        self.seen.lock().unwrap().push((item.step, item.index));
+        if self.fail_at_step == Some(item.step) {
+            return Err(TrainError::Item {
+                task: "gaze",
+                index: item.index.to_string(),
+                message: "injected failure".into(),
+            });
+        }
+        inner.contribution(model, item)
     }
 }
 
+type Watched = GazeWith<Watch>;
+
 fn watched(s: &Setup, model: &FocusDriveModel, fail_at_step: Option<u64>) -> Watched {
-    Watched {
+    GazeWith {
         inner: GazeTask::new(model, settings(), source(&s.root, "training"), None).unwrap(),
-        seen: Mutex::new(Vec::new()),
-        fail_at_step,
+        hook: Watch {
+            seen: Mutex::new(Vec::new()),
+            fail_at_step,
+        },
     }
 }
 
@@ -136,7 +121,7 @@ fn train_on_ranks(
         let task = watched(s, &model, fail.filter(|f| f.0 == rank).map(|f| f.1));
         let result = fit_distributed(&model, &task, run, &book(out), &group, |_| {});
         drop(group);
-        (result, task.seen.into_inner().unwrap())
+        (result, task.hook.seen.into_inner().unwrap())
     })
 }
 
@@ -162,7 +147,7 @@ fn two_ranks_of_batch_one_take_the_steps_of_one_process_of_batch_two() {
         |_| {},
     )
     .unwrap();
-    let solo_seen = solo_task.seen.into_inner().unwrap();
+    let solo_seen = solo_task.hook.seen.into_inner().unwrap();
 
     let ranks = train_on_ranks(&s, &dir.join("dp"), 2, &batch(1, 4), None);
     let (rank0, seen0) = &ranks[0];

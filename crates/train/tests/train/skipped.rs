@@ -2,57 +2,38 @@
 //! takes no optimiser update: parameters, AdamW's moments and its step count stay as they were,
 //! the log says `skipped_update = 1`, and the run goes on with the next step.
 
+use crate::common::{GazeWith, ItemHook};
 use crate::gaze::{book, description, load, run_config, settings, setup, source};
 use candle_core::{Device, Tensor};
 use focusdrive_model::FocusDriveModel;
-use focusdrive_train::gaze::{EvalReport, GazeTask};
+use focusdrive_train::gaze::GazeTask;
 use focusdrive_train::{
-    fit, read_state, Bookkeeping, Contribution, Evaluated, Item, MicroBatch, ParamGroup, RunConfig,
-    StepContext, Task, TrainError, Warmup, MODEL_FILE, OPTIMIZER_FILE, STEP_COUNT_KEY,
+    fit, read_state, Bookkeeping, Contribution, Item, RunConfig, TrainError, Warmup, MODEL_FILE,
+    OPTIMIZER_FILE, STEP_COUNT_KEY,
 };
 use std::collections::HashMap;
 use std::path::Path;
 
-/// The gaze task with every item of one step left out (its loss dropped, its logged values
-/// kept), as GRPO leaves out a group whose rewards do not vary.
-struct SkipStep {
-    inner: GazeTask,
-    step: u64,
-}
+/// Every item of one step left out (its loss dropped, its logged values kept), as GRPO leaves
+/// out a group whose rewards do not vary.
+struct SkipStep(u64);
 
-impl Task for SkipStep {
-    type Report = EvalReport;
-    fn name(&self) -> &'static str {
-        self.inner.name()
-    }
-    fn len(&self) -> usize {
-        self.inner.len()
-    }
-    fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup> {
-        self.inner.param_groups(model)
-    }
-    fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch, TrainError> {
-        ctx.one_by_one(items, |item| {
-            let c = self.inner.contribution(ctx.model, item)?;
-            Ok(if item.step == self.step {
-                Contribution {
-                    loss: None,
-                    logged: c.logged,
-                }
-            } else {
-                c
-            })
-        })
-    }
-    fn evaluate(
+impl ItemHook for SkipStep {
+    fn contribution(
         &self,
+        inner: &GazeTask,
         model: &FocusDriveModel,
-        limit: Option<usize>,
-    ) -> Result<Option<Evaluated<EvalReport>>, TrainError> {
-        self.inner.evaluate(model, limit)
-    }
-    fn identity(&self) -> Result<serde_json::Value, TrainError> {
-        self.inner.identity()
+        item: Item,
+    ) -> Result<Contribution, TrainError> {
+        let c = inner.contribution(model, item)?;
+        Ok(if item.step == self.0 {
+            Contribution {
+                loss: None,
+                logged: c.logged,
+            }
+        } else {
+            c
+        })
     }
 }
 
@@ -96,9 +77,9 @@ fn a_step_whose_items_are_all_skipped_changes_no_parameter_moment_or_step_count(
     let s = setup(4);
     let out = s.base.parent().unwrap().join("run");
     let model = load(&s.model_dir, Some(description()), 0);
-    let task = SkipStep {
+    let task = GazeWith {
         inner: GazeTask::new(&model, settings(), source(&s.root, "training"), None).unwrap(),
-        step: 1,
+        hook: SkipStep(1),
     };
     let run = RunConfig {
         batch_size: 2,
