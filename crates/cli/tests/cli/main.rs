@@ -8,4 +8,5 @@ mod gaze;
 mod launch;
 mod pdm;
 mod plan;
+mod reproduce;
 mod world;
