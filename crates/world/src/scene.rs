@@ -192,7 +192,7 @@ pub fn generate_scene(seed: u64, opts: SceneOptions) -> WorldScene {
 
 /// Generates the log of `seed`: `frames` consecutive frames 0.5 s apart (1 ..=
 /// [`MAX_LOG_FRAMES`]; larger counts are clamped), frame 0 being [`generate_scene`]`(seed)`.
-pub(crate) fn generate_log(seed: u64, frames: usize, opts: SceneOptions) -> Vec<WorldScene> {
+pub fn generate_log(seed: u64, frames: usize, opts: SceneOptions) -> Vec<WorldScene> {
     let frames = frames.clamp(1, MAX_LOG_FRAMES);
     let world = generate(seed);
     let sim = simulate_log(&world.plan, &world.actors, &world.ego, frames);

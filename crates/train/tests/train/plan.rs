@@ -118,7 +118,7 @@ fn sft_masks_the_prompt_and_points_at_the_focus_cell() {
     let cot = planner(&r.base, Variant::TextCot);
     let task = PlanTask::new(&cot, LmKind::Sft, LmSettings::default(), set.clone(), None).unwrap();
     let enc = task.encode(&cot, &set, i).unwrap().unwrap();
-    assert!(enc.completion().iter().all(|&t| t < v));
+    assert!(enc.completion().iter().all(|&t| t < model.codec.vrt_base()));
     assert!(!cot.params().iter().any(|(n, _)| n.starts_with("vis_")));
     // The warm-up is for reference variants only.
     let err = PlanTask::new(&cot, LmKind::Warmup, LmSettings::default(), set, None).unwrap_err();
