@@ -98,7 +98,7 @@ impl ScreenConfig {
         let config: ScreenConfig =
             serde_path_to_error::deserialize(&mut de).map_err(|e| AnnotateError::Config {
                 path: path.to_path_buf(),
-                field: e.path().to_string().trim_start_matches('.').to_string(),
+                field: focusdrive_pdm::scene::json_error_field(&e),
                 problem: e.inner().to_string(),
             })?;
         config

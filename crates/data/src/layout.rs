@@ -72,7 +72,7 @@ pub(crate) fn parse_jsonl<T: DeserializeOwned>(
                 ""
             };
             err(
-                e.path().to_string().trim_start_matches('.').to_string(),
+                focusdrive_pdm::scene::json_error_field(&e),
                 format!("{}{bom}", e.inner()),
             )
         })?;

@@ -312,6 +312,22 @@ pub enum SceneError {
     },
 }
 
+/// The field a JSON error is about, as a dotted path (`""` for the document itself): for a
+/// missing field the field's own name under its parent (serde reports the parent's path and
+/// names the field only in its message), so no message reads ``field ``: missing field``.
+pub fn json_error_field(e: &serde_path_to_error::Error<serde_json::Error>) -> String {
+    let parent = e.path().to_string().trim_start_matches('.').to_string();
+    let text = e.inner().to_string();
+    let missing = text
+        .strip_prefix("missing field `")
+        .and_then(|rest| rest.split('`').next());
+    match missing {
+        Some(name) if parent.is_empty() => name.to_string(),
+        Some(name) => format!("{parent}.{name}"),
+        None => parent,
+    }
+}
+
 fn parse_json<T: serde::de::DeserializeOwned>(line: &str) -> Result<T, FieldError> {
     let mut de = serde_json::Deserializer::from_str(line);
     let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
@@ -330,7 +346,7 @@ fn parse_json<T: serde::de::DeserializeOwned>(line: &str) -> Result<T, FieldErro
             ""
         };
         FieldError {
-            field: e.path().to_string().trim_start_matches('.').to_string(),
+            field: json_error_field(&e),
             problem: format!("{message} (column {}){hint}", inner.column()),
         }
     })?;

@@ -193,6 +193,44 @@ pub enum TrainError {
         /// What would work.
         expected: &'static str,
     },
+    /// A count beyond its documented upper bound (it would size an allocation).
+    #[error("`{field}` = {value}: at most {max}")]
+    TooLarge {
+        /// The setting.
+        field: &'static str,
+        /// The value seen, as text.
+        value: String,
+        /// The bound (the owning library's `MAX_…` constant).
+        max: u64,
+    },
+    /// A step whose loss or gradient norm is NaN or infinite: the run stops before the update,
+    /// so the last checkpoint is the last good state.
+    #[error("{task} step {step}: the {what} is {value}; the run stops before the update (the last checkpoint is the last good state; check the data, the weights and the learning rate)")]
+    NonFiniteStep {
+        /// The task (`gaze`, `warmup`, `sft`, `grpo`).
+        task: &'static str,
+        /// The step (1-based).
+        step: u64,
+        /// `loss` or `gradient norm`.
+        what: &'static str,
+        /// The value seen.
+        value: f64,
+    },
+    /// An output path that is an input, lies inside an input folder, or (a run folder) holds
+    /// an input.
+    #[error("{output_flag} {}: {relation} the input {input_flag} {}; give an output outside the inputs", output.display(), input.display())]
+    OutputIsInput {
+        /// The output's flag or field.
+        output_flag: String,
+        /// The output path as given.
+        output: PathBuf,
+        /// `is`, `lies inside` or `holds`.
+        relation: &'static str,
+        /// The input's flag or field.
+        input_flag: String,
+        /// The input path as given.
+        input: PathBuf,
+    },
     /// The total gradient norm is NaN or infinite, so clipping cannot rescale it.
     #[error("total gradient norm is {norm}; a finite norm is needed to clip (check the loss and learning rate)")]
     NonFiniteNorm {

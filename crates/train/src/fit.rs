@@ -30,6 +30,9 @@
 //! vary); it then counts as a zero contribution to the step's mean. A step whose items are all
 //! skipped takes no optimiser update (parameters, moments and AdamW's step count unchanged) but
 //! counts as a step of the run (the schedule advances; the log says `skipped_update = 1`).
+//! Non-finite steps: a step whose loss (over the items that had one) or gradient norm is NaN or
+//! infinite stops the run with [`TrainError::NonFiniteStep`] naming the task and the step,
+//! before its update, log line or checkpoint, so the newest checkpoint stays the last good state.
 //! Data parallel: [`fit_distributed`] runs the same loop on every rank of a [`Collective`]
 //! group (its doc); [`fit`] is the one-process run.
 //! What it is not: model or pipeline parallel.
@@ -98,6 +101,13 @@ pub enum Warmup {
     Steps(u64),
 }
 
+/// The largest [`RunConfig::batch_size`]: items a micro-batch holds (and pads into one forward)
+/// at once.
+pub const MAX_BATCH_SIZE: usize = 1024;
+
+/// The largest [`RunConfig::grad_accum`]: micro-batches per optimiser step.
+pub const MAX_GRAD_ACCUM: usize = 65_536;
+
 /// The settings of a run that change its result (stored in `run.json` and every checkpoint).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -160,6 +170,19 @@ impl RunConfig {
         if self.grad_accum == 0 {
             return bad("grad_accum", "0".into(), "at least 1");
         }
+        let too_large = |field: &'static str, value: usize, max: usize| {
+            Err(TrainError::TooLarge {
+                field,
+                value: value.to_string(),
+                max: max as u64,
+            })
+        };
+        if self.batch_size > MAX_BATCH_SIZE {
+            return too_large("batch_size", self.batch_size, MAX_BATCH_SIZE);
+        }
+        if self.grad_accum > MAX_GRAD_ACCUM {
+            return too_large("grad_accum", self.grad_accum, MAX_GRAD_ACCUM);
+        }
         match (self.epochs, self.steps) {
             (None, None) => return bad("epochs", "none".into(), "epochs or steps must be given"),
             (Some(0), _) => return bad("epochs", "0".into(), "at least 1"),
@@ -182,9 +205,10 @@ impl RunConfig {
         Ok(())
     }
 
-    /// Items per optimiser step.
+    /// Items per optimiser step (saturating; [`RunConfig::validate`] bounds both factors, so a
+    /// validated configuration's product is exact).
     pub fn per_step(&self) -> usize {
-        self.batch_size * self.grad_accum
+        self.batch_size.saturating_mul(self.grad_accum)
     }
 }
 
@@ -515,14 +539,15 @@ pub fn check_run_identity(out: &Path, identity: &Value) -> Result<()> {
 /// The number of optimiser steps of `run` over `items` items on `world_size` ranks (a step
 /// takes `batch_size × grad_accum` items on every rank).
 pub fn total_steps(run: &RunConfig, items: usize, world_size: usize) -> Result<u64> {
-    let per_step = run.per_step() * world_size;
+    run.validate()?;
+    let per_step = run.per_step().saturating_mul(world_size.max(1));
     if items < per_step {
         return Err(TrainError::TooFewItems { items, per_step });
     }
     let per_epoch = (items / per_step) as u64;
     Ok(match (run.epochs, run.steps) {
-        (Some(e), Some(s)) => s.min(per_epoch * e),
-        (Some(e), None) => per_epoch * e,
+        (Some(e), Some(s)) => s.min(per_epoch.saturating_mul(e)),
+        (Some(e), None) => per_epoch.saturating_mul(e),
         (None, Some(s)) => s,
         (None, None) => 0,
     })
@@ -600,8 +625,18 @@ pub fn fit_distributed<T: Task>(
         } else {
             local
         };
+        if sums.included > 0 && !sums.loss.is_finite() {
+            return Err(non_finite(task.name(), state.step, "loss", sums.loss));
+        }
         let factor = schedule.factor(state.step);
-        let grad_norm = update(&mut opt, &mut grads, &mut sums, run, factor, state.step)?;
+        let grad_norm = update(&mut opt, &mut grads, &mut sums, run, factor, state.step).map_err(
+            |e| match e {
+                TrainError::NonFiniteNorm { norm } => {
+                    non_finite(task.name(), state.step, "gradient norm", norm)
+                }
+                other => other,
+            },
+        )?;
         state.step += 1;
         let mut entry = LogEntry {
             step: state.step,
@@ -645,6 +680,23 @@ pub fn fit_distributed<T: Task>(
         eval: last_eval,
         history: state.history,
     })
+}
+
+/// The refusal of step `step` (0-based) of `task` whose `what` is the non-finite `value`.
+fn non_finite(task: &'static str, step: u64, what: &'static str, value: f64) -> TrainError {
+    tracing::error!(
+        task,
+        step = step + 1,
+        what,
+        value,
+        "non-finite step: the run stops"
+    );
+    TrainError::NonFiniteStep {
+        task,
+        step: step + 1,
+        what,
+        value,
+    }
 }
 
 /// What a run has settled before its first step.

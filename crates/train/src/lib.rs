@@ -25,6 +25,7 @@
 //!   (GPU) groups and torchrun's launch environment; [`fit_distributed`] runs the loop on one rank.
 //! - [`runs`]: a training run from its description to a finished run folder (base model,
 //!   heads, task, loop), shared by the CLI and the experiment runner.
+//! - [`paths`]: the check that no output path is an input, shared by every command and run.
 //! - [`gaze`]: the gaze task (paper Sec. 3.4, App. A.2) and its Table-1 evaluation.
 //!
 //! ```
@@ -57,6 +58,7 @@ pub mod gaze;
 mod grads;
 pub mod identity;
 mod param;
+pub mod paths;
 pub mod plan;
 pub mod runs;
 mod schedule;
@@ -69,7 +71,8 @@ pub use checkpoint::{
 pub use error::{Result, TrainError};
 pub use fit::{
     fit, fit_distributed, Bookkeeping, Contribution, Evaluated, FitSummary, Item, MicroBatch, Part,
-    PartLoss, RunConfig, Sharding, StepContext, StepReport, Task, Warmup,
+    PartLoss, RunConfig, Sharding, StepContext, StepReport, Task, Warmup, MAX_BATCH_SIZE,
+    MAX_GRAD_ACCUM,
 };
 pub use grads::{clip_grad_norm, Grads};
 pub use param::{all_params, decay_groups, decays, Param, ParamGroup, DEFAULT_WEIGHT_DECAY};

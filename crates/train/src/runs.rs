@@ -20,6 +20,7 @@ use crate::fit::{fit_distributed, Bookkeeping, FitSummary, RunConfig, StepReport
 use crate::frame::read_rgb;
 use crate::gaze::{tokenizer_corpus as gaze_corpus, EvalReport, GazeEvalSet, GazeSettings};
 use crate::gaze::{GazeSource, GazeTask};
+use crate::paths::{check_outputs, OutputKind};
 use crate::plan::encode::tokenizer_corpus as plan_corpus;
 use crate::plan::eval::PDMS_COLUMNS;
 use crate::plan::PlanPrediction;
@@ -56,6 +57,22 @@ impl ModelSource {
             Self::Dir(PathBuf::from(text))
         }
     }
+}
+
+impl ModelSource {
+    /// The directory of [`ModelSource::Dir`] (`None` for a fresh tiny model).
+    pub fn dir(&self) -> Option<&Path> {
+        match self {
+            Self::Tiny => None,
+            Self::Dir(dir) => Some(dir),
+        }
+    }
+}
+
+/// Refuses, before any work, a run folder that is an input, lies inside one or holds one
+/// ([`crate::paths::check_outputs`]).
+fn check_run_outputs(setup: &RunSetup, inputs: &[(&str, &Path)]) -> Result<()> {
+    check_outputs(&[(("out", &setup.book.out), OutputKind::RunFolder)], inputs)
 }
 
 /// The loop's settings and where and on what a run computes.
@@ -183,6 +200,14 @@ pub fn gaze_run(
     run.settings.validate()?;
     run.description
         .validate(Path::new("the gaze run's model description"))?;
+    let mut inputs = vec![("train.root", run.train.root.as_path())];
+    if let Some(eval) = &run.eval {
+        inputs.push(("eval.root", eval.root.as_path()));
+    }
+    if let Some(base) = run.base.dir() {
+        inputs.push(("base", base));
+    }
+    check_run_outputs(setup, &inputs)?;
     let dir = base_model(&run.base, &setup.book.out, setup.run.seed, comm, || {
         gaze_corpus(&run.train)
     })?;
@@ -243,13 +268,15 @@ pub fn lm_run(
     comm: &dyn Collective,
     on_step: impl FnMut(&StepReport<'_, LmReport>),
 ) -> Result<FitSummary<LmReport>> {
-    if run.decode.max_new_tokens == 0 {
-        return Err(TrainError::InvalidSetting {
-            field: "max_new_tokens",
-            value: "0".into(),
-            expected: "at least 1",
-        });
-    }
+    run.decode.validate()?;
+    let base = run.base.dir();
+    check_run_outputs(
+        setup,
+        &[("data", run.data.as_path())]
+            .into_iter()
+            .chain(base.map(|b| ("base", b)))
+            .collect::<Vec<_>>(),
+    )?;
     if run.kind == LmKind::Warmup && !run.variant.has_references() {
         return Err(TrainError::InvalidSetting {
             field: "variant",
@@ -318,6 +345,10 @@ pub fn grpo_run(
     on_step: impl FnMut(&StepReport<'_, GrpoReport>),
 ) -> Result<FitSummary<GrpoReport>> {
     run.settings.validate()?;
+    check_run_outputs(
+        setup,
+        &[("data", run.data.as_path()), ("model", run.model.as_path())],
+    )?;
     let train = PlanSet::read(&run.data, &run.split)?;
     let test = run
         .eval_split

@@ -28,6 +28,13 @@ pub const VAR_FLOOR: f64 = 1e-36;
 /// convolutions this gives the paper's five convolutional layers.
 pub const MIDDLE_BLOCKS: usize = 3;
 
+/// The largest [`GazeAdapterConfig::channels`] a model description may ask for.
+pub const MAX_ADAPTER_CHANNELS: usize = 1024;
+
+/// The largest side of [`GazeAdapterConfig::out_size`] a model description may ask for (the
+/// output map is upsampled to it: 4096 × 4096 floats are 64 MiB per map).
+pub const MAX_ADAPTER_OUT_SIDE: usize = 4096;
+
 /// Shape of the gaze adapter (`gaze_adapter` in a FocusDrive config file).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]

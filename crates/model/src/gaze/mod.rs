@@ -57,6 +57,9 @@ mod im2col;
 pub mod interp;
 pub mod loss;
 
-pub use adapter::{zscore, GazeAdapter, GazeAdapterConfig, MIDDLE_BLOCKS, ZSCORE_EPS};
+pub use adapter::{
+    zscore, GazeAdapter, GazeAdapterConfig, MAX_ADAPTER_CHANNELS, MAX_ADAPTER_OUT_SIDE,
+    MIDDLE_BLOCKS, ZSCORE_EPS,
+};
 pub use interp::{bilinear_matrix, resize_bilinear};
 pub use loss::{gaze_loss, heatmap_u8, sigmoid, GazeLoss, KL_EPS, KL_WEIGHT};

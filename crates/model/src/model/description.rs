@@ -8,7 +8,7 @@
 //! What it is not: the Qwen3-VL config (`config.json`, read by [`crate::qwen3vl`]).
 
 use super::error::{ModelError, Result};
-use crate::gaze::GazeAdapterConfig;
+use crate::gaze::{GazeAdapterConfig, MAX_ADAPTER_CHANNELS, MAX_ADAPTER_OUT_SIDE};
 use crate::padt::PadtConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -82,10 +82,22 @@ impl ModelDescription {
             if g.channels == 0 {
                 return bad("gaze_adapter.channels", "0; at least 1 is needed".into());
             }
+            if g.channels > MAX_ADAPTER_CHANNELS {
+                return bad(
+                    "gaze_adapter.channels",
+                    format!("{}: at most {MAX_ADAPTER_CHANNELS}", g.channels),
+                );
+            }
             if g.out_size.contains(&0) {
                 return bad(
                     "gaze_adapter.out_size",
                     format!("{:?}: both sides must be at least 1", g.out_size),
+                );
+            }
+            if g.out_size.iter().any(|&s| s > MAX_ADAPTER_OUT_SIDE) {
+                return bad(
+                    "gaze_adapter.out_size",
+                    format!("{:?}: each side at most {MAX_ADAPTER_OUT_SIDE}", g.out_size),
                 );
             }
             if !self.padt.has_references() {

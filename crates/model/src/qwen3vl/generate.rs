@@ -22,6 +22,11 @@ use super::sampler::Sampler;
 use super::text::KvCache;
 use candle_core::{DType, Tensor, D};
 
+/// The largest [`SamplingParams::max_new_tokens`]: the KV cache is allocated for the prompt
+/// and this many tokens before the first step (Qwen3-VL's context is 262 144 tokens; a
+/// completion of ours is a few hundred).
+pub const MAX_NEW_TOKENS: usize = 32_768;
+
 /// How to pick tokens.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SamplingParams {
@@ -53,6 +58,12 @@ impl SamplingParams {
     }
 
     pub(crate) fn validate(&self) -> Result<()> {
+        if self.max_new_tokens > MAX_NEW_TOKENS {
+            return Err(Qwen3VlError::Input(format!(
+                "max_new_tokens {} exceeds the limit of {MAX_NEW_TOKENS}",
+                self.max_new_tokens
+            )));
+        }
         if !(self.temperature >= 0.0 && self.temperature.is_finite()) {
             return Err(Qwen3VlError::Input(format!(
                 "temperature {} must be a finite number ≥ 0",

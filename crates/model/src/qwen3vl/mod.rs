@@ -41,6 +41,7 @@ pub use config::{Config, GenerationConfig, PreprocessorConfig};
 pub use error::{Qwen3VlError, Result};
 pub use generate::{
     generate, generate_batch, GeneratedToken, Generation, Prompt, Prompts, SamplingParams,
+    MAX_NEW_TOKENS,
 };
 pub use model::{EmbedOverride, ForwardInput, ForwardOutput, Qwen3Vl};
 pub use processor::{GridThw, ImageProcessor, ProcessedImage};

@@ -174,9 +174,9 @@ pub struct LaunchEnv {
 }
 
 impl LaunchEnv {
-    /// Reads the environment through `var`: `None` when `WORLD_SIZE` is unset or 1 (one
-    /// process); otherwise every variable must be present and valid (`LOCAL_RANK` defaults to
-    /// `RANK`).
+    /// Reads the environment through `var`: `None` when `WORLD_SIZE` is unset (and `RANK` too:
+    /// a rank alone is refused) or 1 (one process); otherwise every variable must be present
+    /// and valid (`LOCAL_RANK` defaults to `RANK`).
     pub fn read(var: impl Fn(&str) -> Option<String>) -> Result<Option<Self>, DistError> {
         fn number<T: std::str::FromStr>(
             var: &impl Fn(&str) -> Option<String>,
@@ -193,7 +193,18 @@ impl LaunchEnv {
             }
         }
         let world_size: usize = match number(&var, "WORLD_SIZE", "a number of ranks ≥ 1")? {
-            None | Some(1) => return Ok(None),
+            None => match var("RANK") {
+                // A rank without a world size is half a launch environment, not none.
+                Some(rank) => {
+                    return Err(DistError::Env {
+                        var: "RANK",
+                        value: rank,
+                        expected: "set only with WORLD_SIZE (a launch sets both)",
+                    })
+                }
+                None => return Ok(None),
+            },
+            Some(1) => return Ok(None),
             Some(0) => {
                 return Err(DistError::Env {
                     var: "WORLD_SIZE",

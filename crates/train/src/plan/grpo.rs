@@ -147,6 +147,10 @@ impl Reward for PdmReward {
     }
 }
 
+/// The largest [`GrpoSettings::group`]: completions sampled, scored and held per scene at once
+/// (the paper's G is 16).
+pub const MAX_GROUP: usize = 256;
+
 /// GRPO's settings (part of a run's identity).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -204,9 +208,18 @@ impl GrpoSettings {
                 "at least 2 (a group needs a spread of rewards)",
             );
         }
-        if self.max_new_tokens == 0 {
-            return bad("max_new_tokens", "0".into(), "at least 1");
+        if self.group > MAX_GROUP {
+            return Err(TrainError::TooLarge {
+                field: "group",
+                value: self.group.to_string(),
+                max: MAX_GROUP as u64,
+            });
         }
+        DecodeSettings {
+            max_new_tokens: self.max_new_tokens,
+            ..DecodeSettings::default()
+        }
+        .validate()?;
         if !(self.temperature.is_finite() && self.temperature > 0.0) {
             return bad(
                 "temperature",

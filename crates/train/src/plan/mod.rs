@@ -15,6 +15,8 @@ pub mod task;
 
 pub use data::PlanSet;
 pub use eval::{evaluate_plans, render_table, score_predictions, MethodRow, PlanEval, Rates};
-pub use grpo::{Completion, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, PdmReward, Reward};
+pub use grpo::{
+    Completion, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, PdmReward, Reward, MAX_GROUP,
+};
 pub use predict::{predict, predict_image, DecodeSettings, ParseOutcome, PlanPrediction};
 pub use task::{LmKind, LmReport, LmSettings, PlanEvalSet, PlanTask};

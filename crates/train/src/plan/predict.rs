@@ -15,7 +15,7 @@ use focusdrive_data::PlanningSample;
 use focusdrive_format::{parse_planning, FocusTarget, ParsedCompletion, PatchGrid, Variant};
 use focusdrive_model::model::ImageInput;
 use focusdrive_model::padt::{generate_mixed_batch, FocusPrompt};
-use focusdrive_model::qwen3vl::{Prompts, SamplingParams};
+use focusdrive_model::qwen3vl::{Prompts, SamplingParams, MAX_NEW_TOKENS};
 use focusdrive_model::FocusDriveModel;
 use serde::Serialize;
 
@@ -34,6 +34,36 @@ impl Default for DecodeSettings {
             max_new_tokens: 512,
             batch: 8,
         }
+    }
+}
+
+impl DecodeSettings {
+    /// Checks the limits before any work, naming the field: `max_new_tokens` in
+    /// 1..=[`MAX_NEW_TOKENS`] (the model crate's bound: the KV cache is allocated for it),
+    /// `batch` at least 1.
+    pub fn validate(&self) -> crate::Result<()> {
+        if self.max_new_tokens == 0 {
+            return Err(crate::TrainError::InvalidSetting {
+                field: "max_new_tokens",
+                value: "0".into(),
+                expected: "at least 1",
+            });
+        }
+        if self.max_new_tokens > MAX_NEW_TOKENS {
+            return Err(crate::TrainError::TooLarge {
+                field: "max_new_tokens",
+                value: self.max_new_tokens.to_string(),
+                max: MAX_NEW_TOKENS as u64,
+            });
+        }
+        if self.batch == 0 {
+            return Err(crate::TrainError::InvalidSetting {
+                field: "batch",
+                value: "0".into(),
+                expected: "at least 1",
+            });
+        }
+        Ok(())
     }
 }
 

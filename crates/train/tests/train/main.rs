@@ -12,6 +12,7 @@ mod golden;
 mod grads;
 mod grpo;
 mod mixed_precision;
+mod non_finite;
 mod plan;
 mod plan_losses;
 mod skipped;
