@@ -7,6 +7,9 @@
 //! anything fails), and every long job reports its progress ([`Progress`]).
 
 use anyhow::{bail, Context, Result};
+use focusdrive_model::qwen3vl::MAX_NEW_TOKENS;
+use focusdrive_train::paths::{check_outputs, OutputKind};
+use focusdrive_train::TrainError;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::Path;
@@ -93,6 +96,58 @@ fn check_parent(parent: &Path, path: &Path, flag: &str) -> Result<()> {
             path.display(),
             base.display()
         );
+    }
+    Ok(())
+}
+
+/// Refuses, before any work, an output (`(flag, path)`; `None`: not given) that is one of
+/// `inputs` or lies inside one, naming both (`focusdrive_train::paths::check_outputs`, the check
+/// the library runs share).
+pub fn check_not_input(outputs: &[(&str, Option<&Path>)], inputs: &[(&str, &Path)]) -> Result<()> {
+    let outputs: Vec<_> = outputs
+        .iter()
+        .filter_map(|&(flag, path)| path.map(|p| ((flag, p), OutputKind::Plain)))
+        .collect();
+    Ok(check_outputs(&outputs, inputs)?)
+}
+
+/// A library's refusal of a setting (`field` = value) said with the flag that gave it, from
+/// `flags` (`(field, flag)`); any other error as it is.
+pub fn setting_error(e: TrainError, flags: &[(&str, &str)]) -> anyhow::Error {
+    let flag = |field: &str| {
+        flags
+            .iter()
+            .find(|(f, _)| *f == field)
+            .map(|(_, flag)| *flag)
+    };
+    match &e {
+        TrainError::InvalidSetting {
+            field,
+            value,
+            expected,
+        } => {
+            if let Some(flag) = flag(field) {
+                return anyhow::anyhow!("{flag} {value}: {expected}");
+            }
+        }
+        TrainError::TooLarge { field, value, max } => {
+            if let Some(flag) = flag(field) {
+                return anyhow::anyhow!("{flag} {value}: at most {max}");
+            }
+        }
+        _ => {}
+    }
+    e.into()
+}
+
+/// Checks a generated-token limit given as `flag` before any work: from 1 to the model crate's
+/// `MAX_NEW_TOKENS` (the KV cache is allocated for it before the first token).
+pub fn check_max_new_tokens(n: usize, flag: &str) -> Result<()> {
+    if n == 0 {
+        bail!("{flag} 0: at least 1");
+    }
+    if n > MAX_NEW_TOKENS {
+        bail!("{flag} {n}: at most {MAX_NEW_TOKENS} (the KV cache is allocated for it)");
     }
     Ok(())
 }

@@ -10,8 +10,8 @@
 //!   split with the accepted focus labels and the statistics;
 //! * `annotate stats --db ANN.sqlite [--split navtrain]` prints the statistics.
 
-use crate::output::write_atomic;
-use anyhow::{Context, Result};
+use crate::output::{check_not_input, setting_error, write_atomic};
+use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use focusdrive_annotate::screen::{
     screen_split, Candidate, CandidateSource, RiskSource, ScreenInput, Source, TrafficControlSource,
@@ -67,7 +67,8 @@ pub struct ScreenArgs {
     /// candidate source (the paper used an external VLM; we use our own, offline).
     #[arg(long)]
     model: Option<PathBuf>,
-    /// Generated-token limit of the model's completions.
+    /// Generated-token limit of the model's completions (1 to 32768, the model crate's
+    /// `MAX_NEW_TOKENS`).
     #[arg(long, default_value_t = DecodeSettings::default().max_new_tokens)]
     max_new_tokens: usize,
 }
@@ -239,7 +240,7 @@ pub struct StatsArgs {
     /// Also write the statistics as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
-    /// Also write the bar chart as PNG.
+    /// Also write the bar chart as PNG (a path ending in `.png`).
     #[arg(long)]
     png: Option<PathBuf>,
 }
@@ -263,9 +264,17 @@ fn screen(a: ScreenArgs) -> Result<()> {
     if let Some(n) = a.double_review_every {
         config.double_review_every = n;
     }
-    if a.max_new_tokens == 0 {
-        anyhow::bail!("--max-new-tokens must be at least 1");
-    }
+    let decode = DecodeSettings {
+        max_new_tokens: a.max_new_tokens,
+        ..DecodeSettings::default()
+    };
+    decode
+        .validate()
+        .map_err(|e| setting_error(e, &[("max_new_tokens", "--max-new-tokens")]))?;
+    let mut inputs = vec![("--data", a.data.as_path())];
+    inputs.extend(a.model.as_deref().map(|m| ("--model", m)));
+    inputs.extend(a.config.as_deref().map(|c| ("--config", c)));
+    check_not_input(&[("--db", Some(a.db.as_path()))], &inputs)?;
     let dir = a.data.join(&a.split);
     let split = read_split(&dir).with_context(|| format!("reading split {}", dir.display()))?;
     let model = a
@@ -273,13 +282,7 @@ fn screen(a: ScreenArgs) -> Result<()> {
         .as_deref()
         .map(|dir| super::plan::load_planner(dir, "cpu"))
         .transpose()?
-        .map(|model| ModelSource {
-            model,
-            decode: DecodeSettings {
-                max_new_tokens: a.max_new_tokens,
-                ..DecodeSettings::default()
-            },
-        });
+        .map(|model| ModelSource { model, decode });
     let mut sources: Vec<&dyn CandidateSource> = vec![&RiskSource, &TrafficControlSource];
     if let Some(m) = &model {
         sources.push(m);
@@ -374,6 +377,10 @@ fn serve(a: ServeArgs) -> Result<()> {
 }
 
 fn export(a: ExportArgs) -> Result<()> {
+    check_not_input(
+        &[("--out", Some(a.out.as_path()))],
+        &[("--db", a.db.as_path()), ("--data", a.data.as_path())],
+    )?;
     let store = Store::open_existing(&a.db)?;
     let report =
         focusdrive_annotate::export::export(&store, &a.data, &a.split, &a.out, a.overwrite)?;
@@ -388,6 +395,21 @@ fn export(a: ExportArgs) -> Result<()> {
 }
 
 fn stats(a: StatsArgs) -> Result<()> {
+    if let Some(path) = &a.png {
+        let png = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+        if !png {
+            bail!(
+                "--png {}: the chart is written as PNG; give a path ending in .png",
+                path.display()
+            );
+        }
+    }
+    check_not_input(
+        &[("--json", a.json.as_deref()), ("--png", a.png.as_deref())],
+        &[("--db", a.db.as_path())],
+    )?;
     let store = Store::open_existing(&a.db)?;
     let stats = Statistics::compute(&store, &a.split)?;
     print!("{}", stats.to_text());

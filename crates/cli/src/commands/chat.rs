@@ -9,6 +9,7 @@
 //! checked before the checkpoint is loaded; the image is read within `focusdrive-imageio`'s
 //! limits.
 
+use crate::output::check_max_new_tokens;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use focusdrive_imageio::{read_rgb, ReadLimits};
@@ -29,7 +30,7 @@ pub struct ChatArgs {
     /// The user prompt, placed after the image.
     #[arg(long)]
     prompt: String,
-    /// Upper bound on generated tokens.
+    /// Upper bound on generated tokens (1 to 32768, the model crate's `MAX_NEW_TOKENS`).
     #[arg(long, default_value_t = 256)]
     max_new_tokens: usize,
     /// Sampling temperature; 0 = greedy. Default: generation_config.json.
@@ -97,10 +98,7 @@ fn check_flags(args: &ChatArgs) -> Result<()> {
     if let Some(p) = args.top_p {
         check_top_p(p, "--top-p")?;
     }
-    if args.max_new_tokens == 0 {
-        bail!("--max-new-tokens must be at least 1");
-    }
-    Ok(())
+    check_max_new_tokens(args.max_new_tokens, "--max-new-tokens")
 }
 
 #[derive(Serialize)]

@@ -11,8 +11,11 @@
 //!   `eval gaze`; `--baseline` adds the centre-bias rows.
 
 use super::eval::gaze::render_table;
-use super::run::{report_summary, RunArgs};
-use crate::output::{check_image_output, check_output_file, write_atomic, write_image, Progress};
+use super::run::{check_eval_flags, report_summary, RunArgs};
+use crate::output::{
+    check_image_output, check_max_new_tokens, check_not_input, check_output_file, write_atomic,
+    write_image, Progress,
+};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use focusdrive_data::w3da::QUESTION_TEMPLATE;
@@ -112,7 +115,8 @@ pub struct TrainArgs {
     /// Frame size WxH every image is resized to (paper: 1024x576).
     #[arg(long, default_value = "1024x576")]
     pub(crate) frame: String,
-    /// Channels of the adapter's convolutions.
+    /// Channels of the adapter's convolutions, at most 1024 (the model crate's
+    /// `MAX_ADAPTER_CHANNELS`).
     #[arg(long, default_value_t = GazeAdapterConfig::default().channels)]
     pub(crate) adapter_channels: usize,
     /// Rank of the reference projector (paper: 64).
@@ -149,7 +153,8 @@ pub struct PredictArgs {
     /// and maximum, printed on the bar) or `absolute` (Ĝ = 0 and 1, so maps compare).
     #[arg(long, value_enum, default_value_t = ScaleArg::Stretch)]
     overlay_scale: ScaleArg,
-    /// Also generate the focus span and explanation (greedy, at most N tokens) and print it.
+    /// Also generate the focus span and explanation (greedy, at most N tokens, N from 1 to
+    /// 32768, the model crate's `MAX_NEW_TOKENS`) and print it.
     #[arg(long, value_name = "N")]
     explain: Option<usize>,
     /// `cpu` or `cuda:N`.
@@ -239,13 +244,36 @@ pub(crate) fn parse_frame(text: &str) -> Result<[u32; 2]> {
     }
 }
 
+/// A refusal of the model description `gaze train` builds, said with the flag of its field.
+fn description_flag(e: focusdrive_model::model::ModelError) -> anyhow::Error {
+    use focusdrive_model::model::ModelError;
+    if let ModelError::Description { field, message, .. } = &e {
+        let flag = match field.as_str() {
+            "frame" => Some("--frame"),
+            "padt.rank" => Some("--rank"),
+            "padt.learned_id_rows" => Some("--table-size"),
+            "gaze_adapter.channels" => Some("--adapter-channels"),
+            _ => None,
+        };
+        if let Some(flag) = flag {
+            return anyhow::anyhow!("{flag}: {message}");
+        }
+    }
+    e.into()
+}
+
 /// Trains; returns the summary.
 pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
     let frame = parse_frame(&a.frame)?;
-    let prepared = a.run.prepare(GazeTask::preset())?;
+    let model_dir = (a.model != "tiny").then(|| Path::new(&a.model));
+    let inputs: Vec<(&str, &Path)> = [("--data", a.data.data.as_path())]
+        .into_iter()
+        .chain(model_dir.map(|m| ("--model", m)))
+        .collect();
+    let prepared = a.run.prepare(GazeTask::preset(), &inputs)?;
     let run = GazeRun {
         train: a.data.source(&a.split),
-        eval: (a.eval_split != "none").then(|| a.data.source(&a.eval_split)),
+        eval: check_eval_flags(&a.eval_split, &a.run)?.map(|split| a.data.source(&split)),
         base: ModelSource::parse(&a.model),
         settings: GazeSettings {
             lr_vlm: a.lr_vlm,
@@ -274,8 +302,8 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
     };
     run.settings.validate().context("gaze settings")?;
     run.description
-        .validate(Path::new("--frame/--rank/--adapter-channels"))
-        .context("model settings")?;
+        .validate(Path::new("the model's heads"))
+        .map_err(description_flag)?;
     let summary = gaze_run(
         &run,
         &prepared.setup,
@@ -346,6 +374,19 @@ fn predict(a: PredictArgs) -> Result<()> {
     check_image_output(&a.out, "--out")?;
     if let Some(path) = &a.overlay {
         check_image_output(path, "--overlay")?;
+    }
+    check_not_input(
+        &[
+            ("--out", Some(a.out.as_path())),
+            ("--overlay", a.overlay.as_deref()),
+        ],
+        &[
+            ("--image", a.image.as_path()),
+            ("--model", a.model.as_path()),
+        ],
+    )?;
+    if let Some(n) = a.explain {
+        check_max_new_tokens(n, "--explain")?;
     }
     let img = read_model_image(&a.image).context("--image")?;
     let model = load_trained(&a.model, &a.device)?;
@@ -418,6 +459,16 @@ fn eval(a: EvalArgs) -> Result<()> {
             check_output_file(p, flag)?;
         }
     }
+    check_not_input(
+        &[
+            ("--json", a.json.as_deref()),
+            ("--per-map", a.per_map.as_deref()),
+        ],
+        &[
+            ("--model", a.model.as_path()),
+            ("--data", a.data.data.as_path()),
+        ],
+    )?;
     let model = load_trained(&a.model, &a.device)?;
     let source = a.data.source(&a.split);
     let Scored {

@@ -6,7 +6,7 @@
 //! failure reasons with their counts; a run that scored no token at all exits with an error
 //! (after writing `--out`, whose rows say why each token failed).
 
-use crate::output::{check_output_file, counted, write_atomic, Progress};
+use crate::output::{check_not_input, check_output_file, counted, write_atomic, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use focusdrive_pdm::baseline::{trajectory, Agent};
@@ -147,6 +147,13 @@ fn score(args: ScoreArgs) -> Result<()> {
     if let Some(out) = &args.out {
         check_output_file(out, "--out")?;
     }
+    check_not_input(
+        &[("--out", args.out.as_deref())],
+        &[
+            ("--scenes", args.scenes.as_path()),
+            ("--trajectories", args.trajectories.as_path()),
+        ],
+    )?;
     let scenes = read_scenes_numbered(&args.scenes).context("reading scenes")?;
     let trajs = read_trajectories(&args.trajectories).context("reading trajectories")?;
     for t in &trajs {
@@ -289,6 +296,10 @@ fn baseline(args: BaselineArgs) -> Result<()> {
         AgentArg::Human => Agent::Human,
     };
     check_output_file(&args.out, "--out")?;
+    check_not_input(
+        &[("--out", Some(args.out.as_path()))],
+        &[("--scenes", args.scenes.as_path())],
+    )?;
     let scenes = read_scenes_numbered(&args.scenes).context("reading scenes")?;
     let mut text = String::new();
     for (line, s) in &scenes {

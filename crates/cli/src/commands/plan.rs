@@ -13,8 +13,10 @@
 //! A run folder that holds a checkpoint resumes from it (same data, model and settings).
 
 use super::gaze::parse_device;
-use super::run::{report_summary, RunArgs};
-use crate::output::{check_image_output, check_output_dir, write_image, Progress};
+use super::run::{check_eval_flags, report_summary, RunArgs};
+use crate::output::{
+    check_image_output, check_not_input, check_output_dir, setting_error, write_image, Progress,
+};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use focusdrive_model::padt::Variant;
@@ -107,7 +109,8 @@ pub struct TrainArgs {
     /// PaDT's robust CE at the focus reference (the box's other cells masked).
     #[arg(long)]
     pub(crate) robust_ce: bool,
-    /// Generated-token limit of the periodic plan evaluation.
+    /// Generated-token limit of the periodic plan evaluation (1 to 32768, the model crate's
+    /// `MAX_NEW_TOKENS`).
     #[arg(long, default_value_t = DecodeSettings::default().max_new_tokens)]
     pub(crate) max_new_tokens: usize,
 }
@@ -138,7 +141,7 @@ pub struct GrpoArgs {
     pub(crate) model: PathBuf,
     #[command(flatten)]
     pub(crate) run: RunArgs,
-    /// Completions per scene G.
+    /// Completions per scene G, from 2 to 256 (`focusdrive_train::plan::MAX_GROUP`).
     #[arg(long, default_value_t = GrpoSettings::default().group)]
     pub(crate) group: usize,
     /// Sampling temperature.
@@ -147,7 +150,8 @@ pub struct GrpoArgs {
     /// Nucleus mass (1: no truncation).
     #[arg(long, default_value_t = GrpoSettings::default().top_p)]
     pub(crate) top_p: f64,
-    /// Generated-token limit of the rollouts and evaluations.
+    /// Generated-token limit of the rollouts and evaluations (1 to 32768, the model crate's
+    /// `MAX_NEW_TOKENS`).
     #[arg(long, default_value_t = GrpoSettings::default().max_new_tokens)]
     pub(crate) max_new_tokens: usize,
     /// KL coefficient β.
@@ -188,7 +192,7 @@ pub struct PredictArgs {
     /// Also draw the front image with the focus cell and the trajectory, beside a bird's-eye view.
     #[arg(long)]
     overlay: Option<PathBuf>,
-    /// Generated-token limit.
+    /// Generated-token limit (1 to 32768, the model crate's `MAX_NEW_TOKENS`).
     #[arg(long, default_value_t = DecodeSettings::default().max_new_tokens)]
     max_new_tokens: usize,
     /// `cpu` or `cuda:N`.
@@ -217,7 +221,7 @@ pub struct EvalArgs {
     /// Also score the human, constant-velocity and PDM-Closed trajectories on the same scenes.
     #[arg(long)]
     baselines: bool,
-    /// Generated-token limit.
+    /// Generated-token limit (1 to 32768, the model crate's `MAX_NEW_TOKENS`).
     #[arg(long, default_value_t = DecodeSettings::default().max_new_tokens)]
     max_new_tokens: usize,
     /// `cpu` or `cuda:N`.
@@ -236,21 +240,51 @@ pub fn run(cmd: PlanCommand) -> Result<()> {
     }
 }
 
-/// The evaluation split of `--eval-split` (`none`: no evaluation).
-fn eval_split(split: &str) -> Option<String> {
-    (split != "none").then(|| split.to_string())
-}
+/// The decoding settings' fields and the flags that set them.
+const DECODE_FLAGS: [(&str, &str); 1] = [("max_new_tokens", "--max-new-tokens")];
+
+/// GRPO's settings and the flags that set them.
+const GRPO_FLAGS: [(&str, &str); 8] = [
+    ("group", "--group"),
+    ("max_new_tokens", "--max-new-tokens"),
+    ("temperature", "--temperature"),
+    ("top_p", "--top-p"),
+    ("beta", "--beta"),
+    ("lr", "--lr"),
+    ("weight_decay", "--weight-decay"),
+    ("min_reward_std", "--min-reward-std"),
+];
 
 /// Trains a warm-up or SFT run; returns the summary.
 pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> {
-    let prepared = a.run.prepare(PlanTask::preset(kind))?;
+    let variant = Variant::from(a.variant);
+    if a.robust_ce && !variant.has_references() {
+        bail!(
+            "--robust-ce with --variant {variant}: the robust CE masks the focus reference, which \
+             this variant has none of; leave out one of them"
+        );
+    }
+    let eval_split = check_eval_flags(&a.eval_split, &a.run)?;
+    let decode = DecodeSettings {
+        max_new_tokens: a.max_new_tokens,
+        ..DecodeSettings::default()
+    };
+    decode
+        .validate()
+        .map_err(|e| setting_error(e, &DECODE_FLAGS))?;
+    let model_dir = (a.model != "tiny").then(|| Path::new(&a.model));
+    let inputs: Vec<(&str, &Path)> = [("--data", a.data.as_path())]
+        .into_iter()
+        .chain(model_dir.map(|m| ("--model", m)))
+        .collect();
+    let prepared = a.run.prepare(PlanTask::preset(kind), &inputs)?;
     let run = LmRun {
         kind,
         data: a.data.clone(),
         split: a.split.clone(),
-        eval_split: eval_split(&a.eval_split),
+        eval_split,
         base: ModelSource::parse(&a.model),
-        variant: Variant::from(a.variant),
+        variant,
         frame: a
             .frame
             .as_deref()
@@ -261,10 +295,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
             weight_decay: a.weight_decay,
             robust_ce: a.robust_ce,
         },
-        decode: DecodeSettings {
-            max_new_tokens: a.max_new_tokens,
-            ..DecodeSettings::default()
-        },
+        decode,
     };
     let what = match kind {
         LmKind::Warmup => "warm-up",
@@ -293,23 +324,31 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
 
 /// Runs GRPO; returns the summary.
 pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
-    let prepared = a.run.prepare(GrpoTask::preset())?;
+    let eval_split = check_eval_flags(&a.eval_split, &a.run)?;
+    let settings = GrpoSettings {
+        group: a.group,
+        temperature: a.temperature,
+        top_p: a.top_p,
+        max_new_tokens: a.max_new_tokens,
+        beta: a.beta,
+        lr: a.lr,
+        weight_decay: a.weight_decay,
+        min_reward_std: a.min_reward_std,
+        ..GrpoSettings::default()
+    };
+    settings
+        .validate()
+        .map_err(|e| setting_error(e, &GRPO_FLAGS))?;
+    let prepared = a.run.prepare(
+        GrpoTask::preset(),
+        &[("--data", a.data.as_path()), ("--model", a.model.as_path())],
+    )?;
     let run = GrpoRun {
         data: a.data.clone(),
         split: a.split.clone(),
-        eval_split: eval_split(&a.eval_split),
+        eval_split,
         model: a.model.clone(),
-        settings: GrpoSettings {
-            group: a.group,
-            temperature: a.temperature,
-            top_p: a.top_p,
-            max_new_tokens: a.max_new_tokens,
-            beta: a.beta,
-            lr: a.lr,
-            weight_decay: a.weight_decay,
-            min_reward_std: a.min_reward_std,
-            ..GrpoSettings::default()
-        },
+        settings,
         reward: match a.reward {
             RewardArg::Pdms => Version::V1,
             RewardArg::Epdms => Version::V2,
@@ -351,12 +390,20 @@ pub(crate) fn load_planner(dir: &Path, device: &str) -> Result<FocusDriveModel> 
 }
 
 fn predict_one(a: PredictArgs) -> Result<()> {
-    if a.max_new_tokens == 0 {
-        bail!("--max-new-tokens must be at least 1");
-    }
+    let decode = DecodeSettings {
+        max_new_tokens: a.max_new_tokens,
+        ..DecodeSettings::default()
+    };
+    decode
+        .validate()
+        .map_err(|e| setting_error(e, &DECODE_FLAGS))?;
     if let Some(path) = &a.overlay {
         check_image_output(path, "--overlay")?;
     }
+    check_not_input(
+        &[("--overlay", a.overlay.as_deref())],
+        &[("--data", a.data.as_path()), ("--model", a.model.as_path())],
+    )?;
     let set = PlanSet::read(&a.data, &a.split)?;
     let Some(i) = set.split.position(&a.token) else {
         bail!(
@@ -366,15 +413,7 @@ fn predict_one(a: PredictArgs) -> Result<()> {
         );
     };
     let model = load_planner(&a.model, &a.device)?;
-    let p = predict(
-        &model,
-        &set,
-        i,
-        DecodeSettings {
-            max_new_tokens: a.max_new_tokens,
-            ..DecodeSettings::default()
-        },
-    )?;
+    let p = predict(&model, &set, i, decode)?;
     if let Some(path) = &a.overlay {
         write_image(path, &plan_overlay_image(&set, i, &p)?)?;
         eprintln!("wrote {}", path.display());
@@ -387,27 +426,26 @@ fn predict_one(a: PredictArgs) -> Result<()> {
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    if a.max_new_tokens == 0 {
-        bail!("--max-new-tokens must be at least 1");
-    }
+    let decode = DecodeSettings {
+        max_new_tokens: a.max_new_tokens,
+        ..DecodeSettings::default()
+    };
+    decode
+        .validate()
+        .map_err(|e| setting_error(e, &DECODE_FLAGS))?;
+    check_not_input(
+        &[("--out", Some(a.out.as_path()))],
+        &[("--data", a.data.as_path()), ("--model", a.model.as_path())],
+    )?;
     check_output_dir(&a.out, "--out")?;
     let set = PlanSet::read(&a.data, &a.split)?;
     let model = load_planner(&a.model, &a.device)?;
     let n = a.limit.unwrap_or(set.len()).min(set.len());
     let bar = Progress::new(n as u64, "scenes decoded");
     let label = model.variant().label();
-    let report = evaluate_plans(
-        &model,
-        &set,
-        label,
-        DecodeSettings {
-            max_new_tokens: a.max_new_tokens,
-            ..DecodeSettings::default()
-        },
-        a.limit,
-        a.baselines,
-        &|| bar.inc(),
-    )?;
+    let report = evaluate_plans(&model, &set, label, decode, a.limit, a.baselines, &|| {
+        bar.inc()
+    })?;
     bar.finish();
     print!("{}\n{}", report.pdms_text(), report.epdms_text());
     for path in write_plan_eval(&report, &a.out)? {

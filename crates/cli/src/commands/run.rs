@@ -5,15 +5,16 @@
 //! grpo` read the same way and differ only in their presets.
 
 use super::gaze::parse_device;
-use crate::output::{check_output_dir, counted, Progress};
+use crate::output::{check_output_dir, counted, setting_error, Progress};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use focusdrive_model::qwen3vl::DType;
 use focusdrive_train::dist::{self, Collective, LaunchEnv};
 use focusdrive_train::fit::StepReport;
+use focusdrive_train::paths::{check_outputs, OutputKind};
 use focusdrive_train::runs::RunSetup;
 use focusdrive_train::{Bookkeeping, Decay, FitSummary, LogEntry, RunConfig, Warmup};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The run flags shared by every training command (each overrides the task's preset).
 #[derive(Debug, Args, Clone)]
@@ -31,10 +32,11 @@ pub struct RunArgs {
     /// Optimiser steps (with --epochs, the smaller wins).
     #[arg(long, alias = "max-steps")]
     pub(crate) steps: Option<u64>,
-    /// Items per micro-batch (they run in parallel on the CPU's cores).
+    /// Items per micro-batch, at most 1024 (`focusdrive_train::MAX_BATCH_SIZE`; they run in
+    /// parallel on the CPU's cores).
     #[arg(long)]
     pub(crate) batch_size: Option<usize>,
-    /// Micro-batches per optimiser step.
+    /// Micro-batches per optimiser step, at most 65536 (`focusdrive_train::MAX_GRAD_ACCUM`).
     #[arg(long)]
     pub(crate) grad_accum: Option<usize>,
     /// Run each micro-batch as one right-padded forward (what a GPU wants) instead of one
@@ -113,6 +115,24 @@ pub(crate) fn at_least_one(text: &str) -> std::result::Result<usize, String> {
     }
 }
 
+/// The evaluation split of `--eval-split` (`none`: no evaluation); `--eval-every` and
+/// `--eval-limit`, which only a periodic evaluation reads, are refused with `none`.
+pub(crate) fn check_eval_flags(split: &str, run: &RunArgs) -> Result<Option<String>> {
+    if split != "none" {
+        return Ok(Some(split.to_string()));
+    }
+    if run.eval_every > 0 {
+        bail!(
+            "--eval-every {} with --eval-split none: there is no evaluation to repeat; leave out one of them",
+            run.eval_every
+        );
+    }
+    if let Some(n) = run.eval_limit {
+        bail!("--eval-limit {n} with --eval-split none: there is no evaluation to limit; leave out one of them");
+    }
+    Ok(None)
+}
+
 /// `--decay`.
 #[derive(Debug, Clone, Copy, clap::ValueEnum, PartialEq, Eq)]
 pub(crate) enum DecayArg {
@@ -123,6 +143,16 @@ pub(crate) enum DecayArg {
     /// No decay.
     Constant,
 }
+
+/// The run settings' fields and the flags that set them.
+const RUN_FLAGS: [(&str, &str); 6] = [
+    ("epochs", "--epochs"),
+    ("steps", "--steps"),
+    ("batch_size", "--batch-size"),
+    ("grad_accum", "--grad-accum"),
+    ("warmup_ratio", "--warmup-ratio"),
+    ("max_grad_norm", "--max-grad-norm"),
+];
 
 impl RunArgs {
     /// `preset` with the given flags applied, checked.
@@ -165,14 +195,18 @@ impl RunArgs {
         if let Some(s) = self.seed {
             preset.seed = s;
         }
-        preset.validate().context("run settings")?;
+        preset
+            .validate()
+            .map_err(|e| setting_error(e, &RUN_FLAGS))?;
         Ok(preset)
     }
 
-    /// What every training command does first, before any work: checks `--out`, the device,
-    /// `preset` with the flags applied and the bookkeeping, then joins the data parallel group
-    /// of `focusdrive launch`'s environment (one process without it; see `launch.rs`).
-    pub(crate) fn prepare(&self, preset: RunConfig) -> Result<Prepared> {
+    /// What every training command does first, before any work: checks `--out` (also that it
+    /// is none of `inputs`, lies inside none and holds none), the device, `preset` with the
+    /// flags applied and the bookkeeping, then joins the data parallel group of `focusdrive
+    /// launch`'s environment (one process without it; see `launch.rs`).
+    pub(crate) fn prepare(&self, preset: RunConfig, inputs: &[(&str, &Path)]) -> Result<Prepared> {
+        check_outputs(&[(("--out", &self.out), OutputKind::RunFolder)], inputs)?;
         check_output_dir(&self.out, "--out")?;
         let device = parse_device(&self.device)?;
         let run = self.config(preset)?;

@@ -10,7 +10,9 @@
 //!   patch grid, the focus box and its cell next to a bird's-eye plot of the map, agents and
 //!   the human and PDM-Closed trajectories, with a legend (`focusdrive_world::plot::scene_sheet`).
 
-use crate::output::{check_image_output, check_output_dir, counted, write_image, Progress};
+use crate::output::{
+    check_image_output, check_not_input, check_output_dir, counted, write_image, Progress,
+};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use focusdrive_data::layout::{read_split, SAMPLES_FILE};
@@ -198,6 +200,10 @@ fn split_dirs(data: &Path) -> Result<Vec<PathBuf>> {
 
 fn show(a: ShowArgs) -> Result<()> {
     check_image_output(&a.out, "--out")?;
+    check_not_input(
+        &[("--out", Some(a.out.as_path()))],
+        &[("--data", a.data.as_path())],
+    )?;
     for dir in split_dirs(&a.data)? {
         let split = read_split(&dir).with_context(|| format!("reading split {}", dir.display()))?;
         let Some(i) = split.position(&a.token) else {

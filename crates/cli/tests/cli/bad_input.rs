@@ -9,7 +9,8 @@
 //! `["png", path, width, height, level]` (an 8-bit gray image of one level),
 //! `["field", jsonl, line, field, to, prefix]` (writes `prefix` + the JSON of `field` of line
 //! `line` of a JSONL file) and `["replace", path, from, to]` (text, in place); `env` sets
-//! environment variables of the run (a launch environment).
+//! environment variables of the run (a launch environment); `"once": true` asks that the
+//! fragment occur only once (a cause said twice).
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -150,6 +151,9 @@ fn every_bad_input_is_refused_clearly_and_leaves_nothing_behind() {
         if !said.contains(&fragment) {
             problems.push(format!("output lacks `{fragment}`"));
         }
+        if case["once"].as_bool() == Some(true) && said.matches(&fragment).count() > 1 {
+            problems.push(format!("output says `{fragment}` more than once"));
+        }
         for p in strings(&case["absent"], tmp.path()) {
             if Path::new(&p).exists() {
                 problems.push(format!("{p} exists"));
@@ -174,4 +178,61 @@ fn every_bad_input_is_refused_clearly_and_leaves_nothing_behind() {
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
+
+/// Every count flag that sizes an allocation names its upper bound in its help, and the bound
+/// is the owning library's constant.
+#[test]
+fn bounded_flags_name_their_bound_in_the_help() {
+    use focusdrive_model::gaze::MAX_ADAPTER_CHANNELS;
+    use focusdrive_model::qwen3vl::MAX_NEW_TOKENS;
+    use focusdrive_train::plan::MAX_GROUP;
+    use focusdrive_train::{MAX_BATCH_SIZE, MAX_GRAD_ACCUM};
+    let help = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_focusdrive"))
+            .args(args)
+            .arg("--help")
+            .output()
+            .expect("focusdrive runs");
+        assert!(out.status.success(), "{args:?} --help");
+        String::from_utf8_lossy(&out.stdout)
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let tokens = format!("1 to {MAX_NEW_TOKENS}");
+    for (args, bounds) in [
+        (
+            &["plan", "sft"][..],
+            vec![
+                format!("at most {MAX_BATCH_SIZE}"),
+                format!("at most {MAX_GRAD_ACCUM}"),
+                tokens.clone(),
+            ],
+        ),
+        (
+            &["plan", "grpo"],
+            vec![format!("from 2 to {MAX_GROUP}"), tokens.clone()],
+        ),
+        (&["plan", "predict"], vec![tokens.clone()]),
+        (&["plan", "eval"], vec![tokens.clone()]),
+        (&["chat"], vec![tokens.clone()]),
+        (&["annotate", "screen"], vec![tokens.clone()]),
+        (
+            &["gaze", "predict"],
+            vec![format!("N from 1 to {MAX_NEW_TOKENS}")],
+        ),
+        (
+            &["gaze", "train"],
+            vec![
+                format!("at most {MAX_ADAPTER_CHANNELS}"),
+                format!("at most {MAX_BATCH_SIZE}"),
+            ],
+        ),
+    ] {
+        let text = help(args);
+        for bound in bounds {
+            assert!(text.contains(&bound), "{args:?} --help lacks `{bound}`");
+        }
+    }
 }

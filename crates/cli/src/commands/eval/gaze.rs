@@ -4,7 +4,7 @@
 //! A mean without any value (no pairs, every value NaN) is `–` in the table and `null` in the
 //! JSON, with the reason beside it.
 
-use crate::output::{check_output_file, counted, write_atomic, Progress};
+use crate::output::{check_not_input, check_output_file, counted, write_atomic, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use focusdrive_metrics::dataset::Groups;
@@ -89,6 +89,15 @@ pub fn run(args: GazeArgs) -> Result<()> {
             check_output_file(p, flag)?;
         }
     }
+    let mut inputs = vec![("--pred", args.pred.as_path()), ("--gt", args.gt.as_path())];
+    inputs.extend(args.groups.as_deref().map(|g| ("--groups", g)));
+    check_not_input(
+        &[
+            ("--json", args.json.as_deref()),
+            ("--per-map", args.per_map.as_deref()),
+        ],
+        &inputs,
+    )?;
     let options = MetricOptions {
         variant: match args.variant {
             VariantArg::Benchmark => Variant::Benchmark,
