@@ -336,7 +336,8 @@ fn a_plain_qwen3vl_checkpoint_trains_with_fresh_heads() {
 #[test]
 fn an_unknown_device_is_named() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let err = tiny_train_error(tmp.path(), &tmp.path().join("r"), &["--device", "tpu"]);
+    let data = tmp.path().join("data");
+    let err = tiny_train_error(&data, &tmp.path().join("r"), &["--device", "tpu"]);
     assert!(err.contains("--device") && err.contains("tpu"), "{err}");
 }
 
