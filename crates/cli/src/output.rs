@@ -103,7 +103,10 @@ fn check_parent(parent: &Path, path: &Path, flag: &str) -> Result<()> {
 /// Refuses, before any work, an output (`(flag, path)`; `None`: not given) that is one of
 /// `inputs` or lies inside one, naming both (`focusdrive_train::paths::check_outputs`, the check
 /// the library runs share).
-pub fn check_not_input(outputs: &[(&str, Option<&Path>)], inputs: &[(&str, &Path)]) -> Result<()> {
+pub fn check_not_input(
+    outputs: &[(&'static str, Option<&Path>)],
+    inputs: &[(&'static str, &Path)],
+) -> Result<()> {
     let outputs: Vec<_> = outputs
         .iter()
         .filter_map(|&(flag, path)| path.map(|p| ((flag, p), OutputKind::Plain)))

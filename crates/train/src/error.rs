@@ -221,13 +221,13 @@ pub enum TrainError {
     #[error("{output_flag} {}: {relation} the input {input_flag} {}; give an output outside the inputs", output.display(), input.display())]
     OutputIsInput {
         /// The output's flag or field.
-        output_flag: String,
+        output_flag: &'static str,
         /// The output path as given.
         output: PathBuf,
         /// `is`, `lies inside` or `holds`.
         relation: &'static str,
         /// The input's flag or field.
-        input_flag: String,
+        input_flag: &'static str,
         /// The input path as given.
         input: PathBuf,
     },

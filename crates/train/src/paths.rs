@@ -25,7 +25,7 @@ pub enum OutputKind {
 }
 
 /// A named path: the flag or field that gave it, and the path.
-pub type Named<'a> = (&'a str, &'a Path);
+pub type Named<'a> = (&'static str, &'a Path);
 
 /// `path` made absolute and canonical: its nearest existing ancestor canonicalised (symbolic
 /// links resolved) and the rest appended with `.` and `..` resolved by name.
@@ -66,7 +66,7 @@ pub fn resolve(path: &Path) -> PathBuf {
 /// one (and for [`OutputKind::RunFolder`] one that holds an input), naming both
 /// ([`TrainError::OutputIsInput`]).
 pub fn check_outputs(outputs: &[(Named<'_>, OutputKind)], inputs: &[Named<'_>]) -> Result<()> {
-    let inputs: Vec<(&str, &Path, PathBuf)> = inputs
+    let inputs: Vec<(&'static str, &Path, PathBuf)> = inputs
         .iter()
         .map(|&(flag, path)| (flag, path, resolve(path)))
         .collect();
@@ -83,10 +83,10 @@ pub fn check_outputs(outputs: &[(Named<'_>, OutputKind)], inputs: &[Named<'_>]) 
                 continue;
             };
             return Err(TrainError::OutputIsInput {
-                output_flag: out_flag.to_string(),
+                output_flag: out_flag,
                 output: output.to_path_buf(),
                 relation,
-                input_flag: in_flag.to_string(),
+                input_flag: in_flag,
                 input: input.to_path_buf(),
             });
         }

@@ -71,7 +71,7 @@ impl ModelSource {
 
 /// Refuses, before any work, a run folder that is an input, lies inside one or holds one
 /// ([`crate::paths::check_outputs`]).
-fn check_run_outputs(setup: &RunSetup, inputs: &[(&str, &Path)]) -> Result<()> {
+fn check_run_outputs(setup: &RunSetup, inputs: &[(&'static str, &Path)]) -> Result<()> {
     check_outputs(&[(("out", &setup.book.out), OutputKind::RunFolder)], inputs)
 }
 

@@ -205,7 +205,11 @@ impl RunArgs {
     /// is none of `inputs`, lies inside none and holds none), the device, `preset` with the
     /// flags applied and the bookkeeping, then joins the data parallel group of `focusdrive
     /// launch`'s environment (one process without it; see `launch.rs`).
-    pub(crate) fn prepare(&self, preset: RunConfig, inputs: &[(&str, &Path)]) -> Result<Prepared> {
+    pub(crate) fn prepare(
+        &self,
+        preset: RunConfig,
+        inputs: &[(&'static str, &Path)],
+    ) -> Result<Prepared> {
         check_outputs(&[(("--out", &self.out), OutputKind::RunFolder)], inputs)?;
         check_output_dir(&self.out, "--out")?;
         let device = parse_device(&self.device)?;

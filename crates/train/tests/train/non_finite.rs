@@ -25,8 +25,11 @@ use std::sync::Mutex;
 /// The step after which the weight turns NaN.
 const GOOD_STEPS: u64 = 2;
 
+/// Files by name with their bytes.
+type Files = Vec<(String, Vec<u8>)>;
+
 /// Every file under `dir` with its bytes, in path order.
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+fn snapshot(dir: &Path) -> Files {
     let mut files: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -49,7 +52,7 @@ struct NanAt<'a, T> {
     inner: &'a T,
     weight: Param,
     checkpoint: PathBuf,
-    good: Mutex<Option<Vec<(String, Vec<u8>)>>>,
+    good: Mutex<Option<Files>>,
 }
 
 impl<T: Task> Task for NanAt<'_, T> {
