@@ -163,6 +163,16 @@ pub enum ModelError {
     },
 
     // ---- Settings ----------------------------------------------------------------------------
+    /// A count over its documented bound (it sizes an allocation).
+    #[error("{setting} {value} exceeds the limit of {max}")]
+    TooLarge {
+        /// The setting (`max_new_tokens`).
+        setting: &'static str,
+        /// The value seen.
+        value: u64,
+        /// The bound.
+        max: u64,
+    },
     /// A numeric setting out of its range (sampling, log-probabilities, the PaDT config).
     #[error("{setting} {value} must be {expected}")]
     Setting {

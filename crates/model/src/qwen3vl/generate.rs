@@ -22,6 +22,11 @@ use super::text::KvCache;
 use crate::error::{ModelError, Result};
 use candle_core::{DType, Tensor, D};
 
+/// The largest [`SamplingOptions::max_new_tokens`]: the KV cache is allocated for the prompt
+/// and this many tokens before the first step (Qwen3-VL's context is 262 144 tokens; a
+/// completion of ours is a few hundred).
+pub const MAX_NEW_TOKENS: usize = 32_768;
+
 /// How to pick tokens.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SamplingOptions {
@@ -53,6 +58,13 @@ impl SamplingOptions {
     }
 
     pub(crate) fn validate(&self) -> Result<()> {
+        if self.max_new_tokens > MAX_NEW_TOKENS {
+            return Err(ModelError::TooLarge {
+                setting: "max_new_tokens",
+                value: self.max_new_tokens as u64,
+                max: MAX_NEW_TOKENS as u64,
+            });
+        }
         if !(self.temperature >= 0.0 && self.temperature.is_finite()) {
             return Err(ModelError::Setting {
                 setting: "temperature",

@@ -39,6 +39,7 @@ pub use checkpoint::{Checkpoint, CheckpointLoadOptions};
 pub use config::{Config, GenerationConfig, PreprocessorConfig};
 pub use generate::{
     generate, generate_batch, GeneratedToken, Generation, Prompt, Prompts, SamplingOptions,
+    MAX_NEW_TOKENS,
 };
 pub use model::{EmbedOverride, ForwardInput, ForwardOutput, Qwen3Vl};
 pub use processor::{GridThw, ImageProcessor, ProcessedImage};
