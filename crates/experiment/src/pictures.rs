@@ -2,11 +2,12 @@
 //! the claimed differences as bars with their intervals.
 //!
 //! What it is: thin compositions of the library's drawings ([`focusdrive_train::gaze`]'s
-//! overlays, [`focusdrive_train::runs::plan_overlay_image`], the world's chart panels).
+//! overlays, [`focusdrive_train::runs::plan_overlay_image`], `focusdrive-draw`'s chart panels).
 //! What it is not: new drawing code.
 
 use crate::error::{in_run, Result};
 use crate::stats::Interval;
+use focusdrive_draw::chart::{render, Bar, LinePlot, Panel, PanelKind, PALETTE};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::gaze::{
     centre_bias, gaze_levels, gaze_overlay, load_example, predict, GazeFrame, GazeSource,
@@ -14,7 +15,6 @@ use focusdrive_train::gaze::{
 };
 use focusdrive_train::plan::{PlanEval, PlanSet};
 use focusdrive_train::runs::{plan_overlay_image, write_png};
-use focusdrive_world::chart::{render, Bar, LinePlot, Panel, PanelKind, PALETTE};
 use image::DynamicImage;
 use std::path::Path;
 
@@ -113,7 +113,7 @@ pub(crate) fn delta_bars(panels: &[DeltaPanel], path: &Path) -> Result<()> {
 /// values), one panel per GRPO stage, with the SFT model's greedy PDMS on the same training
 /// scenes as the reference level.
 pub(crate) fn grpo_rewards(report: &crate::Report, path: &Path) -> Result<()> {
-    use focusdrive_world::chart::Series;
+    use focusdrive_draw::chart::Series;
     let panels: Vec<Panel> = report
         .grpo
         .iter()

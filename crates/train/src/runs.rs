@@ -28,12 +28,12 @@ use crate::plan::{
     PdmReward, PlanEval, PlanEvalSet, PlanSet, PlanTask,
 };
 use crate::LogEntry;
+use focusdrive_draw::chart::{render, LinePlot, Panel, PanelKind, Series, PALETTE};
 use focusdrive_format::{PatchGrid, Variant};
 use focusdrive_model::model::{LoadOptions, ModelDescription};
 use focusdrive_model::qwen3vl::{write_tiny_checkpoint, DType, Device, TinyOrigin, TinySpec};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
-use focusdrive_world::chart::{render, LinePlot, Panel, PanelKind, Series, PALETTE};
 use focusdrive_world::plan_plot::plan_overlay;
 use std::path::{Path, PathBuf};
 

@@ -33,7 +33,6 @@
 
 pub mod actor;
 pub mod camera;
-pub mod chart;
 pub mod dataset;
 pub mod describe;
 mod error;
@@ -44,7 +43,6 @@ pub mod pdm_closed;
 pub mod pdm_export;
 pub mod plan_plot;
 pub mod plot;
-pub mod raster;
 pub mod render;
 pub mod risk;
 pub mod road;

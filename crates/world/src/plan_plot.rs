@@ -12,8 +12,8 @@
 use crate::camera::{MOUNT_HEIGHT, MOUNT_X};
 use crate::geometry::V2;
 use crate::plot::{bev_pixel, bird_eye, overlay_grid, side_by_side};
-use crate::raster::{draw_polyline, draw_rect};
 use focusdrive_data::sample::Intrinsics;
+use focusdrive_draw::raster::{draw_polyline, draw_rect};
 use focusdrive_format::{PatchGrid, Waypoint};
 use focusdrive_pdm::scene::Scene;
 use image::RgbImage;

@@ -10,8 +10,9 @@
 //! What it is not: a plotting library; scales and colours are fixed.
 
 use crate::geometry::{box_corners, Pose, V2};
-use crate::raster::{draw_polyline, draw_rect, draw_text, fill_polygon, GLYPH};
 use crate::sim::{EGO_FRONT, EGO_REAR, EGO_REAR_AXLE_TO_CENTRE, EGO_WIDTH};
+use focusdrive_draw::font::{draw_text, GLYPH};
+use focusdrive_draw::raster::{draw_polyline, draw_rect, fill_polygon};
 use focusdrive_format::PatchGrid;
 use focusdrive_pdm::scene::{MapLayer, ObjectType, Scene};
 use image::{Rgb, RgbImage};

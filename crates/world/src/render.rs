@@ -14,8 +14,8 @@ use crate::actor::{Actor, ActorClass};
 use crate::camera::{Box3, Cam3, Camera, MOUNT_HEIGHT, MOUNT_X, NEAR};
 use crate::geometry::{Pose, V2};
 use crate::lights::{LightState, SignalPlan};
-use crate::raster::{draw_polyline, fill_polygon};
 use crate::road::{LightPost, MarkingStyle, RoadMap};
+use focusdrive_draw::raster::{draw_polyline, fill_polygon};
 use image::{Rgb, RgbImage};
 
 /// Default image width, px.

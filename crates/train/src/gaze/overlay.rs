@@ -3,15 +3,16 @@
 //!
 //! What it is: [`gaze_levels`] (level = round(255·Ĝ), the PNG `gaze predict` writes and the
 //! metrics read back) and [`gaze_overlay`]: the map resized to the frame (Pillow's bilinear
-//! filter, as [`crate::frame::resize_rgb`]), coloured by a blue → green → red ramp whose opacity
-//! grows with the value (0 transparent, the top of the scale at 70 %), and a colour bar at the
-//! right edge printing the values its ends stand for. [`OverlayScale`] says what the ends are:
-//! the map's own minimum and maximum (every map looks equally confident; the bar says how
-//! strong it really is) or the absolute range 0–1 of Ĝ (maps compare with each other).
+//! filter, as [`crate::frame::resize_rgb`]), coloured by `focusdrive-draw`'s blue → green → red
+//! ramp whose opacity grows with the value (0 transparent, the top of the scale at 70 %), and
+//! its colour bar at the right edge printing the values the ends stand for. [`OverlayScale`]
+//! says what the ends are: the map's own minimum and maximum (every map looks equally
+//! confident; the bar says how strong it really is) or the absolute range 0–1 of Ĝ (maps
+//! compare with each other).
 //! What it is not: a heatmap renderer for other value ranges.
 
 use crate::frame::resize_rgb;
-use focusdrive_world::raster::{draw_text, GLYPH};
+use focusdrive_draw::colour::{blend, colour_bar, level, ramp};
 use image::{GrayImage, Luma, Rgb, RgbImage};
 
 /// What the ends of an overlay's colour scale stand for.
@@ -47,15 +48,6 @@ impl OverlayScale {
     }
 }
 
-fn level(t: f32) -> u8 {
-    (255.0 * t.clamp(0.0, 1.0)).round() as u8
-}
-
-/// The ramp colour of a position `t ∈ [0, 1]` on the scale.
-fn ramp(t: f32) -> [u8; 3] {
-    [level(t), level(1.0 - (2.0 * t - 1.0).abs()), level(1.0 - t)]
-}
-
 /// The map as an 8-bit gray image: level = round(255·clamp(Ĝ, 0, 1)).
 pub fn gaze_levels(values: &[f32], (w, h): (usize, usize)) -> GrayImage {
     assert_eq!(values.len(), w * h, "a {w}×{h} map");
@@ -86,49 +78,6 @@ pub fn gaze_overlay(
     }
     colour_bar(&mut out, lo, hi);
     out
-}
-
-fn blend(p: &mut Rgb<u8>, colour: [u8; 3], alpha: f32) {
-    for (v, c) in p.0.iter_mut().zip(colour) {
-        *v = (*v as f32 * (1.0 - alpha) + c as f32 * alpha).round() as u8;
-    }
-}
-
-/// A vertical bar at the right edge (the scale's top value above it, its bottom value below),
-/// on a dark backing so that it reads on any frame; left out of frames too small to hold it.
-fn colour_bar(img: &mut RgbImage, lo: f32, hi: f32) {
-    let (width, height) = img.dimensions();
-    let labels = [format!("{hi:.2}"), format!("{lo:.2}")];
-    let text_w = labels.iter().map(|l| l.len() as u32).max().unwrap_or(0) * GLYPH;
-    let bar_w = (width / 40).max(6);
-    let bar_h = height * 3 / 5;
-    let margin = 4;
-    let panel_w = text_w.max(bar_w) + 2 * margin;
-    let panel_h = bar_h + 2 * GLYPH + 4 * margin;
-    if panel_w + margin > width || panel_h + margin > height {
-        return;
-    }
-    let x0 = width - panel_w - margin;
-    let y0 = (height - panel_h) / 2;
-    for y in y0..y0 + panel_h {
-        for x in x0..x0 + panel_w {
-            blend(img.get_pixel_mut(x, y), [0, 0, 0], 0.6);
-        }
-    }
-    let bar_x = x0 + (panel_w - bar_w) / 2;
-    let bar_y = y0 + GLYPH + 2 * margin;
-    for dy in 0..bar_h {
-        // Top = the high end.
-        let colour = ramp(1.0 - dy as f32 / (bar_h - 1).max(1) as f32);
-        for x in bar_x..bar_x + bar_w {
-            img.put_pixel(x, bar_y + dy, Rgb(colour));
-        }
-    }
-    let white = [255, 255, 255];
-    let text_x = |label: &str| x0 + (panel_w - label.len() as u32 * GLYPH) / 2;
-    draw_text(img, text_x(&labels[0]), y0 + margin, &labels[0], 1, white);
-    let below = bar_y + bar_h + margin;
-    draw_text(img, text_x(&labels[1]), below, &labels[1], 1, white);
 }
 
 #[cfg(test)]

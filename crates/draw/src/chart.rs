@@ -3,14 +3,15 @@
 //!
 //! What it is: panels stacked in a grid on one `RgbImage`, each with a title, its value range
 //! printed at the axis ends, and (for lines) a legend, drawn with [`crate::raster`]'s kernels
-//! and bitmap font. Non-finite values are left out (a line breaks there); an empty series
+//! and [`crate::font`]'s bitmap font. Non-finite values are left out (a line breaks there); an empty series
 //! leaves its panel with only its frame and title.
 //! Line panels label their axes, put ticks at 1-2-5 steps (whole numbers for steps), can draw
 //! a moving average over the raw line and a dashed reference level; bar panels draw values
 //! with interval whiskers from a zero line.
 //! What it is not: a plotting library (no anti-aliasing, no log scales).
 
-use crate::raster::{draw_polyline, draw_rect, draw_text, fill_polygon, GLYPH};
+use crate::font::{draw_text, GLYPH};
+use crate::raster::{draw_polyline, draw_rect, fill_rect};
 use image::{Rgb, RgbImage};
 
 const PANEL_W: u32 = 480;
@@ -246,16 +247,7 @@ fn draw_panel(img: &mut RgbImage, x: u32, y: u32, panel: &Panel) {
                 }
                 let left = x0 + b as f64 * bw + 1.0;
                 let h = (y1 - y0) * n as f64 / top as f64;
-                fill_polygon(
-                    img,
-                    &[
-                        (left, y1),
-                        (left + bw - 2.0, y1),
-                        (left + bw - 2.0, y1 - h),
-                        (left, y1 - h),
-                    ],
-                    *colour,
-                );
+                fill_rect(img, left, y1 - h, left + bw - 2.0, y1, *colour);
             }
             draw_text(img, x + 4, y0 as u32, &top.to_string(), 1, INK);
             draw_text(img, x + 4, y1 as u32 - GLYPH, "0", 1, INK);
@@ -379,14 +371,12 @@ fn draw_lines(img: &mut RgbImage, x: u32, area: (f64, f64, f64, f64), plot: &Lin
     );
     let mut lx = x0 as u32;
     for s in series {
-        fill_polygon(
+        fill_rect(
             img,
-            &[
-                (f64::from(lx), f64::from(legend_y)),
-                (f64::from(lx + GLYPH), f64::from(legend_y)),
-                (f64::from(lx + GLYPH), f64::from(legend_y + GLYPH)),
-                (f64::from(lx), f64::from(legend_y + GLYPH)),
-            ],
+            f64::from(lx),
+            f64::from(legend_y),
+            f64::from(lx + GLYPH),
+            f64::from(legend_y + GLYPH),
             s.colour,
         );
         draw_text(img, lx + GLYPH + 4, legend_y, &s.label, 1, INK);
@@ -413,11 +403,7 @@ fn draw_bars(img: &mut RgbImage, x: u32, area: (f64, f64, f64, f64), bars: &[Bar
         let right = left + bw * 0.6;
         if b.value.is_finite() {
             let top = to_y(b.value);
-            fill_polygon(
-                img,
-                &[(left, zero), (right, zero), (right, top), (left, top)],
-                b.colour,
-            );
+            fill_rect(img, left, top, right, zero, b.colour);
         }
         if b.lo.is_finite() && b.hi.is_finite() {
             let mid = 0.5 * (left + right);

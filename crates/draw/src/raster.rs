@@ -1,44 +1,12 @@
-//! Raster drawing kernels shared by the camera renderer and the bird's-eye plot.
+//! Raster kernels: filled polygons and rectangles, thick line segments and polylines,
+//! rectangle outlines.
 //!
 //! What it is: scanline filling of polygons (even-odd rule, a pixel is inside when its
-//! centre is), thick line segments as filled quads, rectangle outlines, and text in the
-//! public-domain 8×8 bitmap font of the `font8x8` crate (for legends), on an
-//! `image::RgbImage`, with coordinates in pixels (x right, y down).
-//! What it is not: anti-aliased drawing or text layout.
+//! centre is), thick segments as filled quads, on an `image::RgbImage`, with coordinates in
+//! pixels (x right, y down); pixels off the image are skipped. Text is [`crate::font`]'s.
+//! What it is not: anti-aliased drawing, clipping paths or blending (see [`crate::colour`]).
 
-use font8x8::UnicodeFonts;
 use image::{Rgb, RgbImage};
-
-/// Side of one glyph of [`draw_text`] at scale 1, px.
-pub const GLYPH: u32 = 8;
-
-/// Draws `text` with its top-left corner at (`x`, `y`), each glyph [`GLYPH`]·`scale` px
-/// square; characters outside Basic Latin are drawn as `?`; pixels off the image are skipped.
-pub fn draw_text(img: &mut RgbImage, x: u32, y: u32, text: &str, scale: u32, colour: [u8; 3]) {
-    for (i, ch) in text.chars().enumerate() {
-        let glyph = font8x8::BASIC_FONTS
-            .get(ch)
-            .or_else(|| font8x8::BASIC_FONTS.get('?'))
-            .unwrap_or_default();
-        let x0 = x + i as u32 * GLYPH * scale;
-        for (row, bits) in glyph.iter().enumerate() {
-            for col in 0..GLYPH {
-                // Bit 0 is the leftmost pixel of a row.
-                if bits & (1 << col) == 0 {
-                    continue;
-                }
-                for dy in 0..scale {
-                    for dx in 0..scale {
-                        let (px, py) = (x0 + col * scale + dx, y + row as u32 * scale + dy);
-                        if px < img.width() && py < img.height() {
-                            img.put_pixel(px, py, Rgb(colour));
-                        }
-                    }
-                }
-            }
-        }
-    }
-}
 
 /// Fills a polygon given in pixel coordinates.
 pub fn fill_polygon(img: &mut RgbImage, pts: &[(f64, f64)], colour: [u8; 3]) {
@@ -72,6 +40,12 @@ pub fn fill_polygon(img: &mut RgbImage, pts: &[(f64, f64)], colour: [u8; 3]) {
             }
         }
     }
+}
+
+/// Fills the axis-aligned rectangle `[x0, x1] × [y0, y1]` (the pixels whose centres are
+/// inside: with whole-number corners, columns `x0..x1` of rows `y0..y1`).
+pub fn fill_rect(img: &mut RgbImage, x0: f64, y0: f64, x1: f64, y1: f64, colour: [u8; 3]) {
+    fill_polygon(img, &[(x0, y0), (x1, y0), (x1, y1), (x0, y1)], colour);
 }
 
 /// Draws a segment of `width` pixels as a filled quad.
@@ -134,19 +108,17 @@ mod tests {
     }
 
     #[test]
-    fn text_draws_the_glyph_bits_left_to_right() {
-        let mut img = RgbImage::new(40, 10);
-        draw_text(&mut img, 1, 1, "I", 1, [255, 255, 255]);
-        // font8x8's `I`: rows 0x1E, 0x0C × 5, 0x1E, 0x00 (bit 0 = leftmost pixel).
-        let row = |y: u32| {
-            (0..8)
-                .filter(|&x| img.get_pixel(1 + x, 1 + y).0[0] == 255)
-                .collect::<Vec<u32>>()
-        };
-        assert_eq!(row(0), vec![1, 2, 3, 4]);
-        assert_eq!(row(1), vec![2, 3]);
-        assert_eq!(row(7), Vec::<u32>::new());
-        // Off the image: nothing drawn, no panic.
-        draw_text(&mut img, 36, 5, "WW", 2, [255, 0, 0]);
+    fn a_rectangle_with_whole_corners_fills_its_columns_and_rows_and_clips() {
+        let mut img = RgbImage::new(10, 10);
+        fill_rect(&mut img, 7.0, 1.0, 12.0, 3.0, [0, 255, 0]);
+        let inked: Vec<(u32, u32)> = img
+            .enumerate_pixels()
+            .filter(|p| p.2 .0 == [0, 255, 0])
+            .map(|p| (p.0, p.1))
+            .collect();
+        assert_eq!(inked, vec![(7, 1), (8, 1), (9, 1), (7, 2), (8, 2), (9, 2)]);
+        // Zero width: nothing.
+        fill_rect(&mut img, 3.0, 5.0, 3.0, 8.0, [0, 0, 255]);
+        assert!(img.pixels().all(|p| p.0 != [0, 0, 255]));
     }
 }
