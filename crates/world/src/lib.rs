@@ -34,7 +34,6 @@
 
 pub mod actor;
 pub mod camera;
-pub mod chart;
 pub mod dataset;
 pub mod describe;
 mod error;
@@ -45,7 +44,6 @@ pub mod pdm_closed;
 pub mod pdm_export;
 pub mod plan_plot;
 pub mod plot;
-pub mod raster;
 pub mod render;
 pub mod risk;
 pub mod road;
