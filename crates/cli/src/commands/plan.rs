@@ -265,13 +265,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
         );
     }
     let eval_split = check_eval_flags(&a.eval_split, &a.run)?;
-    let decode = DecodeSettings {
-        max_new_tokens: a.max_new_tokens,
-        ..DecodeSettings::default()
-    };
-    decode
-        .validate()
-        .map_err(|e| setting_error(e, &DECODE_FLAGS))?;
+    let decode = decode_settings(a.max_new_tokens)?;
     let model_dir = (a.model != "tiny").then(|| Path::new(&a.model));
     let inputs: Vec<(&str, &Path)> = [("--data", a.data.as_path())]
         .into_iter()
@@ -389,14 +383,20 @@ pub(crate) fn load_planner(dir: &Path, device: &str) -> Result<FocusDriveModel> 
         .with_context(|| format!("loading {}", dir.display()))
 }
 
-fn predict_one(a: PredictArgs) -> Result<()> {
+/// The library's decode settings with `--max-new-tokens`, checked (an error names the flag).
+fn decode_settings(max_new_tokens: usize) -> Result<DecodeSettings> {
     let decode = DecodeSettings {
-        max_new_tokens: a.max_new_tokens,
+        max_new_tokens,
         ..DecodeSettings::default()
     };
     decode
         .validate()
         .map_err(|e| setting_error(e, &DECODE_FLAGS))?;
+    Ok(decode)
+}
+
+fn predict_one(a: PredictArgs) -> Result<()> {
+    let decode = decode_settings(a.max_new_tokens)?;
     if let Some(path) = &a.overlay {
         check_image_output(path, "--overlay")?;
     }
@@ -426,13 +426,7 @@ fn predict_one(a: PredictArgs) -> Result<()> {
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    let decode = DecodeSettings {
-        max_new_tokens: a.max_new_tokens,
-        ..DecodeSettings::default()
-    };
-    decode
-        .validate()
-        .map_err(|e| setting_error(e, &DECODE_FLAGS))?;
+    let decode = decode_settings(a.max_new_tokens)?;
     check_not_input(
         &[("--out", Some(a.out.as_path()))],
         &[("--data", a.data.as_path()), ("--model", a.model.as_path())],
