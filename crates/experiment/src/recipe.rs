@@ -13,6 +13,9 @@
 
 use crate::error::{ExperimentError, Result};
 use focusdrive_format::Variant;
+use focusdrive_model::qwen3vl::MAX_NEW_TOKENS;
+use focusdrive_train::plan::MAX_GROUP;
+use focusdrive_train::MAX_BATCH_SIZE;
 use serde::{Deserialize, Serialize};
 
 /// The synthetic world of each seed.
@@ -256,6 +259,9 @@ impl Recipe {
             return bad("gaze", "none".into(), "a gaze or a planning stage");
         }
         if let Some(g) = &self.gaze {
+            if g.batch_size > MAX_BATCH_SIZE {
+                return too_large("gaze.batch_size", g.batch_size, MAX_BATCH_SIZE);
+            }
             if g.epochs == 0 || g.batch_size == 0 {
                 return bad(
                     "gaze.epochs",
@@ -309,6 +315,16 @@ impl Recipe {
                     "at least 2 (advantages need a group)",
                 );
             }
+            // The counts that size allocations, bounded here as well so that a recipe over a
+            // bound is refused before its first stage, not when the stage that uses it starts.
+            for (field, v, max) in [
+                ("plan.max_new_tokens", p.max_new_tokens, MAX_NEW_TOKENS),
+                ("plan.grpo_group", p.grpo_group, MAX_GROUP),
+            ] {
+                if v > max {
+                    return too_large(field, v, max);
+                }
+            }
             positive_lr("plan.lr", p.lr)?;
             positive_lr("plan.grpo_lr", p.grpo_lr)?;
         }
@@ -326,4 +342,12 @@ fn positive_lr(field: &'static str, v: f64) -> Result<()> {
             expected: "a finite learning rate > 0",
         })
     }
+}
+
+fn too_large(field: &'static str, v: usize, max: usize) -> Result<()> {
+    Err(ExperimentError::Setting {
+        field,
+        value: format!("{v} (the library's bound is {max})"),
+        expected: "a count within the bound of the stage that uses it",
+    })
 }

@@ -99,7 +99,12 @@ fn dict_error(e: &FieldError) -> String {
     }
     if let Some(rest) = problem.strip_prefix("missing field `") {
         let key = rest.split('`').next().unwrap_or(rest);
-        return format!("{}: missing key {key:?}", key_path(&e.field));
+        // The field names the missing key itself; the path said is the dict that lacks it.
+        let parent = e
+            .field
+            .strip_suffix(key)
+            .map_or(e.field.as_str(), |p| p.trim_end_matches('.'));
+        return format!("{}: missing key {key:?}", key_path(parent));
     }
     format!("{}: {problem}", key_path(&e.field))
 }

@@ -158,6 +158,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "world.scenes" => "--scenes",
         "world.log_share" => "--log-share",
         "gaze.epochs" => "--epochs",
+        "gaze.batch_size" => "--batch-size",
         "gaze.lr_vlm" => "--lr-vlm",
         "gaze.lr_adapter" => "--lr-adapter",
         "plan.warmup_epochs" => "--warmup-epochs",
