@@ -235,6 +235,17 @@ pub enum TrainError {
         /// The norm seen.
         norm: f64,
     },
+    /// A step whose items log one name both as a mean and as a pooled ratio
+    /// (`crate::fit::Logged`): the two cannot be combined.
+    #[error("{task} step {step}: `{key}` is logged both as a mean and as a pooled ratio; a name is logged one way by every item")]
+    LoggedKinds {
+        /// The task.
+        task: &'static str,
+        /// The step (1-based).
+        step: u64,
+        /// The logged name.
+        key: String,
+    },
     /// `save_checkpoint` called with a step that differs from the state's.
     #[error("checkpoint step {step} differs from the train state's step {state_step}")]
     StepMismatch {

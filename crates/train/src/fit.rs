@@ -26,6 +26,10 @@
 //! `OUT/run.json`; a later run in the same `OUT` (resumed or not) must have the same identity,
 //! and a refusal names the field that differs (`old → new`).
 //!
+//! Logged values: each item logs named values for its step's `log.jsonl` line, each a
+//! [`Logged::Mean`] (the step logs the mean over its items) or a [`Logged::Pooled`] ratio (the
+//! step logs the sum of the items' numerators over the sum of their denominators, null when
+//! that is 0 — a mean over rows of groups of different sizes, or of which some have none).
 //! Skipped items: a task may return no loss for an item (GRPO's groups whose rewards do not
 //! vary); it then counts as a zero contribution to the step's mean. A step whose items are all
 //! skipped takes no optimiser update (parameters, moments and AdamW's step count unchanged) but
@@ -283,14 +287,41 @@ impl Item {
     }
 }
 
+/// A value an item (or a part of several items) logs for its step, and how the step combines
+/// the values of its items (over every micro-batch and, in a data parallel run, every rank).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Logged {
+    /// The item's value; the step logs the mean over its items (a part of several items gives
+    /// the sum of theirs).
+    Mean(f64),
+    /// One item's share of a ratio pooled over the step: the step logs `Σ num / Σ den` over its
+    /// items — a mean over rows or tokens when items hold different numbers of them, or some
+    /// hold none (GRPO's reward of the parsed rows) — and NaN (`null` in the log) when `Σ den`
+    /// is 0.
+    Pooled {
+        /// The item's numerator (e.g. the sum of its parsed rows' rewards).
+        num: f64,
+        /// The item's denominator (e.g. its number of parsed rows).
+        den: f64,
+    },
+}
+
+impl From<f64> for Logged {
+    /// A value averaged over the step's items.
+    fn from(value: f64) -> Self {
+        Self::Mean(value)
+    }
+}
+
 /// What one item contributes to its step (what [`StepContext::one_by_one`] runs per item).
 #[derive(Debug, Clone)]
 pub struct Contribution {
     /// The item's loss (a scalar carrying gradients), or `None` when the item is left out of
     /// the update (module doc).
     pub loss: Option<Tensor>,
-    /// Values to log, each averaged over the step's items (`name`, value).
-    pub logged: Vec<(&'static str, f64)>,
+    /// Values to log (`name`, value), each combined over the step's items as [`Logged`] says;
+    /// a name is logged the same way by every item.
+    pub logged: Vec<(&'static str, Logged)>,
 }
 
 /// The backward pass of a part's loss.
@@ -310,9 +341,9 @@ pub struct Part {
     /// The part's loss after its backward pass; `None` when its items are left out of the
     /// update (module doc).
     pub loss: Option<PartLoss>,
-    /// Values to log, summed over the part's items (`name`, value); the step logs their mean
-    /// over its items.
-    pub logged: Vec<(&'static str, f64)>,
+    /// Values to log (`name`, value), a [`Logged::Mean`] summed over the part's items, a
+    /// [`Logged::Pooled`] its items' summed numerator and denominator.
+    pub logged: Vec<(&'static str, Logged)>,
 }
 
 impl Part {
@@ -321,7 +352,7 @@ impl Part {
     pub fn new(
         loss: Option<&Tensor>,
         items: usize,
-        logged: Vec<(&'static str, f64)>,
+        logged: Vec<(&'static str, Logged)>,
     ) -> Result<Self> {
         let loss = match loss {
             Some(loss) => Some(PartLoss {
@@ -618,11 +649,18 @@ pub fn fit_distributed<T: Task>(
         for _ in 0..run.grad_accum {
             let items = micro_batch_items(&order, &state, run, shard);
             let batch = task.micro_batch(&ctx, &items)?;
-            local.add(batch, &mut grads, &param_refs, per_step)?;
+            local.add(
+                batch,
+                &mut grads,
+                &param_refs,
+                per_step,
+                task.name(),
+                state.step,
+            )?;
             state.cursor += (run.batch_size * windows) as u64;
         }
         let mut sums = if world > 1 {
-            reduce_step(comm, &params, &mut grads, local)?
+            reduce_step(comm, &params, &mut grads, local, task.name(), state.step)?
         } else {
             local
         };
@@ -649,7 +687,7 @@ pub fn fit_distributed<T: Task>(
             },
             lr: lr0 * factor,
             grad_norm,
-            extra: sums.logged,
+            extra: sums.values(),
         };
         let eval_now = if lead {
             evaluate_at_step(model, task, book, state.step, total, &mut entry)?
@@ -804,7 +842,8 @@ fn update(
         opt.step(grads, factor)?;
         return Ok(norm);
     }
-    sums.logged.insert("skipped_update".into(), 1.0);
+    sums.logged
+        .insert("skipped_update".into(), Logged::Mean(1.0));
     tracing::info!(
         step = step + 1,
         "every item of the step was skipped: no update"
@@ -873,24 +912,29 @@ fn checkpoint_at_step(
     Ok(())
 }
 
-/// What one rank's items added to a step: the loss and log sums (already divided by the
-/// global item count) and how many items had a loss.
+/// What one rank's items added to a step: the loss and log sums (the loss and the
+/// [`Logged::Mean`] values already divided by the global item count) and how many items had a
+/// loss.
 #[derive(Debug, Default)]
 struct StepSums {
     loss: f64,
     included: usize,
-    logged: BTreeMap<String, f64>,
+    logged: BTreeMap<String, Logged>,
 }
 
 impl StepSums {
     /// Adds a micro-batch's parts in order: each part's gradients scaled by `1/per_step` into
-    /// `grads`, its loss and logged sums divided by the step's item count `per_step`.
+    /// `grads`, its loss and mean values divided by the step's item count `per_step`, its
+    /// pooled numerators and denominators as they are. A name logged both ways is refused,
+    /// naming `task` and step `step` (0-based).
     fn add(
         &mut self,
         batch: MicroBatch,
         grads: &mut Grads,
         params: &[&Param],
         per_step: usize,
+        task: &'static str,
+        step: u64,
     ) -> Result<()> {
         for part in batch.parts {
             if let Some(loss) = part.loss {
@@ -899,11 +943,62 @@ impl StepSums {
                 self.included += loss.items;
             }
             for (k, v) in part.logged {
-                *self.logged.entry(k.into()).or_default() += v / per_step as f64;
+                let v = match v {
+                    Logged::Mean(v) => Logged::Mean(v / per_step as f64),
+                    pooled => pooled,
+                };
+                self.log(k, v, task, step)?;
             }
         }
         Ok(())
     }
+
+    /// Adds `value` to the sum of `key`; a name logged both as a mean and as a pooled ratio
+    /// is refused, naming `task` and step `step` (0-based).
+    fn log(&mut self, key: &str, value: Logged, task: &'static str, step: u64) -> Result<()> {
+        let Some(sum) = self.logged.get_mut(key) else {
+            self.logged.insert(key.to_string(), value);
+            return Ok(());
+        };
+        match (sum, value) {
+            (Logged::Mean(a), Logged::Mean(b)) => *a += b,
+            (Logged::Pooled { num, den }, Logged::Pooled { num: n, den: d }) => {
+                *num += n;
+                *den += d;
+            }
+            _ => {
+                return Err(TrainError::LoggedKinds {
+                    task,
+                    step: step + 1,
+                    key: key.to_string(),
+                })
+            }
+        }
+        Ok(())
+    }
+
+    /// The step's logged values: a mean as summed, a pooled ratio as `Σ num / Σ den` (NaN
+    /// when `Σ den` is 0).
+    fn values(&self) -> BTreeMap<String, f64> {
+        self.logged
+            .iter()
+            .map(|(k, v)| {
+                let value = match *v {
+                    Logged::Mean(v) => v,
+                    Logged::Pooled { den, .. } if den == 0.0 => f64::NAN,
+                    Logged::Pooled { num, den } => num / den,
+                };
+                (k.clone(), value)
+            })
+            .collect()
+    }
+}
+
+/// A [`Logged`] sum as ranks exchange it: IEEE bits.
+#[derive(Serialize, Deserialize)]
+enum WireLogged {
+    Mean(u64),
+    Pooled(u64, u64),
 }
 
 /// [`StepSums`] as ranks exchange them, with which parameters (indices into the optimiser's
@@ -913,18 +1008,20 @@ impl StepSums {
 struct WireSums {
     loss: u64,
     included: usize,
-    logged: BTreeMap<String, u64>,
+    logged: BTreeMap<String, WireLogged>,
     with_grad: Vec<usize>,
 }
 
-/// Sums a step over ranks: the log values (in rank order, f64) and the gradients of every
-/// parameter that received one on any rank (zeros where a rank has none), reduced in buckets;
-/// `grads` becomes the sum, in the optimiser's parameter order.
+/// Sums step `step` (0-based) of `task` over ranks: the log values (in rank order, f64) and
+/// the gradients of every parameter that received one on any rank (zeros where a rank has
+/// none), reduced in buckets; `grads` becomes the sum, in the optimiser's parameter order.
 fn reduce_step(
     comm: &dyn Collective,
     params: &[Param],
     grads: &mut Grads,
     local: StepSums,
+    task: &'static str,
+    step: u64,
 ) -> Result<StepSums> {
     let wire = WireSums {
         loss: local.loss.to_bits(),
@@ -932,7 +1029,13 @@ fn reduce_step(
         logged: local
             .logged
             .into_iter()
-            .map(|(k, v)| (k, v.to_bits()))
+            .map(|(k, v)| {
+                let v = match v {
+                    Logged::Mean(v) => WireLogged::Mean(v.to_bits()),
+                    Logged::Pooled { num, den } => WireLogged::Pooled(num.to_bits(), den.to_bits()),
+                };
+                (k, v)
+            })
             .collect(),
         with_grad: (0..params.len())
             .filter(|&i| grads.get(&params[i]).is_some())
@@ -944,7 +1047,18 @@ fn reduce_step(
         sum.loss += f64::from_bits(theirs.loss);
         sum.included += theirs.included;
         for (k, v) in theirs.logged {
-            *sum.logged.entry(k).or_default() += f64::from_bits(v);
+            sum.log(
+                &k,
+                match v {
+                    WireLogged::Mean(v) => Logged::Mean(f64::from_bits(v)),
+                    WireLogged::Pooled(num, den) => Logged::Pooled {
+                        num: f64::from_bits(num),
+                        den: f64::from_bits(den),
+                    },
+                },
+                task,
+                step,
+            )?;
         }
         for i in theirs.with_grad {
             if let Some(slot) = with_grad.get_mut(i) {

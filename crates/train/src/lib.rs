@@ -70,9 +70,9 @@ pub use checkpoint::{
 };
 pub use error::{Result, TrainError};
 pub use fit::{
-    fit, fit_distributed, Bookkeeping, Contribution, Evaluated, FitSummary, Item, MicroBatch, Part,
-    PartLoss, RunConfig, Sharding, StepContext, StepReport, Task, Warmup, MAX_BATCH_SIZE,
-    MAX_GRAD_ACCUM,
+    fit, fit_distributed, Bookkeeping, Contribution, Evaluated, FitSummary, Item, Logged,
+    MicroBatch, Part, PartLoss, RunConfig, Sharding, StepContext, StepReport, Task, Warmup,
+    MAX_BATCH_SIZE, MAX_GRAD_ACCUM,
 };
 pub use grads::{clip_grad_norm, Grads};
 pub use param::{all_params, decay_groups, decays, Param, ParamGroup, DEFAULT_WEIGHT_DECAY};

@@ -13,7 +13,7 @@ use super::data::{list_frames, load_example, GazeFrame, GazeSource};
 use super::eval::{evaluate, EvalReport};
 use super::example::encode_example;
 use crate::error::{Result, TrainError};
-use crate::fit::{Contribution, Evaluated, Item, MicroBatch, Part, StepContext, Task};
+use crate::fit::{Contribution, Evaluated, Item, Logged, MicroBatch, Part, StepContext, Task};
 use crate::identity::files_identity;
 use crate::param::{decay_groups, Param, ParamGroup};
 use candle_core::Tensor;
@@ -201,7 +201,11 @@ impl GazeTask {
         let terms = self.settings.loss(model, &self.encode_item(model, item)?)?;
         Ok(Contribution {
             loss: Some(terms.total),
-            logged: vec![("lm", terms.lm), ("bce", terms.bce), ("kl", terms.kl)],
+            logged: vec![
+                ("lm", terms.lm.into()),
+                ("bce", terms.bce.into()),
+                ("kl", terms.kl.into()),
+            ],
         })
     }
 
@@ -262,7 +266,7 @@ impl Task for GazeTask {
             .collect::<Result<Vec<_>>>()?;
         let terms = self.settings.batch_losses(model, &encs)?;
         let totals: Vec<Tensor> = terms.iter().map(|t| t.total.clone()).collect();
-        let sum = |f: fn(&GazeLossTerms) -> f64| terms.iter().map(f).sum::<f64>();
+        let sum = |f: fn(&GazeLossTerms) -> f64| Logged::Mean(terms.iter().map(f).sum());
         let loss = Tensor::stack(&totals, 0)?.sum_all()?;
         let logged = vec![
             ("lm", sum(|t| t.lm)),

@@ -22,13 +22,15 @@
 //!    computes them (`logits / temperature`); the gradient equals TRL's
 //!    `exp(logp − logp.detach())·A` form, whose value is `−A + β·k3` instead.
 //!
-//! Logged per step (`log.jsonl`, each the mean over the step's groups): the group's mean
-//! `reward` and its `reward_std`, `parse_rate`, `focus_rate` (rows with at least one focus
-//! span), `completion_tokens`, `skipped`, `kl` (mean k3 per token, 0 for a skipped group),
-//! `entropy` — the sampled tokens' mean entropy (nats, per token over the group's rows) of the
-//! policy distribution each was drawn from at the sampling temperature
-//! ([`sampling_entropies`]) — and `parsed_reward`, the mean reward of the group's parsed rows
-//! (null when no row of a group parsed: a step of several scenes is null when any group is).
+//! Logged per step (`log.jsonl`). Pooled over the rows of the step's groups
+//! ([`Logged::Pooled`]: sums over sums, so a group of fewer rows or tokens weighs less): the
+//! sampled mean `reward`, `parse_rate`, `focus_rate` (rows with at least one focus span),
+//! `completion_tokens` (per row), `entropy` — the sampled tokens' mean entropy (nats, per
+//! token of every row) of the policy distribution each was drawn from at the sampling
+//! temperature ([`sampling_entropies`]) — and `parsed_reward`, the mean reward of the parsed
+//! rows (null only when no row of the step parsed). Averaged over the step's groups: each
+//! group's `reward_std`, `skipped` (the share of groups left out) and `kl` (the group's mean
+//! k3 per token, 0 for a skipped group).
 //!
 //! Data parallel (the paper: one completion per GPU): every rank works on the same scene
 //! ([`crate::Sharding::Shared`]) and samples, scores and trains on its share of the G rows
@@ -48,7 +50,7 @@ use super::predict::{DecodeSettings, ParseOutcome, PlanPrediction};
 use super::task::PlanEvalSet;
 use crate::dist::{all_gather_json, Collective};
 use crate::error::{Result, TrainError};
-use crate::fit::{Contribution, Evaluated, Item, MicroBatch, Sharding, StepContext, Task};
+use crate::fit::{Contribution, Evaluated, Item, Logged, MicroBatch, Sharding, StepContext, Task};
 use crate::identity::files_identity;
 use crate::param::{model_groups, ParamGroup};
 use candle_core::Tensor;
@@ -615,42 +617,49 @@ impl GrpoTask {
             .flatten()
             .collect();
         let rewards: Vec<f64> = group.iter().map(|r| f64::from_bits(r.reward)).collect();
-        let (mean, std, adv) = advantages(&rewards, s.advantage_eps);
+        let (_, std, adv) = advantages(&rewards, s.advantage_eps);
         let g = group.len() as f64;
         let count = |f: fn(&RowSummary) -> bool| group.iter().filter(|r| f(r)).count() as f64;
         let group_tokens: usize = group.iter().map(|r| r.tokens).sum();
-        let entropy_sum: f64 = group.iter().map(|r| f64::from_bits(r.entropy)).sum();
-        let parsed_rewards: Vec<f64> = group
-            .iter()
-            .filter(|r| r.parsed)
-            .map(|r| f64::from_bits(r.reward))
-            .collect();
-        // NaN (logged as null) when no row parsed: the mean over no row.
-        let parsed_reward = parsed_rewards.iter().sum::<f64>() / parsed_rewards.len() as f64;
+        let sum = |f: fn(&RowSummary) -> f64| group.iter().map(f).sum::<f64>();
+        let parsed_sum = sum(|r| {
+            if r.parsed {
+                f64::from_bits(r.reward)
+            } else {
+                0.0
+            }
+        });
         // The group's statistics are the same on every rank: rank 0 alone logs them, so that
         // their sum over the ranks is the group's.
         let share = if comm.rank() == 0 { 1.0 } else { 0.0 };
         let skipped = std.is_nan() || std < s.min_reward_std;
-        let mut logged: Vec<(&'static str, f64)> = [
-            ("reward", mean),
-            ("reward_std", std),
-            ("parse_rate", count(|r| r.parsed) / g),
-            ("focus_rate", count(|r| r.focus) / g),
-            ("completion_tokens", group_tokens as f64 / g),
-            ("skipped", if skipped { 1.0 } else { 0.0 }),
-            ("entropy", entropy_sum / group_tokens.max(1) as f64),
-            ("parsed_reward", parsed_reward),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k, v * share))
-        .collect();
+        // Means over rows or tokens pooled over the step's groups (sums over sums); the
+        // group's own statistics averaged over the groups.
+        let pooled = |num: f64, den: f64| Logged::Pooled {
+            num: num * share,
+            den: den * share,
+        };
+        let mean = |v: f64| Logged::Mean(v * share);
+        let mut logged: Vec<(&'static str, Logged)> = vec![
+            ("reward", pooled(sum(|r| f64::from_bits(r.reward)), g)),
+            ("reward_std", mean(std)),
+            ("parse_rate", pooled(count(|r| r.parsed), g)),
+            ("focus_rate", pooled(count(|r| r.focus), g)),
+            ("completion_tokens", pooled(group_tokens as f64, g)),
+            ("skipped", mean(if skipped { 1.0 } else { 0.0 })),
+            (
+                "entropy",
+                pooled(sum(|r| f64::from_bits(r.entropy)), group_tokens as f64),
+            ),
+            ("parsed_reward", pooled(parsed_sum, count(|r| r.parsed))),
+        ];
         if skipped {
             return Ok(Contribution { loss: None, logged });
         }
         let ids: Vec<Vec<u32>> = completions.into_iter().map(|c| c.ids).collect();
         if ids.is_empty() {
             // More ranks than completions: this rank has no row of the group.
-            logged.push(("kl", 0.0));
+            logged.push(("kl", Logged::Mean(0.0)));
             return Ok(Contribution { loss: None, logged });
         }
         let policy = group_logprobs(model, &prompt, &image, &ids, s.temperature, true)?;
@@ -664,7 +673,7 @@ impl GrpoTask {
             group.len(),
             group_tokens,
         )?;
-        logged.push(("kl", kl));
+        logged.push(("kl", Logged::Mean(kl)));
         Ok(Contribution {
             loss: Some(loss),
             logged,

@@ -215,7 +215,7 @@ impl PlanTask {
         let loss = self.loss(model, &enc)?;
         Ok(Contribution {
             loss: Some(loss),
-            logged: vec![("tokens", enc.targets.targets.len() as f64)],
+            logged: vec![("tokens", (enc.targets.targets.len() as f64).into())],
         })
     }
 
@@ -261,7 +261,7 @@ impl Task for PlanTask {
             parts: vec![Part::new(
                 Some(&loss),
                 items.len(),
-                vec![("tokens", tokens as f64)],
+                vec![("tokens", (tokens as f64).into())],
             )?],
         })
     }
