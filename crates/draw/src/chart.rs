@@ -5,21 +5,26 @@
 //! printed at the axis ends, and (for lines) a legend, drawn with [`crate::raster`]'s kernels
 //! and [`crate::font`]'s bitmap font. Non-finite values are left out (a line breaks there); an empty series
 //! leaves its panel with only its frame and title.
-//! Line panels label their axes, put ticks at 1-2-5 steps (whole numbers for steps), can draw
-//! a moving average over the raw line and a dashed reference level; bar panels draw values
-//! with interval whiskers from a zero line.
+//! Line panels label their axes (x under the axis, y above the plot area), put ticks at 1-2-5
+//! steps (whole numbers for steps), can draw a centred moving average thick over the raw line
+//! (and say so above the plot) and a dashed reference level; bar panels draw values with
+//! interval whiskers from a zero line. [`plot_area`] says where a panel's plot area lies.
 //! What it is not: a plotting library (no anti-aliasing, no log scales).
 
 use crate::font::{draw_text, GLYPH};
 use crate::raster::{draw_polyline, draw_rect, fill_rect};
 use image::{Rgb, RgbImage};
 
-const PANEL_W: u32 = 480;
-const PANEL_H: u32 = 260;
+/// A panel's width in pixels.
+pub const PANEL_W: u32 = 480;
+/// A panel's height in pixels.
+pub const PANEL_H: u32 = 260;
 const PAD: u32 = 14;
 const LEFT: u32 = 64;
-const BACKGROUND: [u8; 3] = [250, 250, 247];
-const INK: [u8; 3] = [30, 30, 34];
+/// The background of every panel.
+pub const BACKGROUND: [u8; 3] = [250, 250, 247];
+/// Text, ticks, zero lines and reference levels.
+pub const INK: [u8; 3] = [30, 30, 34];
 const FRAME: [u8; 3] = [170, 170, 165];
 
 /// Colours for successive series or panels.
@@ -44,7 +49,8 @@ pub struct Series {
 }
 
 /// A line panel: series over a shared x axis, with axis labels, optionally each series'
-/// moving average drawn over its raw line (the raw line then in a lighter shade) and a
+/// centred moving average drawn thick over its raw line (the raw line then in
+/// [`raw_shade`]; a note above the plot says `thick: moving mean of N steps`) and a dashed
 /// horizontal reference level (e.g. the SFT model's score under a GRPO curve).
 #[derive(Debug, Clone, Default)]
 pub struct LinePlot {
@@ -56,7 +62,8 @@ pub struct LinePlot {
     pub y_label: String,
     /// Whether x takes whole numbers only (steps): the ticks are then integers.
     pub integer_x: bool,
-    /// Window of the centred moving average drawn over each line (≤ 1: none).
+    /// Window of the centred moving average drawn over each line ([`moving_average`]; ≤ 1:
+    /// none).
     pub smooth: usize,
     /// A horizontal reference level `(label, y)`, dashed.
     pub reference: Option<(String, f64)>,
@@ -78,8 +85,9 @@ impl LinePlot {
     }
 }
 
-/// The centred moving average of `points`' y over `window` points (NaNs left out of each
-/// window; a window without a finite value gives NaN).
+/// The centred moving average of `points`' y over the `window / 2` points either side of each
+/// (`2·(window / 2) + 1` points, fewer at the ends; NaNs left out of each window; a window
+/// without a finite value gives NaN).
 pub fn moving_average(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
     let half = window / 2;
     (0..points.len())
@@ -121,8 +129,9 @@ fn ticks(lo: f64, hi: f64, integer: bool) -> Vec<f64> {
         .collect()
 }
 
-/// `colour` mixed half-way with the background (a raw line under its average).
-fn lighter(colour: [u8; 3]) -> [u8; 3] {
+/// The shade a raw line is drawn in under its moving average: `colour` mixed half-way with the
+/// background.
+pub fn raw_shade(colour: [u8; 3]) -> [u8; 3] {
     let mix = |c: u8, b: u8| ((u16::from(c) + u16::from(b)) / 2) as u8;
     [
         mix(colour[0], BACKGROUND[0]),
@@ -187,6 +196,30 @@ pub fn render(panels: &[Panel], columns: usize) -> RgbImage {
         draw_panel(&mut img, cx * PANEL_W, cy * PANEL_H, p);
     }
     img
+}
+
+/// The plot area `(x0, y0, x1, y1)` (pixels of the whole picture) of panel `index` of
+/// `panels` drawn by [`render`] `columns` wide: a line panel maps its value range (the finite
+/// values of its series and its reference level) onto `y1` (lowest) … `y0` (highest), its x
+/// range onto `x0` … `x1`.
+pub fn plot_area(panels: usize, columns: usize, index: usize) -> (f64, f64, f64, f64) {
+    let columns = columns.clamp(1, panels.max(1));
+    let (cx, cy) = ((index % columns) as u32, (index / columns) as u32);
+    area(cx * PANEL_W, cy * PANEL_H)
+}
+
+/// How many pixels of `colour` each row of the plot area `area` (from [`plot_area`]) holds
+/// inside its frame, from the top row down: what a check of a drawn picture counts.
+pub fn pixels_per_row(img: &RgbImage, area: (f64, f64, f64, f64), colour: [u8; 3]) -> Vec<usize> {
+    let (x0, y0, x1, y1) = area;
+    let (x0, y0, x1, y1) = (x0 as u32 + 1, y0 as u32 + 1, x1 as u32, y1 as u32);
+    (y0..y1.min(img.height()))
+        .map(|y| {
+            (x0..x1.min(img.width()))
+                .filter(|&x| img.get_pixel(x, y).0 == colour)
+                .count()
+        })
+        .collect()
 }
 
 /// The plot area of a panel whose top-left corner is `(x, y)`: `(x0, y0, x1, y1)` in pixels.
@@ -327,7 +360,7 @@ fn draw_lines(img: &mut RgbImage, x: u32, area: (f64, f64, f64, f64), plot: &Lin
     }
     for s in series {
         if plot.smooth > 1 {
-            draw_runs(img, &s.points, lighter(s.colour), 1.0);
+            draw_runs(img, &s.points, raw_shade(s.colour), 1.0);
             draw_runs(img, &moving_average(&s.points, plot.smooth), s.colour, 2.0);
         } else {
             draw_runs(img, &s.points, s.colour, 1.5);
@@ -358,7 +391,20 @@ fn draw_lines(img: &mut RgbImage, x: u32, area: (f64, f64, f64, f64), plot: &Lin
         );
     }
     if !plot.y_label.is_empty() {
-        draw_text(img, x + 4, y0 as u32 - GLYPH - 2, &plot.y_label, 1, INK);
+        draw_text(img, x + 4, y0 as u32 - GLYPH - 5, &plot.y_label, 1, INK);
+    }
+    if plot.smooth > 1 && !series.is_empty() {
+        // What the thick line is, right-aligned above the plot area.
+        let span = 2 * (plot.smooth / 2) + 1;
+        let note = format!("thick: moving mean of {span} {}s", plot.x_label);
+        draw_text(
+            img,
+            (x1 as u32).saturating_sub(note.len() as u32 * GLYPH),
+            y0 as u32 - GLYPH - 5,
+            &note,
+            1,
+            INK,
+        );
     }
     let legend_y = text_y + GLYPH + 4;
     draw_text(

@@ -985,7 +985,7 @@ impl StepSums {
             .map(|(k, v)| {
                 let value = match *v {
                     Logged::Mean(v) => v,
-                    Logged::Pooled { den, .. } if den == 0.0 => f64::NAN,
+                    Logged::Pooled { den: 0.0, .. } => f64::NAN,
                     Logged::Pooled { num, den } => num / den,
                 };
                 (k.clone(), value)

@@ -10,7 +10,8 @@
 //! through [`crate::fit_distributed`] on the given collective. They print nothing: progress
 //! goes to the caller's `on_step`, the outcome is the returned [`FitSummary`].
 //! Also here: what a run leaves beside its model — the plan evaluation's files
-//! ([`write_plan_eval`]) and a log's curves ([`write_curves`]).
+//! ([`write_plan_eval`]) and a log's curves ([`write_curves`], [`write_curves_with`] with
+//! reference levels such as [`grpo_references`]).
 //! What it is not: flag parsing (the CLI's) or the experiment runner (`focusdrive-experiment`),
 //! which builds these descriptions from a recipe.
 
@@ -412,16 +413,46 @@ pub fn plan_overlay_image(
     )))
 }
 
-/// The log values GRPO's curves draw, in panel order.
-pub const GRPO_CURVES: [&str; 7] = [
+/// The log values GRPO's curves draw, in panel order (after the loss).
+pub const GRPO_CURVES: [&str; 9] = [
     "reward",
+    "parsed_reward",
     "reward_std",
     "skipped",
     "kl",
+    "entropy",
     "completion_tokens",
     "parse_rate",
     "focus_rate",
 ];
+
+/// A dashed reference level on the curve of one logged value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurveReference {
+    /// The logged value whose panel draws it (`loss` or a log key).
+    pub metric: &'static str,
+    /// Its label, printed over the line.
+    pub label: &'static str,
+    /// Its level.
+    pub level: f64,
+}
+
+/// GRPO's reference levels: the SFT model's greedy PDMS on the training scenes (the policy
+/// GRPO starts from, decoded greedily), under the sampled `reward` and the `parsed_reward`;
+/// none without it.
+pub fn grpo_references(sft_greedy_pdms: Option<f64>) -> Vec<CurveReference> {
+    let Some(level) = sft_greedy_pdms.filter(|v| v.is_finite()) else {
+        return Vec::new();
+    };
+    ["reward", "parsed_reward"]
+        .into_iter()
+        .map(|metric| CurveReference {
+            metric,
+            label: "SFT greedy PDMS",
+            level,
+        })
+        .collect()
+}
 
 /// Writes `bytes` to `path` through a temporary sibling renamed into place (removed on failure).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -501,10 +532,22 @@ fn subscore_histograms(report: &PlanEval) -> image::RgbImage {
     render(&panels, 3)
 }
 
-/// Draws `out/curves.png` from a run's log: the loss and each of `metrics` (those the log has)
-/// per step, one panel each (x: the step; the raw values under their moving average once the
-/// run is long enough); returns its path.
+/// Draws `out/curves.png` from a run's log: [`write_curves_with`] without reference levels.
 pub fn write_curves(out: &Path, history: &[LogEntry], metrics: &[&str]) -> Result<PathBuf> {
+    write_curves_with(out, history, metrics, &[])
+}
+
+/// Draws `out/curves.png` from a run's log: the loss and each of `metrics` (those the log has)
+/// per step, one panel each, two wide (x: the step, integer ticks; y: the value, named above
+/// the plot; the raw values under their centred moving mean once the run has 10 steps or
+/// more, the panel saying its width), with each of `references` as a dashed level on its
+/// metric's panel; returns its path.
+pub fn write_curves_with(
+    out: &Path,
+    history: &[LogEntry],
+    metrics: &[&str],
+    references: &[CurveReference],
+) -> Result<PathBuf> {
     let series = |name: &str, pick: &dyn Fn(&LogEntry) -> Option<f64>| {
         let points: Vec<(f64, f64)> = history
             .iter()
@@ -522,14 +565,20 @@ pub fn write_curves(out: &Path, history: &[LogEntry], metrics: &[&str]) -> Resul
         .enumerate()
         .map(|(i, (name, points))| Panel {
             title: format!("{name} per step"),
-            kind: PanelKind::Lines(LinePlot::steps(
-                vec![Series {
-                    label: name.clone(),
-                    points,
-                    colour: PALETTE[i % PALETTE.len()],
-                }],
-                &name,
-            )),
+            kind: PanelKind::Lines(LinePlot {
+                reference: references
+                    .iter()
+                    .find(|r| r.metric == name)
+                    .map(|r| (r.label.to_string(), r.level)),
+                ..LinePlot::steps(
+                    vec![Series {
+                        label: name.clone(),
+                        points,
+                        colour: PALETTE[i % PALETTE.len()],
+                    }],
+                    &name,
+                )
+            }),
         })
         .collect();
     let path = out.join("curves.png");

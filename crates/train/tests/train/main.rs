@@ -2,11 +2,12 @@
 //! gaze task, padded micro-batches, data parallel training over the TCP group, the planning
 //! tasks and their losses against PyTorch, bf16 compute over f32 weights (`mixed_precision`), a step
 //! whose items are all skipped (`skipped`), the displacement diagnostic (`displacement`), how a
-//! step combines its items' logged values (`metrics_pooling`).
+//! step combines its items' logged values (`metrics_pooling`), a GRPO log's curves (`curves`).
 
 mod batches;
 mod checkpoint;
 mod common;
+mod curves;
 mod displacement;
 mod dist;
 mod gaze;
