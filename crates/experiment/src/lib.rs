@@ -47,8 +47,9 @@ pub use runner::{
 use std::path::{Path, PathBuf};
 
 /// Writes `report.md`, `report.json`, `deltas.png` (Table 4's and Table 5's differences as bars
-/// with their intervals) and, with GRPO stages, `grpo.png` (the sampled reward per step, one line
-/// per seed) into `out`; returns the files written.
+/// with their intervals) and, with GRPO stages, `grpo.png` (per stage a row: the sampled reward
+/// per step, one line per seed, over the SFT model's greedy PDMS; each seed's navtest EPDMS and
+/// PDMS, SFT beside RFT) into `out`; returns the files written.
 pub fn write_report(report: &Report, out: &Path) -> Result<Vec<PathBuf>> {
     use focusdrive_train::runs::write_atomic;
     let mut written = Vec::new();
