@@ -24,6 +24,15 @@ pub enum TrainError {
         /// The first field that differs.
         diff: Box<crate::identity::Difference>,
     },
+    /// A run folder whose run read other files (data or base model) than this one: each file
+    /// added, removed or changed, or the combined hashes when the run predates per-file records.
+    #[error("{}: this folder holds a run on other files: {change}; use another --out, or the same files", path.display())]
+    DataChanged {
+        /// The recorded identity (`run.json` or a checkpoint's `state.json`).
+        path: PathBuf,
+        /// What differs.
+        change: Box<crate::identity::DataChange>,
+    },
     /// An image that cannot be read or used (the variant names the file).
     #[error(transparent)]
     Image(#[from] focusdrive_imageio::ImageIoError),
@@ -71,8 +80,9 @@ pub enum TrainError {
         /// What does not validate.
         source: focusdrive_pdm::scene::FieldError,
     },
-    /// `OUT/base` holds a tiny model made from other texts, spec or seed than this run's.
-    #[error("{}: made for another run (seed {}, {} corpus texts, corpus hash {}; this run: seed {}, {} texts, hash {}); use another --out", path.display(), have.seed, have.corpus_texts, have.corpus_fnv1a, want.seed, want.corpus_texts, want.corpus_fnv1a)]
+    /// `OUT/base` holds a tiny model made from other texts, spec or seed than this run's; with
+    /// what differs in the training files from those `OUT/run.json` records, when it does.
+    #[error("{}: made for another run ({}){}; use another --out", path.display(), origin_differences(have, want), data.as_ref().map_or(String::new(), |c| format!("; the data differs from {}'s: {c}", crate::fit::RUN_FILE)))]
     OtherBase {
         /// The base folder.
         path: PathBuf,
@@ -80,6 +90,9 @@ pub enum TrainError {
         have: Box<focusdrive_model::qwen3vl::TinyOrigin>,
         /// What this run would make it from.
         want: Box<focusdrive_model::qwen3vl::TinyOrigin>,
+        /// The training files that differ from the run's `run.json` (`None`: no run recorded
+        /// there, or its files are the same).
+        data: Option<Box<crate::identity::DataChange>>,
     },
     /// Fewer training items than one optimiser step takes.
     #[error("{items} training items, fewer than one step's {per_step} (batch_size × grad_accum × ranks)")]
@@ -249,6 +262,27 @@ impl From<focusdrive_model::ModelError> for TrainError {
     fn from(e: focusdrive_model::ModelError) -> Self {
         Self::Model(Box::new(e))
     }
+}
+
+/// The fields of two tiny origins that differ, `old → new` each.
+fn origin_differences(
+    have: &focusdrive_model::qwen3vl::TinyOrigin,
+    want: &focusdrive_model::qwen3vl::TinyOrigin,
+) -> String {
+    let mut out = Vec::new();
+    if have.seed != want.seed {
+        out.push(format!("seed {} → {}", have.seed, want.seed));
+    }
+    if have.corpus_texts != want.corpus_texts || have.corpus_fnv1a != want.corpus_fnv1a {
+        out.push(format!(
+            "corpus {} texts, hash {} → {} texts, hash {}",
+            have.corpus_texts, have.corpus_fnv1a, want.corpus_texts, want.corpus_fnv1a
+        ));
+    }
+    if have.spec != want.spec {
+        out.push(format!("tiny spec {:?} → {:?}", have.spec, want.spec));
+    }
+    out.join("; ")
 }
 
 impl TrainError {

@@ -24,7 +24,8 @@
 //! (`focusdrive.json`, which a run may set other than the directory's) and the run settings
 //! that change the result (not `save_every`, `keep`, `eval_every`, `eval_limit`) — is written to
 //! `OUT/run.json`; a later run in the same `OUT` (resumed or not) must have the same identity,
-//! and a refusal names the field that differs (`old → new`).
+//! and a refusal names the field that differs (`old → new`), or for data and model files each
+//! file added, removed or changed ([`TrainError::DataChanged`]).
 //!
 //! Skipped items: a task may return no loss for an item (GRPO's groups whose rewards do not
 //! vary); it then counts as a zero contribution to the step's mean. A step whose items are all
@@ -44,7 +45,7 @@ use crate::checkpoint::{
 use crate::dist::{all_gather_json, all_reduce_buckets, broadcast_buckets, Collective, Solo};
 use crate::error::{Result, TrainError};
 use crate::grads::{clip_grad_norm, Grads};
-use crate::identity::{dir_identity, first_difference};
+use crate::identity::{data_change, dir_identity, first_difference};
 use crate::param::{all_params, Param, ParamGroup};
 use crate::schedule::{Decay, Schedule};
 use candle_core::backprop::GradStore;
@@ -515,26 +516,49 @@ pub fn run_identity<T: Task>(
 /// naming the first field that differs.
 pub fn check_run_identity(out: &Path, identity: &Value) -> Result<()> {
     let path = out.join(RUN_FILE);
-    if path.is_file() {
-        let text = std::fs::read_to_string(&path).map_err(|e| TrainError::io(&path, e))?;
-        let recorded: Value = serde_json::from_str(&text).map_err(|e| TrainError::StateJson {
-            path: path.clone(),
-            field: ".".into(),
-            message: e.to_string(),
-        })?;
-        if let Some(diff) = first_difference(&recorded, identity) {
-            return Err(TrainError::OtherRun {
-                path,
-                diff: Box::new(diff),
-            });
-        }
-        return Ok(());
+    if let Some(recorded) = recorded_identity(out)? {
+        return same_run(path, &recorded, identity);
     }
     std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
     let tmp = out.join(format!(".{RUN_FILE}.tmp"));
     let text = serde_json::to_string_pretty(identity).unwrap_or_default() + "\n";
     std::fs::write(&tmp, text).map_err(|e| TrainError::io(&tmp, e))?;
     std::fs::rename(&tmp, &path).map_err(|e| TrainError::io(&path, e))
+}
+
+/// The identity `OUT/run.json` records (`None` when there is none).
+pub fn recorded_identity(out: &Path) -> Result<Option<Value>> {
+    let path = out.join(RUN_FILE);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path).map_err(|e| TrainError::io(&path, e))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| TrainError::StateJson {
+            path,
+            field: ".".into(),
+            message: e.to_string(),
+        })
+}
+
+/// `Ok` when `identity` is the run `recorded` (read from `path`) records; otherwise the first
+/// difference: [`TrainError::DataChanged`] naming the files when it lies in a files identity,
+/// [`TrainError::OtherRun`] naming the field otherwise.
+fn same_run(path: PathBuf, recorded: &Value, identity: &Value) -> Result<()> {
+    let Some(diff) = first_difference(recorded, identity) else {
+        return Ok(());
+    };
+    Err(match data_change(recorded, identity, &diff) {
+        Some(change) => TrainError::DataChanged {
+            path,
+            change: Box::new(change),
+        },
+        None => TrainError::OtherRun {
+            path,
+            diff: Box::new(diff),
+        },
+    })
 }
 
 /// The number of optimiser steps of `run` over `items` items on `world_size` ranks (a step
@@ -760,12 +784,11 @@ fn prepare<T: Task>(
     if let Some(dir) = latest_checkpoint(&book.out)? {
         let groups = opt.groups().to_vec();
         state = load_checkpoint(&dir, &groups, &mut opt)?;
-        if let Some(diff) = first_difference(&state.config, &identity) {
-            return Err(TrainError::OtherRun {
-                path: dir.join(crate::checkpoint::STATE_FILE),
-                diff: Box::new(diff),
-            });
-        }
+        same_run(
+            dir.join(crate::checkpoint::STATE_FILE),
+            &state.config,
+            &identity,
+        )?;
         resumed_from = state.step;
         tracing::info!(step = state.step, dir = %dir.display(), "resuming");
     }

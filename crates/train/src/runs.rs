@@ -6,7 +6,8 @@
 //! take a typed description of the run ([`GazeRun`], [`LmRun`], [`GrpoRun`]) and a
 //! [`RunSetup`] (the loop's settings, where it writes, the device and compute dtype), build
 //! the base model ([`ModelSource::Tiny`] writes a fresh tiny Qwen3-VL to `OUT/base`, reused when
-//! it was made from the same corpus, spec and seed), load it with the run's heads, and train
+//! it was made from the same corpus, spec and seed; a refusal names what differs, and the
+//! training files that differ from `OUT/run.json`'s), load it with the run's heads, and train
 //! through [`crate::fit_distributed`] on the given collective. They print nothing: progress
 //! goes to the caller's `on_step`, the outcome is the returned [`FitSummary`].
 //! Also here: what a run leaves beside its model — the plan evaluation's files
@@ -16,10 +17,14 @@
 
 use crate::dist::Collective;
 use crate::error::{Result, TrainError};
-use crate::fit::{fit_distributed, Bookkeeping, FitSummary, RunConfig, StepReport};
+use crate::fit::{
+    fit_distributed, recorded_identity, Bookkeeping, FitSummary, RunConfig, StepReport,
+};
 use crate::frame::read_rgb;
+use crate::gaze::data::frame_files;
+use crate::gaze::{list_frames, GazeSource, GazeTask};
 use crate::gaze::{tokenizer_corpus as gaze_corpus, EvalReport, GazeEvalSet, GazeSettings};
-use crate::gaze::{GazeSource, GazeTask};
+use crate::identity::{files_identity, recorded_data_change, DataChange};
 use crate::paths::{check_outputs, OutputKind};
 use crate::plan::encode::tokenizer_corpus as plan_corpus;
 use crate::plan::eval::PDMS_COLUMNS;
@@ -36,6 +41,7 @@ use focusdrive_model::qwen3vl::{write_tiny_checkpoint, DType, Device, TinyOrigin
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_world::plan_plot::plan_overlay;
+use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// Where a run's base model comes from.
@@ -112,19 +118,26 @@ impl RunSetup {
     }
 }
 
+/// Where [`crate::fit::run_identity`] records a task's training files (the `train.files` of
+/// its [`crate::Task::identity`]).
+const TRAIN_FILES: &str = "settings.train.files";
+
 /// The base model directory of `source`: the directory itself, or for [`ModelSource::Tiny`] a
 /// fresh tiny Qwen3-VL at `out/base` (see [`tiny_base`]). In a data parallel run rank 0 writes
-/// it while the others wait, then they check it as a reused one.
+/// it while the others wait, then they check it as a reused one. `data` is the files identity
+/// of the run's training files ([`crate::identity::files_identity`]), asked for only when a
+/// reused tiny base was made for another run, to name the files that differ from `OUT/run.json`.
 pub fn base_model(
     source: &ModelSource,
     out: &Path,
     seed: u64,
     comm: &dyn Collective,
     corpus: impl FnOnce() -> Result<Vec<String>>,
+    data: impl FnOnce() -> Result<Value>,
 ) -> Result<PathBuf> {
     let ModelSource::Dir(dir) = source else {
         if comm.rank() == 0 {
-            let written = tiny_base(out, seed, corpus);
+            let written = tiny_base_of_run(out, seed, corpus, data);
             comm.all_gather_bytes(&[u8::from(written.is_ok())])?;
             return written;
         }
@@ -134,7 +147,7 @@ pub fn base_model(
                 message: "rank 0 could not write the tiny base model (see its error)".into(),
             });
         }
-        return tiny_base(out, seed, corpus);
+        return tiny_base_of_run(out, seed, corpus, data);
     };
     if !dir.is_dir() {
         return Err(TrainError::Layout {
@@ -152,6 +165,30 @@ pub fn tiny_base(
     seed: u64,
     corpus: impl FnOnce() -> Result<Vec<String>>,
 ) -> Result<PathBuf> {
+    tiny_base_with(out, seed, corpus, || None)
+}
+
+/// [`tiny_base`] of a run in `out`: a refused base also names the training files that differ
+/// from those `out/run.json` records (`data()`: their files identity now).
+fn tiny_base_of_run(
+    out: &Path,
+    seed: u64,
+    corpus: impl FnOnce() -> Result<Vec<String>>,
+    data: impl FnOnce() -> Result<Value>,
+) -> Result<PathBuf> {
+    tiny_base_with(out, seed, corpus, || {
+        // Best effort: the refusal stands without it when run.json or the files cannot be read.
+        let recorded = recorded_identity(out).ok().flatten()?;
+        recorded_data_change(&recorded, TRAIN_FILES, &data().ok()?)
+    })
+}
+
+fn tiny_base_with(
+    out: &Path,
+    seed: u64,
+    corpus: impl FnOnce() -> Result<Vec<String>>,
+    data: impl FnOnce() -> Option<DataChange>,
+) -> Result<PathBuf> {
     let base = out.join("base");
     let corpus = corpus()?;
     let spec = TinySpec::default();
@@ -163,6 +200,7 @@ pub fn tiny_base(
                 path: base,
                 have: Box::new(have),
                 want: Box::new(want),
+                data: data().map(Box::new),
             }),
             None => Err(TrainError::Layout {
                 path: base,
@@ -208,9 +246,14 @@ pub fn gaze_run(
         inputs.push(("base", base));
     }
     check_run_outputs(setup, &inputs)?;
-    let dir = base_model(&run.base, &setup.book.out, setup.run.seed, comm, || {
-        gaze_corpus(&run.train)
-    })?;
+    let dir = base_model(
+        &run.base,
+        &setup.book.out,
+        setup.run.seed,
+        comm,
+        || gaze_corpus(&run.train),
+        || files_identity(&run.train.root, &frame_files(&list_frames(&run.train)?)),
+    )?;
     let model = setup.load(&dir, Some(run.description.clone()))?;
     let eval = run
         .eval
@@ -291,9 +334,14 @@ pub fn lm_run(
         .as_deref()
         .map(|split| PlanSet::read(&run.data, split))
         .transpose()?;
-    let dir = base_model(&run.base, &setup.book.out, setup.run.seed, comm, || {
-        plan_corpus(&train.split.samples)
-    })?;
+    let dir = base_model(
+        &run.base,
+        &setup.book.out,
+        setup.run.seed,
+        comm,
+        || plan_corpus(&train.split.samples),
+        || files_identity(train.dir(), &train.files()),
+    )?;
     let description = planner_description(&dir, run.variant, run.frame)?;
     let model = setup.load(&dir, Some(description))?;
     let eval = eval.map(|set| PlanEvalSet {

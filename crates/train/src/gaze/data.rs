@@ -93,6 +93,21 @@ pub fn list_frames(source: &GazeSource) -> Result<Vec<GazeFrame>, TrainError> {
     Ok(scan.frames)
 }
 
+/// Every file a run on `frames` reads — each frame's record, image and gaze map — what its
+/// identity hashes.
+pub fn frame_files(frames: &[GazeFrame]) -> Vec<PathBuf> {
+    frames
+        .iter()
+        .flat_map(|f| {
+            [
+                f.frame.json.clone(),
+                f.frame.image.clone(),
+                f.frame.gaze_map.clone(),
+            ]
+        })
+        .collect()
+}
+
 /// The frames of `source` and the ones the loader drops (at least one frame must remain);
 /// every kept frame's image and ground-truth map is checked before any work
 /// ([`check_image`]: a PNG or JPEG, complete, within the read limits).

@@ -9,7 +9,7 @@
 //! Trainer's decay / no-decay halves ([`crate::decay_groups`]).
 //! What it is not: the loop ([`crate::fit`](mod@crate::fit)).
 
-use super::data::{list_frames, load_example, GazeFrame, GazeSource};
+use super::data::{frame_files, list_frames, load_example, GazeFrame, GazeSource};
 use super::eval::{evaluate, EvalReport};
 use super::example::encode_example;
 use crate::error::{Result, TrainError};
@@ -293,17 +293,7 @@ impl Task for GazeTask {
     }
 
     fn identity(&self) -> Result<Value> {
-        let files: Vec<std::path::PathBuf> = self
-            .frames
-            .iter()
-            .flat_map(|f| {
-                [
-                    f.frame.json.clone(),
-                    f.frame.image.clone(),
-                    f.frame.gaze_map.clone(),
-                ]
-            })
-            .collect();
+        let files = frame_files(&self.frames);
         Ok(json!({
             "settings": self.settings,
             "train": {

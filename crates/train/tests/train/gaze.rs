@@ -432,7 +432,8 @@ fn another_run_is_refused_naming_the_field() {
     write_set(&s.root, "training", 3, 9);
     let err = train(&s, &model, &run_config(3), &book(&fresh), false).expect_err("other data");
     assert!(
-        matches!(&err, TrainError::OtherRun { diff, .. } if diff.field.starts_with("settings.train.files")),
+        matches!(&err, TrainError::DataChanged { change, .. } if change.field == "settings.train.files"
+            && change.files.as_ref().is_some_and(|f| !f.is_empty())),
         "{err}"
     );
 }
