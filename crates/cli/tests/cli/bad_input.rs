@@ -8,7 +8,8 @@
 //! steps: `["mkdir", path]`, `["write", path, text]`, `["copy", from, to]` (a file or a folder),
 //! `["png", path, width, height, level]` (an 8-bit gray image of one level),
 //! `["field", jsonl, line, field, to, prefix]` (writes `prefix` + the JSON of `field` of line
-//! `line` of a JSONL file) and `["replace", path, from, to]` (text, in place); `env` sets
+//! `line` of a JSONL file), `["replace", path, from, to]` (text, in place) and
+//! `["focusdrive", args…]` (a command that must succeed, e.g. the run a row resumes); `env` sets
 //! environment variables of the run (a launch environment); `"once": true` asks that the
 //! fragment occur only once (a cause said twice).
 
@@ -96,6 +97,19 @@ fn setup(step: &[String]) {
             let text = std::fs::read_to_string(p(1)).expect("read");
             assert!(text.contains(&step[2]), "{}: no `{}`", step[1], step[2]);
             std::fs::write(p(1), text.replace(&step[2], &step[3])).expect("write")
+        }
+        "focusdrive" => {
+            let out = Command::new(env!("CARGO_BIN_EXE_focusdrive"))
+                .args(&step[1..])
+                .env("RUST_LOG", "warn")
+                .output()
+                .expect("focusdrive runs");
+            assert!(
+                out.status.success(),
+                "setup `focusdrive {}` failed: {}",
+                step[1..].join(" "),
+                String::from_utf8_lossy(&out.stderr)
+            );
         }
         other => panic!("unknown setup step `{other}`"),
     }
