@@ -81,6 +81,34 @@ fn check_run_outputs(setup: &RunSetup, inputs: &[(&'static str, &Path)]) -> Resu
     check_outputs(&[(("out", &setup.book.out), OutputKind::RunFolder)], inputs)
 }
 
+/// Runs `work` (a run into `setup.book.out`); when it fails before the run recorded its
+/// identity (`OUT/run.json`), removes what it created there — a fresh `OUT/base`, and `OUT`
+/// itself when it did not exist and is left empty — so that a refusal (a setting, too few
+/// items for a step, a model that does not load) leaves the folder as it was. Rank 0 only: it
+/// is the one that writes there.
+fn leave_as_it_was<T>(
+    setup: &RunSetup,
+    comm: &dyn Collective,
+    work: impl FnOnce() -> Result<T>,
+) -> Result<T> {
+    let out = &setup.book.out;
+    let base = out.join("base");
+    let (out_existed, base_existed) = (out.exists(), base.exists());
+    let result = work();
+    if result.is_err() && comm.rank() == 0 && !out.join(crate::fit::RUN_FILE).exists() {
+        if !base_existed && base.exists() {
+            if let Err(e) = std::fs::remove_dir_all(&base) {
+                tracing::warn!(dir = %base.display(), "could not remove the tiny base this failed run wrote: {e}");
+            }
+        }
+        if !out_existed {
+            // Fails, and keeps the folder, when anything else is in it.
+            let _ = std::fs::remove_dir(out);
+        }
+    }
+    result
+}
+
 /// The loop's settings and where and on what a run computes.
 #[derive(Debug, Clone)]
 pub struct RunSetup {
@@ -246,21 +274,23 @@ pub fn gaze_run(
         inputs.push(("base", base));
     }
     check_run_outputs(setup, &inputs)?;
-    let dir = base_model(
-        &run.base,
-        &setup.book.out,
-        setup.run.seed,
-        comm,
-        || gaze_corpus(&run.train),
-        || files_identity(&run.train.root, &frame_files(&list_frames(&run.train)?)),
-    )?;
-    let model = setup.load(&dir, Some(run.description.clone()))?;
-    let eval = run
-        .eval
-        .clone()
-        .map(|source| GazeEvalSet { source, seed: 0 });
-    let task = GazeTask::new(&model, run.settings.clone(), run.train.clone(), eval)?;
-    fit_distributed(&model, &task, &setup.run, &setup.book, comm, on_step)
+    leave_as_it_was(setup, comm, || {
+        let dir = base_model(
+            &run.base,
+            &setup.book.out,
+            setup.run.seed,
+            comm,
+            || gaze_corpus(&run.train),
+            || files_identity(&run.train.root, &frame_files(&list_frames(&run.train)?)),
+        )?;
+        let model = setup.load(&dir, Some(run.description.clone()))?;
+        let eval = run
+            .eval
+            .clone()
+            .map(|source| GazeEvalSet { source, seed: 0 });
+        let task = GazeTask::new(&model, run.settings.clone(), run.train.clone(), eval)?;
+        fit_distributed(&model, &task, &setup.run, &setup.book, comm, on_step)
+    })
 }
 
 /// A reference warm-up or planning SFT run (paper Sec. 3.4.1, App. A.3.3).
@@ -328,28 +358,30 @@ pub fn lm_run(
                 "focusdrive, learned-id or multi-focus: the reference warm-up trains references",
         });
     }
-    let train = PlanSet::read(&run.data, &run.split)?;
-    let eval = run
-        .eval_split
-        .as_deref()
-        .map(|split| PlanSet::read(&run.data, split))
-        .transpose()?;
-    let dir = base_model(
-        &run.base,
-        &setup.book.out,
-        setup.run.seed,
-        comm,
-        || plan_corpus(&train.split.samples),
-        || files_identity(train.dir(), &train.files()),
-    )?;
-    let description = planner_description(&dir, run.variant, run.frame)?;
-    let model = setup.load(&dir, Some(description))?;
-    let eval = eval.map(|set| PlanEvalSet {
-        set,
-        decode: run.decode,
-    });
-    let task = PlanTask::new(&model, run.kind, run.settings.clone(), train, eval)?;
-    fit_distributed(&model, &task, &setup.run, &setup.book, comm, on_step)
+    leave_as_it_was(setup, comm, || {
+        let train = PlanSet::read(&run.data, &run.split)?;
+        let eval = run
+            .eval_split
+            .as_deref()
+            .map(|split| PlanSet::read(&run.data, split))
+            .transpose()?;
+        let dir = base_model(
+            &run.base,
+            &setup.book.out,
+            setup.run.seed,
+            comm,
+            || plan_corpus(&train.split.samples),
+            || files_identity(train.dir(), &train.files()),
+        )?;
+        let description = planner_description(&dir, run.variant, run.frame)?;
+        let model = setup.load(&dir, Some(description))?;
+        let eval = eval.map(|set| PlanEvalSet {
+            set,
+            decode: run.decode,
+        });
+        let task = PlanTask::new(&model, run.kind, run.settings.clone(), train, eval)?;
+        fit_distributed(&model, &task, &setup.run, &setup.book, comm, on_step)
+    })
 }
 
 /// A GRPO run from an SFT planner (paper Sec. 3.4.2, App. A.3.3).

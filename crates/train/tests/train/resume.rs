@@ -1,6 +1,7 @@
 //! A resume on other data names the file that changed: an image and a samples line, through
 //! `run.json` and through the tiny base's origin; a run recorded before per-file records still
-//! resumes on the same data, and on other data says which combined hash changed.
+//! resumes on the same data, and on other data says which combined hash changed. Also: a run
+//! refused before it starts leaves its folder as it was (the tiny base it wrote is removed).
 
 use super::world::write_split;
 use focusdrive_format::Variant;
@@ -12,11 +13,15 @@ use focusdrive_train::{Bookkeeping, FitSummary, RunConfig, TrainError, Warmup};
 use serde_json::Value;
 use std::path::Path;
 
+type Summary = focusdrive_train::Result<FitSummary<focusdrive_train::plan::LmReport>>;
+
 /// Two SFT steps from a fresh tiny base on `root`'s `navtrain`, into `out`.
-fn sft(
-    root: &Path,
-    out: &Path,
-) -> focusdrive_train::Result<FitSummary<focusdrive_train::plan::LmReport>> {
+fn sft(root: &Path, out: &Path) -> Summary {
+    sft_with(root, out, 1e-3)
+}
+
+/// [`sft`] at learning rate `lr`.
+fn sft_with(root: &Path, out: &Path, lr: f64) -> Summary {
     let run = LmRun {
         kind: LmKind::Sft,
         data: root.to_path_buf(),
@@ -26,7 +31,7 @@ fn sft(
         variant: Variant::FocusDrive,
         frame: None,
         settings: LmSettings {
-            lr: 1e-3,
+            lr,
             ..LmSettings::default()
         },
         decode: DecodeSettings::default(),
@@ -231,4 +236,38 @@ fn a_run_recorded_before_per_file_records_resumes_and_names_the_combined_hash() 
     assert!(text.contains(&combined[..12]), "{text}");
     assert!(text.contains(&change.new.blake3[..12]), "{text}");
     assert!(text.contains("predates per-file records"), "{text}");
+}
+
+#[test]
+fn a_run_refused_before_it_starts_leaves_its_folder_as_it_was() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("world");
+    write_split(&root, "navtrain", 0..2);
+    // A new folder: the tiny base is written (the learning rate is checked by the task, after
+    // the base model loads), then removed with the folder.
+    let out = tmp.path().join("run");
+    let err = sft_with(&root, &out, -1.0).expect_err("a negative learning rate");
+    assert!(
+        matches!(&err, TrainError::InvalidSetting { field: "lr", .. }),
+        "{err}"
+    );
+    assert!(
+        !out.exists(),
+        "{:?}",
+        std::fs::read_dir(&out).map(|d| d.count())
+    );
+    // A folder that held something: only the base goes.
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    sft_with(&root, &out, -1.0).expect_err("a negative learning rate");
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, ["notes.txt"]);
+    // A run that started keeps its base and run.json when a later resume is refused.
+    sft(&root, &out).unwrap();
+    interrupt(&out);
+    sft_with(&root, &out, -1.0).expect_err("a negative learning rate");
+    assert!(out.join("base/tiny.json").is_file() && out.join("run.json").is_file());
 }
