@@ -2,7 +2,8 @@
 //! gaze task, padded micro-batches, data parallel training over the TCP group, the planning
 //! tasks and their losses against PyTorch, bf16 compute over f32 weights (`mixed_precision`), a step
 //! whose items are all skipped (`skipped`), the displacement diagnostic (`displacement`), how a
-//! step combines its items' logged values (`metrics_pooling`), a GRPO log's curves (`curves`).
+//! step combines its items' logged values (`metrics_pooling`), a GRPO log's curves (`curves`), a
+//! resume on changed data naming the file (`resume`).
 
 mod batches;
 mod checkpoint;
@@ -19,5 +20,6 @@ mod mixed_precision;
 mod non_finite;
 mod plan;
 mod plan_losses;
+mod resume;
 mod skipped;
 mod world;
