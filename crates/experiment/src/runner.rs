@@ -34,8 +34,9 @@ use focusdrive_train::plan::{
     PlanEval, PlanSet, PlanTask,
 };
 use focusdrive_train::runs::{
-    gaze_run, grpo_run, lm_run, load_planner, tiny_base, write_atomic, write_curves,
-    write_plan_eval, GazeRun, GrpoRun, LmRun, ModelSource, RunSetup, GRPO_CURVES,
+    gaze_run, grpo_references, grpo_run, lm_run, load_planner, tiny_base, write_atomic,
+    write_curves_with, write_plan_eval, GazeRun, GrpoRun, LmRun, ModelSource, RunSetup,
+    GRPO_CURVES,
 };
 use focusdrive_train::{Bookkeeping, LogEntry, Warmup};
 use focusdrive_world::dataset::{write_world, Existing, WorldConfig};
@@ -127,6 +128,28 @@ mod nan_as_null {
             .map(|(c, x)| (c, x.unwrap_or(f64::NAN)))
             .collect())
     }
+
+    /// The same for a plain series (a GRPO trace's per-step values).
+    pub(super) mod values {
+        use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+        pub(in super::super) fn serialize<S: Serializer>(
+            v: &[f64],
+            s: S,
+        ) -> Result<S::Ok, S::Error> {
+            v.iter()
+                .map(|x| x.is_finite().then_some(*x))
+                .collect::<Vec<_>>()
+                .serialize(s)
+        }
+
+        pub(in super::super) fn deserialize<'de, D: Deserializer<'de>>(
+            d: D,
+        ) -> Result<Vec<f64>, D::Error> {
+            let v = Vec::<Option<f64>>::deserialize(d)?;
+            Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+        }
+    }
 }
 
 impl PlanScores {
@@ -148,14 +171,19 @@ pub struct GrpoTrace {
     /// Steps taken.
     pub steps: u64,
     /// The sampled mean reward per step (NaN where the log has none).
+    #[serde(with = "nan_as_null::values")]
     pub reward: Vec<f64>,
     /// Share of sampled completions that parsed, per step.
+    #[serde(with = "nan_as_null::values")]
     pub parse_rate: Vec<f64>,
     /// Share of sampled completions with a focus span, per step.
+    #[serde(with = "nan_as_null::values")]
     pub focus_rate: Vec<f64>,
     /// Share of groups skipped (reward std below the threshold), per step.
+    #[serde(with = "nan_as_null::values")]
     pub skipped: Vec<f64>,
     /// KL to the reference, per step.
+    #[serde(with = "nan_as_null::values")]
     pub kl: Vec<f64>,
 }
 
@@ -477,7 +505,19 @@ fn run_seed(
             }
             let (name, t) = stage(clock);
             let grpo_out = plan_dir.join(format!("grpo-{}", spec.slug()));
-            let trace = train_grpo(p, seed, spec, &world, &sft, &grpo_out, clock.observer)?;
+            let sft_greedy = plans
+                .iter()
+                .find(|s| s.row == spec.row)
+                .and_then(|s| s.train_pdms);
+            let trace = train_grpo(
+                p,
+                seed,
+                spec,
+                &world,
+                (&sft, sft_greedy),
+                &grpo_out,
+                clock.observer,
+            )?;
             grpo.push(trace);
             clock.end(&name, t, &mut seconds);
             let (name, t) = stage(clock);
@@ -765,12 +805,15 @@ fn train_lm(
     Ok(summary.model_dir)
 }
 
+#[allow(clippy::too_many_arguments)]
+/// GRPO from `sft` (the SFT model and its greedy PDMS on the training scenes, drawn as the
+/// curves' reference level).
 fn train_grpo(
     p: &PlanStages,
     seed: u64,
     spec: &PlannerSpec,
     world: &Path,
-    sft: &Path,
+    (sft, sft_greedy): (&Path, Option<f64>),
     out: &Path,
     observer: &dyn Observer,
 ) -> Result<GrpoTrace> {
@@ -799,7 +842,15 @@ fn train_grpo(
         out,
         grpo_run(&run, &setup(config, out, 200), &Solo, on_step(observer)),
     )?;
-    in_run(out, write_curves(out, &summary.history, &GRPO_CURVES))?;
+    in_run(
+        out,
+        write_curves_with(
+            out,
+            &summary.history,
+            &GRPO_CURVES,
+            &grpo_references(sft_greedy),
+        ),
+    )?;
     let pick = |k: &str| -> Vec<f64> {
         summary
             .history

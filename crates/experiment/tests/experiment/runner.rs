@@ -131,3 +131,40 @@ fn a_small_recipe_runs_end_to_end_and_resumes_to_the_same_report() {
     let err = run(&other, &out, &Quiet).expect_err("another recipe");
     assert!(err.to_string().contains("world"), "{err}");
 }
+
+/// A GRPO trace stores a step without a value (a log line that lacks the key) as JSON null and
+/// reads it back as NaN, at the same step: the stored result of a stage stays readable.
+#[test]
+fn a_grpo_trace_stores_missing_values_as_null_and_reads_them_back_as_nan() {
+    let trace = focusdrive_experiment::GrpoTrace {
+        row: rows::FOCUSDRIVE_RFT.into(),
+        steps: 3,
+        reward: vec![0.25, f64::NAN, 0.5],
+        parse_rate: vec![f64::NAN, 1.0, 0.5],
+        focus_rate: vec![0.0, 0.0, f64::NAN],
+        skipped: vec![0.0, 0.5, 0.0],
+        kl: vec![f64::NAN, f64::NAN, 0.01],
+    };
+    let text = serde_json::to_string(&trace).expect("serialises");
+    let json: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    assert_eq!(json["reward"], serde_json::json!([0.25, null, 0.5]));
+    assert_eq!(json["kl"], serde_json::json!([null, null, 0.01]));
+    let back: focusdrive_experiment::GrpoTrace = serde_json::from_str(&text).expect("reads back");
+    let same = |a: &[f64], b: &[f64]| {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| x == y || (x.is_nan() && y.is_nan()))
+    };
+    assert_eq!(back.row, trace.row);
+    assert_eq!(back.steps, 3);
+    for (a, b) in [
+        (&back.reward, &trace.reward),
+        (&back.parse_rate, &trace.parse_rate),
+        (&back.focus_rate, &trace.focus_rate),
+        (&back.skipped, &trace.skipped),
+        (&back.kl, &trace.kl),
+    ] {
+        assert!(same(a, b), "{b:?} read back as {a:?}");
+    }
+}
