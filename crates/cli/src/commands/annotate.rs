@@ -10,7 +10,8 @@
 //!   split with the accepted focus labels and the statistics;
 //! * `annotate stats --db ANN.sqlite [--split navtrain]` prints the statistics.
 
-use crate::output::{check_not_input, setting_error, write_atomic};
+use super::args::{AnnotateSplitArgs, DbArgs, DecodeArgs, PlanDataArgs};
+use crate::output::{check_not_input, write_atomic};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use focusdrive_annotate::screen::{
@@ -23,6 +24,7 @@ use focusdrive_annotate::AnnotateError;
 use focusdrive_annotate::ScreenConfig;
 use focusdrive_data::read_split;
 use focusdrive_data::sample::FocusCategory;
+use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::frame::read_rgb;
 use focusdrive_train::plan::{predict_image, DecodeSettings};
@@ -47,15 +49,12 @@ pub enum AnnotateCommand {
 /// Arguments of `annotate screen`.
 #[derive(Debug, Args)]
 pub struct ScreenArgs {
-    /// Data root holding the split folder.
-    #[arg(long)]
-    data: PathBuf,
-    /// Split to screen.
-    #[arg(long, default_value = "navtrain")]
-    split: String,
-    /// Annotation database (created if missing).
-    #[arg(long)]
-    db: PathBuf,
+    #[command(flatten)]
+    data: PlanDataArgs,
+    #[command(flatten)]
+    split: AnnotateSplitArgs,
+    #[command(flatten)]
+    db: DbArgs,
     /// Screening thresholds as JSON (fields of the library's `ScreenConfig`; missing ones
     /// keep their defaults).
     #[arg(long)]
@@ -67,10 +66,8 @@ pub struct ScreenArgs {
     /// candidate source (the paper used an external VLM; we use our own, offline).
     #[arg(long)]
     model: Option<PathBuf>,
-    /// Generated-token limit of the model's completions (1 to 32768, the model crate's
-    /// `MAX_NEW_TOKENS`).
-    #[arg(long, default_value_t = DecodeSettings::default().max_new_tokens)]
-    max_new_tokens: usize,
+    #[command(flatten)]
+    decode: DecodeArgs,
 }
 
 /// The planner's own focus span as a candidate: its reference cell (the cell's centre as the
@@ -146,7 +143,7 @@ pub enum UserCommand {
     /// Create an account and print its token (shown once).
     Add(UserArgs),
     /// List the accounts.
-    List(DbArg),
+    List(DbArgs),
     /// Replace an account's token (the old one and its sessions stop working).
     Rotate(UserArgs),
     /// Disable an account (or enable it again).
@@ -155,20 +152,11 @@ pub enum UserCommand {
     Admin(AdminArgs),
 }
 
-/// The database alone.
-#[derive(Debug, Args)]
-pub struct DbArg {
-    /// Annotation database.
-    #[arg(long)]
-    db: PathBuf,
-}
-
 /// An account of a database.
 #[derive(Debug, Args)]
 pub struct UserArgs {
-    /// Annotation database.
-    #[arg(long)]
-    db: PathBuf,
+    #[command(flatten)]
+    db: DbArgs,
     /// Annotator name.
     #[arg(long)]
     name: String,
@@ -197,12 +185,10 @@ pub struct AdminArgs {
 /// Arguments of `annotate serve`.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// Annotation database (made by `annotate screen`).
-    #[arg(long)]
-    db: PathBuf,
-    /// Data root holding the screened split folders (for the images).
-    #[arg(long)]
-    data: PathBuf,
+    #[command(flatten)]
+    db: DbArgs,
+    #[command(flatten)]
+    data: PlanDataArgs,
     /// Address to bind; the default keeps the app on this machine.
     #[arg(long)]
     addr: Option<String>,
@@ -215,15 +201,12 @@ pub struct ServeArgs {
 /// Arguments of `annotate export`.
 #[derive(Debug, Args)]
 pub struct ExportArgs {
-    /// Annotation database.
-    #[arg(long)]
-    db: PathBuf,
-    /// Data root holding the split folder.
-    #[arg(long)]
-    data: PathBuf,
-    /// Split to export.
-    #[arg(long, default_value = "navtrain")]
-    split: String,
+    #[command(flatten)]
+    db: DbArgs,
+    #[command(flatten)]
+    data: PlanDataArgs,
+    #[command(flatten)]
+    split: AnnotateSplitArgs,
     /// Output data root (the split is written to OUT/<split>).
     #[arg(long)]
     out: PathBuf,
@@ -235,12 +218,10 @@ pub struct ExportArgs {
 /// Arguments of `annotate stats`.
 #[derive(Debug, Args)]
 pub struct StatsArgs {
-    /// Annotation database.
-    #[arg(long)]
-    db: PathBuf,
-    /// Split.
-    #[arg(long, default_value = "navtrain")]
-    split: String,
+    #[command(flatten)]
+    db: DbArgs,
+    #[command(flatten)]
+    split: AnnotateSplitArgs,
     /// Also write the statistics as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -268,23 +249,18 @@ fn screen(a: ScreenArgs) -> Result<()> {
     if let Some(n) = a.double_review_every {
         config.double_review_every = n;
     }
-    let decode = DecodeSettings {
-        max_new_tokens: a.max_new_tokens,
-        ..DecodeSettings::default()
-    };
-    decode
-        .validate()
-        .map_err(|e| setting_error(e, &[("max_new_tokens", "--max-new-tokens")]))?;
-    let mut inputs = vec![("--data", a.data.as_path())];
+    let decode = a.decode.settings()?;
+    let (db, split_name) = (&a.db.db, &a.split.split);
+    let mut inputs = vec![("--data", a.data.data.as_path())];
     inputs.extend(a.model.as_deref().map(|m| ("--model", m)));
     inputs.extend(a.config.as_deref().map(|c| ("--config", c)));
-    check_not_input(&[("--db", Some(a.db.as_path()))], &inputs)?;
-    let dir = a.data.join(&a.split);
+    check_not_input(&[("--db", Some(db.as_path()))], &inputs)?;
+    let dir = a.data.data.join(split_name);
     let split = read_split(&dir).with_context(|| format!("reading split {}", dir.display()))?;
     let model = a
         .model
         .as_deref()
-        .map(|dir| super::plan::load_planner(dir, "cpu"))
+        .map(|dir| super::plan::load_planner(dir, &Device::Cpu))
         .transpose()?
         .map(|model| ModelSource { model, decode });
     let mut sources: Vec<&dyn CandidateSource> = vec![&RiskSource, &TrafficControlSource];
@@ -292,15 +268,15 @@ fn screen(a: ScreenArgs) -> Result<()> {
         sources.push(m);
     }
     // A refusal leaves no database behind that this run created.
-    let created = !a.db.exists();
-    let report = Store::open_or_create(&a.db)
-        .and_then(|mut store| screen_split(&mut store, &split, &a.split, &sources, &config));
+    let created = !db.exists();
+    let report = Store::open_or_create(db)
+        .and_then(|mut store| screen_split(&mut store, &split, split_name, &sources, &config));
     let report = match report {
         Ok(report) => report,
         Err(e) => {
             if created {
                 for suffix in ["", "-wal", "-shm"] {
-                    let mut path = a.db.clone().into_os_string();
+                    let mut path = db.clone().into_os_string();
                     path.push(suffix);
                     let _ = std::fs::remove_file(path);
                 }
@@ -330,7 +306,7 @@ fn screen(a: ScreenArgs) -> Result<()> {
 fn user(cmd: UserCommand) -> Result<()> {
     match cmd {
         UserCommand::Add(u) => {
-            let (annotator, token) = Store::open_existing(&u.db)?.add_annotator(&u.name)?;
+            let (annotator, token) = Store::open_existing(&u.db.db)?.add_annotator(&u.name)?;
             println!(
                 "annotator `{}` created; access token (shown once):",
                 annotator.name
@@ -345,7 +321,7 @@ fn user(cmd: UserCommand) -> Result<()> {
             }
         }
         UserCommand::Admin(d) => {
-            let a = Store::open_existing(&d.user.db)?.set_admin(&d.user.name, !d.revoke)?;
+            let a = Store::open_existing(&d.user.db.db)?.set_admin(&d.user.name, !d.revoke)?;
             println!(
                 "annotator `{}` is {}",
                 a.name,
@@ -353,12 +329,12 @@ fn user(cmd: UserCommand) -> Result<()> {
             );
         }
         UserCommand::Rotate(u) => {
-            let token = Store::open_existing(&u.db)?.rotate_token(&u.name)?;
+            let token = Store::open_existing(&u.db.db)?.rotate_token(&u.name)?;
             println!("new access token of `{}` (shown once):", u.name);
             println!("{token}");
         }
         UserCommand::Disable(d) => {
-            let a = Store::open_existing(&d.user.db)?.set_disabled(&d.user.name, !d.enable)?;
+            let a = Store::open_existing(&d.user.db.db)?.set_disabled(&d.user.name, !d.enable)?;
             println!(
                 "annotator `{}` is {}",
                 a.name,
@@ -377,7 +353,7 @@ fn serve(a: ServeArgs) -> Result<()> {
     if let Some(k) = a.max_foci {
         config.max_foci = k;
     }
-    let running = server::start(config, &a.db, &a.data)?;
+    let running = server::start(config, &a.db.db, &a.data.data)?;
     println!("review app on http://{} (Ctrl-C stops)", running.addr());
     running.run_until_interrupted()?;
     Ok(())
@@ -386,11 +362,19 @@ fn serve(a: ServeArgs) -> Result<()> {
 fn export(a: ExportArgs) -> Result<()> {
     check_not_input(
         &[("--out", Some(a.out.as_path()))],
-        &[("--db", a.db.as_path()), ("--data", a.data.as_path())],
+        &[
+            ("--db", a.db.db.as_path()),
+            ("--data", a.data.data.as_path()),
+        ],
     )?;
-    let store = Store::open_existing(&a.db)?;
-    let report =
-        focusdrive_annotate::export::export(&store, &a.data, &a.split, &a.out, a.overwrite)?;
+    let store = Store::open_existing(&a.db.db)?;
+    let report = focusdrive_annotate::export::export(
+        &store,
+        &a.data.data,
+        &a.split.split,
+        &a.out,
+        a.overwrite,
+    )?;
     print!("{}", report.stats.to_text());
     println!(
         "wrote {}: {} samples, {} with a focus label",
@@ -415,10 +399,10 @@ fn stats(a: StatsArgs) -> Result<()> {
     }
     check_not_input(
         &[("--json", a.json.as_deref()), ("--png", a.png.as_deref())],
-        &[("--db", a.db.as_path())],
+        &[("--db", a.db.db.as_path())],
     )?;
-    let store = Store::open_existing(&a.db)?;
-    let stats = Statistics::compute(&store, &a.split)?;
+    let store = Store::open_existing(&a.db.db)?;
+    let stats = Statistics::compute(&store, &a.split.split)?;
     print!("{}", stats.to_text());
     if let Some(path) = &a.json {
         write_atomic(path, serde_json::to_string_pretty(&stats)?.as_bytes())?;

@@ -85,7 +85,7 @@ pub struct DemoArgs {
     #[arg(long, default_value = "focusdrive-demo")]
     out: PathBuf,
     /// Seed of the world and of the training runs.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = Recipe::demo().seeds[0])]
     seed: u64,
     #[command(flatten)]
     recipe: RecipeArgs,

@@ -10,11 +10,13 @@
 //!   Safety = BDD-A, Accident = DADA, other datasets by name, All) with the metrics of
 //!   `eval gaze`; `--baseline` adds the centre-bias rows.
 
+use super::args::{
+    AucSeedArgs, BaseModelArgs, DeviceArgs, GazeOutputsArgs, LimitArgs, RobustCeArgs,
+};
 use super::eval::gaze::render_table;
 use super::run::{check_eval_flags, report_summary, RunArgs};
 use crate::output::{
-    check_image_output, check_max_new_tokens, check_not_input, check_output_file, write_atomic,
-    write_image, Progress,
+    check_image_output, check_max_new_tokens, check_not_input, write_atomic, write_image, Progress,
 };
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
@@ -24,14 +26,13 @@ use focusdrive_metrics::MeanReport;
 use focusdrive_model::gaze::GazeAdapterConfig;
 use focusdrive_model::model::{ModelDescription, DESCRIPTION_FILE};
 use focusdrive_model::padt::{PadtConfig, Variant};
-use focusdrive_model::qwen3vl::Device;
-use focusdrive_model::{FocusDriveModel, ModelError};
+use focusdrive_model::FocusDriveModel;
 use focusdrive_train::frame::read_model_image;
 use focusdrive_train::gaze::{
     evaluate, explain as gaze_explain, gaze_levels, gaze_overlay, predict as gaze_predict,
     scan_frames, EvalReport, GazeSettings, GazeSource, GazeTask, OverlayScale,
 };
-use focusdrive_train::runs::{gaze_run, GazeRun, ModelSource};
+use focusdrive_train::runs::{gaze_run, GazeRun};
 use focusdrive_train::FitSummary;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -95,9 +96,8 @@ pub struct TrainArgs {
     /// Evaluation split folder (`none`: no evaluation).
     #[arg(long, default_value = "test")]
     pub(crate) eval_split: String,
-    /// A Qwen3-VL (or FocusDrive) checkpoint directory, or `tiny` for a fresh tiny model.
-    #[arg(long)]
-    pub(crate) model: String,
+    #[command(flatten)]
+    pub(crate) model: BaseModelArgs,
     #[command(flatten)]
     pub(crate) run: RunArgs,
     /// Learning rate of Qwen3-VL and the projector (paper: 1e-5).
@@ -109,9 +109,8 @@ pub struct TrainArgs {
     /// AdamW weight decay (biases and norms excluded, as the Hugging Face Trainer).
     #[arg(long, default_value_t = GazeSettings::default().weight_decay)]
     pub(crate) weight_decay: f64,
-    /// PaDT's robust cross-entropy at the reference target.
-    #[arg(long)]
-    pub(crate) robust_ce: bool,
+    #[command(flatten)]
+    pub(crate) robust_ce: RobustCeArgs,
     /// Frame size WxH every image is resized to (paper: 1024x576).
     #[arg(long, default_value = "1024x576")]
     pub(crate) frame: String,
@@ -157,9 +156,8 @@ pub struct PredictArgs {
     /// 32768, the model crate's `MAX_NEW_TOKENS`) and print it.
     #[arg(long, value_name = "N")]
     explain: Option<usize>,
-    /// `cpu` or `cuda:N`.
-    #[arg(long, default_value = "cpu")]
-    device: String,
+    #[command(flatten)]
+    device: DeviceArgs,
 }
 
 /// Arguments of `gaze eval`.
@@ -173,25 +171,17 @@ pub struct EvalArgs {
     /// Split folder.
     #[arg(long, default_value = "test")]
     split: String,
-    /// Evaluate the first N frames only (N ≥ 1; default: all).
-    #[arg(long, value_parser = super::run::at_least_one)]
-    limit: Option<usize>,
+    #[command(flatten)]
+    limit: LimitArgs,
     /// Also score the centre-bias baseline.
     #[arg(long)]
     baseline: bool,
-    /// AUC-Borji seed (frame i uses seed + i, as `eval gaze`).
-    #[arg(long, default_value_t = 0)]
-    seed: u32,
-    /// Write the rows as JSON.
-    #[arg(long)]
-    json: Option<PathBuf>,
-    /// Write one JSON line per frame (key, group, the six values; null = skipped), as
-    /// `eval gaze --per-map`.
-    #[arg(long)]
-    per_map: Option<PathBuf>,
-    /// `cpu` or `cuda:N`.
-    #[arg(long, default_value = "cpu")]
-    device: String,
+    #[command(flatten)]
+    seed: AucSeedArgs,
+    #[command(flatten)]
+    outputs: GazeOutputsArgs,
+    #[command(flatten)]
+    device: DeviceArgs,
 }
 
 /// `--overlay-scale`.
@@ -265,21 +255,18 @@ fn description_flag(e: focusdrive_model::ModelError) -> anyhow::Error {
 /// Trains; returns the summary.
 pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
     let frame = parse_frame(&a.frame)?;
-    let model_dir = (a.model != "tiny").then(|| Path::new(&a.model));
-    let inputs: Vec<(&str, &Path)> = [("--data", a.data.data.as_path())]
-        .into_iter()
-        .chain(model_dir.map(|m| ("--model", m)))
-        .collect();
-    let prepared = a.run.prepare(GazeTask::preset(), &inputs)?;
+    let prepared = a
+        .run
+        .prepare(GazeTask::preset(), &a.model.inputs(&a.data.data))?;
     let run = GazeRun {
         train: a.data.source(&a.split),
         eval: check_eval_flags(&a.eval_split, &a.run)?.map(|split| a.data.source(&split)),
-        base: ModelSource::parse(&a.model),
+        base: a.model.source(),
         settings: GazeSettings {
             lr_vlm: a.lr_vlm,
             lr_adapter: a.lr_adapter,
             weight_decay: a.weight_decay,
-            robust_ce: a.robust_ce,
+            robust_ce: a.robust_ce.robust_ce,
             ..GazeSettings::default()
         },
         description: ModelDescription {
@@ -321,27 +308,10 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
     Ok(summary)
 }
 
-/// `cpu` or `cuda:N` (the latter needs a build with the `cuda` feature).
-pub(crate) fn parse_device(text: &str) -> Result<Device> {
-    match focusdrive_model::parse_device(text) {
-        Ok(device) => Ok(device),
-        Err(e @ ModelError::DeviceName { .. }) => bail!("--device: {e}"),
-        Err(e @ ModelError::DeviceUnavailable { .. }) => {
-            let hint = if cfg!(feature = "cuda") {
-                "check the NVIDIA driver (`nvidia-smi`) and CUDA_VISIBLE_DEVICES"
-            } else {
-                "this build has no CUDA support: `scripts/cuda-toolchain.sh`, then `cargo build --release -p focusdrive-cli --features cuda`"
-            };
-            Err(anyhow::Error::new(e).context(format!("--device {text} ({hint})")))
-        }
-        Err(e) => Err(e.into()),
-    }
-}
-
 /// Loads a trained gaze model (one with a gaze adapter) for inference.
-fn load_trained(dir: &Path, device: &str) -> Result<FocusDriveModel> {
+fn load_trained(dir: &Path, device: &DeviceArgs) -> Result<FocusDriveModel> {
     check_trained(dir)?;
-    FocusDriveModel::load_frozen(dir, &parse_device(device)?)
+    FocusDriveModel::load_frozen(dir, &device.device()?)
         .with_context(|| format!("loading {}", dir.display()))
 }
 
@@ -455,53 +425,39 @@ pub(crate) fn score(
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    for (path, flag) in [(&a.json, "--json"), (&a.per_map, "--per-map")] {
-        if let Some(p) = path {
-            check_output_file(p, flag)?;
-        }
-    }
-    check_not_input(
-        &[
-            ("--json", a.json.as_deref()),
-            ("--per-map", a.per_map.as_deref()),
-        ],
-        &[
-            ("--model", a.model.as_path()),
-            ("--data", a.data.data.as_path()),
-        ],
-    )?;
+    a.outputs.check(&[
+        ("--model", a.model.as_path()),
+        ("--data", a.data.data.as_path()),
+    ])?;
     let model = load_trained(&a.model, &a.device)?;
     let source = a.data.source(&a.split);
     let Scored {
         report,
         baseline: base,
         dropped,
-    } = score(&model, &source, a.limit, a.seed, a.baseline)?;
+    } = score(&model, &source, a.limit.limit, a.seed.seed, a.baseline)?;
     println!("FocusDrive gaze model ({})", a.model.display());
     print!("{}", render_table(&report.rows));
     if let Some(b) = &base {
         println!("centre-bias baseline");
         print!("{}", render_table(&b.rows));
     }
-    if let Some(path) = &a.json {
+    if let Some(path) = &a.outputs.json {
         let doc = json!({
             "model": rows_json(&report.rows),
             "centre_bias": base.as_ref().map(|b| rows_json(&b.rows)),
             "frames": report.frames.len(),
             "dropped_frames": dropped,
-            "seed": a.seed,
+            "seed": a.seed.seed,
         });
         let text = serde_json::to_string_pretty(&doc).expect("plain JSON") + "\n";
         write_atomic(path, text.as_bytes())?;
     }
-    if let Some(path) = &a.per_map {
-        let lines = focusdrive_metrics::table::per_map_jsonl(
-            report
-                .frames
-                .iter()
-                .map(|f| (f.key.as_str(), f.group.as_str(), &f.scores)),
-        );
-        write_atomic(path, lines.as_bytes())?;
-    }
+    a.outputs.write_per_map(
+        report
+            .frames
+            .iter()
+            .map(|f| (f.key.as_str(), f.group.as_str(), &f.scores)),
+    )?;
     Ok(())
 }

@@ -21,7 +21,7 @@ use std::time::Duration;
 #[derive(Debug, Args)]
 pub struct LaunchArgs {
     /// Ranks to start (one per GPU).
-    #[arg(long, value_parser = super::run::at_least_one)]
+    #[arg(long, value_parser = super::args::at_least_one)]
     gpus: usize,
     /// Rank 0's address, as the ranks reach it.
     #[arg(long, default_value = "127.0.0.1")]

@@ -1,6 +1,7 @@
 //! One module per top-level subcommand group.
 
 pub mod annotate;
+mod args;
 pub mod chat;
 pub mod demo;
 pub mod eval;

@@ -12,7 +12,9 @@
 //!
 //! A run folder that holds a checkpoint resumes from it (same data, model and settings).
 
-use super::gaze::parse_device;
+use super::args::{
+    BaseModelArgs, DecodeArgs, DeviceArgs, LimitArgs, PlanDataArgs, PlanSplitsArgs, RobustCeArgs,
+};
 use super::run::{check_eval_flags, report_summary, RunArgs};
 use crate::output::{
     check_image_output, check_not_input, check_output_dir, setting_error, write_image, Progress,
@@ -20,15 +22,16 @@ use crate::output::{
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use focusdrive_model::padt::Variant;
+use focusdrive_model::qwen3vl::Device;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_train::plan::{
-    evaluate_plans, predict, DecodeSettings, GrpoReport, GrpoSettings, GrpoTask, LmKind, LmReport,
-    LmSettings, PlanSet, PlanTask,
+    evaluate_plans, predict, GrpoReport, GrpoSettings, GrpoTask, LmKind, LmReport, LmSettings,
+    PlanSet, PlanTask,
 };
 use focusdrive_train::runs::{
     grpo_run, lm_run, plan_overlay_image, write_curves, write_plan_eval, GrpoRun, LmRun,
-    ModelSource, GRPO_CURVES,
+    GRPO_CURVES,
 };
 use focusdrive_train::FitSummary;
 use std::path::{Path, PathBuf};
@@ -78,19 +81,12 @@ impl From<VariantArg> for Variant {
 /// Arguments of `plan warmup` and `plan sft`.
 #[derive(Debug, Args, Clone)]
 pub struct TrainArgs {
-    /// A planning data root (holds `navtrain/`, `navtest/`; `world generate` writes one).
-    #[arg(long)]
-    pub(crate) data: PathBuf,
-    /// Training split folder.
-    #[arg(long, default_value = "navtrain")]
-    pub(crate) split: String,
-    /// Evaluation split folder (`none`: no evaluation).
-    #[arg(long, default_value = "navtest")]
-    pub(crate) eval_split: String,
-    /// A FocusDrive model directory (e.g. a warm-up run's `model/`), a Qwen3-VL directory, or
-    /// `tiny` for a fresh tiny model.
-    #[arg(long)]
-    pub(crate) model: String,
+    #[command(flatten)]
+    pub(crate) data: PlanDataArgs,
+    #[command(flatten)]
+    pub(crate) splits: PlanSplitsArgs,
+    #[command(flatten)]
+    pub(crate) model: BaseModelArgs,
     /// The completion format (Tables 4–5 rows).
     #[arg(long, value_enum, default_value_t = VariantArg::Focusdrive)]
     pub(crate) variant: VariantArg,
@@ -106,13 +102,10 @@ pub struct TrainArgs {
     /// AdamW weight decay (biases and norms excluded, as the Hugging Face Trainer; paper: 0.05).
     #[arg(long, default_value_t = LmSettings::default().weight_decay)]
     pub(crate) weight_decay: f64,
-    /// PaDT's robust CE at the focus reference (the box's other cells masked).
-    #[arg(long)]
-    pub(crate) robust_ce: bool,
-    /// Generated-token limit of the periodic plan evaluation (1 to 32768, the model crate's
-    /// `MAX_NEW_TOKENS`).
-    #[arg(long, default_value_t = DecodeSettings::default().max_new_tokens)]
-    pub(crate) max_new_tokens: usize,
+    #[command(flatten)]
+    pub(crate) robust_ce: RobustCeArgs,
+    #[command(flatten)]
+    pub(crate) decode: DecodeArgs,
 }
 
 /// `--reward`.
@@ -127,15 +120,10 @@ pub(crate) enum RewardArg {
 /// Arguments of `plan grpo`.
 #[derive(Debug, Args, Clone)]
 pub struct GrpoArgs {
-    /// A planning data root.
-    #[arg(long)]
-    pub(crate) data: PathBuf,
-    /// Training split folder.
-    #[arg(long, default_value = "navtrain")]
-    pub(crate) split: String,
-    /// Held-out split evaluated at the end (and every --eval-every steps); `none`: no test split.
-    #[arg(long, default_value = "navtest")]
-    pub(crate) eval_split: String,
+    #[command(flatten)]
+    pub(crate) data: PlanDataArgs,
+    #[command(flatten)]
+    pub(crate) splits: PlanSplitsArgs,
     /// The SFT planner (`plan sft`'s `RUN/model`): the policy's start and the frozen KL reference.
     #[arg(long)]
     pub(crate) model: PathBuf,
@@ -180,9 +168,8 @@ pub struct PredictArgs {
     /// A trained planner (`plan sft`'s `RUN/model`).
     #[arg(long)]
     model: PathBuf,
-    /// A planning data root.
-    #[arg(long)]
-    data: PathBuf,
+    #[command(flatten)]
+    data: PlanDataArgs,
     /// Split folder.
     #[arg(long, default_value = "navtest")]
     split: String,
@@ -192,12 +179,10 @@ pub struct PredictArgs {
     /// Also draw the front image with the focus cell and the trajectory, beside a bird's-eye view.
     #[arg(long)]
     overlay: Option<PathBuf>,
-    /// Generated-token limit (1 to 32768, the model crate's `MAX_NEW_TOKENS`).
-    #[arg(long, default_value_t = DecodeSettings::default().max_new_tokens)]
-    max_new_tokens: usize,
-    /// `cpu` or `cuda:N`.
-    #[arg(long, default_value = "cpu")]
-    device: String,
+    #[command(flatten)]
+    decode: DecodeArgs,
+    #[command(flatten)]
+    device: DeviceArgs,
 }
 
 /// Arguments of `plan eval`.
@@ -206,27 +191,23 @@ pub struct EvalArgs {
     /// A trained planner.
     #[arg(long)]
     model: PathBuf,
-    /// A planning data root.
-    #[arg(long)]
-    data: PathBuf,
+    #[command(flatten)]
+    data: PlanDataArgs,
     /// Split folder.
     #[arg(long, default_value = "navtest")]
     split: String,
     /// Output folder: pdms.txt/json, epdms.txt/json, rows.jsonl, trajectories.jsonl.
     #[arg(long)]
     out: PathBuf,
-    /// Evaluate the first N scenes only (N ≥ 1; default: all).
-    #[arg(long, value_parser = super::run::at_least_one)]
-    limit: Option<usize>,
+    #[command(flatten)]
+    limit: LimitArgs,
     /// Also score the human, constant-velocity and PDM-Closed trajectories on the same scenes.
     #[arg(long)]
     baselines: bool,
-    /// Generated-token limit (1 to 32768, the model crate's `MAX_NEW_TOKENS`).
-    #[arg(long, default_value_t = DecodeSettings::default().max_new_tokens)]
-    max_new_tokens: usize,
-    /// `cpu` or `cuda:N`.
-    #[arg(long, default_value = "cpu")]
-    device: String,
+    #[command(flatten)]
+    decode: DecodeArgs,
+    #[command(flatten)]
+    device: DeviceArgs,
 }
 
 /// Runs a `plan` subcommand.
@@ -239,9 +220,6 @@ pub fn run(cmd: PlanCommand) -> Result<()> {
         PlanCommand::Eval(a) => eval(a),
     }
 }
-
-/// The decoding settings' fields and the flags that set them.
-const DECODE_FLAGS: [(&str, &str); 1] = [("max_new_tokens", "--max-new-tokens")];
 
 /// GRPO's settings and the flags that set them.
 const GRPO_FLAGS: [(&str, &str); 8] = [
@@ -258,26 +236,23 @@ const GRPO_FLAGS: [(&str, &str); 8] = [
 /// Trains a warm-up or SFT run; returns the summary.
 pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> {
     let variant = Variant::from(a.variant);
-    if a.robust_ce && !variant.has_references() {
+    if a.robust_ce.robust_ce && !variant.has_references() {
         bail!(
             "--robust-ce with --variant {variant}: the robust CE masks the focus reference, which \
              this variant has none of; leave out one of them"
         );
     }
-    let eval_split = check_eval_flags(&a.eval_split, &a.run)?;
-    let decode = decode_settings(a.max_new_tokens)?;
-    let model_dir = (a.model != "tiny").then(|| Path::new(&a.model));
-    let inputs: Vec<(&str, &Path)> = [("--data", a.data.as_path())]
-        .into_iter()
-        .chain(model_dir.map(|m| ("--model", m)))
-        .collect();
-    let prepared = a.run.prepare(PlanTask::preset(kind), &inputs)?;
+    let eval_split = check_eval_flags(&a.splits.eval_split, &a.run)?;
+    let decode = a.decode.settings()?;
+    let prepared = a
+        .run
+        .prepare(PlanTask::preset(kind), &a.model.inputs(&a.data.data))?;
     let run = LmRun {
         kind,
-        data: a.data.clone(),
-        split: a.split.clone(),
+        data: a.data.data.clone(),
+        split: a.splits.split.clone(),
         eval_split,
-        base: ModelSource::parse(&a.model),
+        base: a.model.source(),
         variant,
         frame: a
             .frame
@@ -287,7 +262,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
         settings: LmSettings {
             lr: a.lr,
             weight_decay: a.weight_decay,
-            robust_ce: a.robust_ce,
+            robust_ce: a.robust_ce.robust_ce,
         },
         decode,
     };
@@ -318,7 +293,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
 
 /// Runs GRPO; returns the summary.
 pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
-    let eval_split = check_eval_flags(&a.eval_split, &a.run)?;
+    let eval_split = check_eval_flags(&a.splits.eval_split, &a.run)?;
     let settings = GrpoSettings {
         group: a.group,
         temperature: a.temperature,
@@ -335,11 +310,14 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
         .map_err(|e| setting_error(e, &GRPO_FLAGS))?;
     let prepared = a.run.prepare(
         GrpoTask::preset(),
-        &[("--data", a.data.as_path()), ("--model", a.model.as_path())],
+        &[
+            ("--data", a.data.data.as_path()),
+            ("--model", a.model.as_path()),
+        ],
     )?;
     let run = GrpoRun {
-        data: a.data.clone(),
-        split: a.split.clone(),
+        data: a.data.data.clone(),
+        split: a.splits.split.clone(),
         eval_split,
         model: a.model.clone(),
         settings,
@@ -377,34 +355,25 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
     Ok(summary)
 }
 
-/// Loads a trained planner for inference on `--device`.
-pub(crate) fn load_planner(dir: &Path, device: &str) -> Result<FocusDriveModel> {
-    focusdrive_train::runs::load_planner(dir, &parse_device(device)?)
+/// Loads a trained planner for inference on `device`.
+pub(crate) fn load_planner(dir: &Path, device: &Device) -> Result<FocusDriveModel> {
+    focusdrive_train::runs::load_planner(dir, device)
         .with_context(|| format!("loading {}", dir.display()))
 }
 
-/// The library's decode settings with `--max-new-tokens`, checked (an error names the flag).
-fn decode_settings(max_new_tokens: usize) -> Result<DecodeSettings> {
-    let decode = DecodeSettings {
-        max_new_tokens,
-        ..DecodeSettings::default()
-    };
-    decode
-        .validate()
-        .map_err(|e| setting_error(e, &DECODE_FLAGS))?;
-    Ok(decode)
-}
-
 fn predict_one(a: PredictArgs) -> Result<()> {
-    let decode = decode_settings(a.max_new_tokens)?;
+    let decode = a.decode.settings()?;
     if let Some(path) = &a.overlay {
         check_image_output(path, "--overlay")?;
     }
     check_not_input(
         &[("--overlay", a.overlay.as_deref())],
-        &[("--data", a.data.as_path()), ("--model", a.model.as_path())],
+        &[
+            ("--data", a.data.data.as_path()),
+            ("--model", a.model.as_path()),
+        ],
     )?;
-    let set = PlanSet::read(&a.data, &a.split)?;
+    let set = PlanSet::read(&a.data.data, &a.split)?;
     let Some(i) = set.split.position(&a.token) else {
         bail!(
             "{}: no sample with token `{}`",
@@ -412,7 +381,7 @@ fn predict_one(a: PredictArgs) -> Result<()> {
             a.token
         );
     };
-    let model = load_planner(&a.model, &a.device)?;
+    let model = load_planner(&a.model, &a.device.device()?)?;
     let p = predict(&model, &set, i, decode)?;
     if let Some(path) = &a.overlay {
         write_image(path, &plan_overlay_image(&set, i, &p)?)?;
@@ -426,18 +395,22 @@ fn predict_one(a: PredictArgs) -> Result<()> {
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    let decode = decode_settings(a.max_new_tokens)?;
+    let decode = a.decode.settings()?;
     check_not_input(
         &[("--out", Some(a.out.as_path()))],
-        &[("--data", a.data.as_path()), ("--model", a.model.as_path())],
+        &[
+            ("--data", a.data.data.as_path()),
+            ("--model", a.model.as_path()),
+        ],
     )?;
     check_output_dir(&a.out, "--out")?;
-    let set = PlanSet::read(&a.data, &a.split)?;
-    let model = load_planner(&a.model, &a.device)?;
-    let n = a.limit.unwrap_or(set.len()).min(set.len());
+    let set = PlanSet::read(&a.data.data, &a.split)?;
+    let model = load_planner(&a.model, &a.device.device()?)?;
+    let limit = a.limit.limit;
+    let n = limit.unwrap_or(set.len()).min(set.len());
     let bar = Progress::new(n as u64, "scenes decoded");
     let label = model.variant().label();
-    let report = evaluate_plans(&model, &set, label, decode, a.limit, a.baselines, &|| {
+    let report = evaluate_plans(&model, &set, label, decode, limit, a.baselines, &|| {
         bar.inc()
     })?;
     bar.finish();

@@ -4,7 +4,7 @@
 //! defaults for each task live there), so `gaze train`, `plan warmup`, `plan sft` and `plan
 //! grpo` read the same way and differ only in their presets.
 
-use super::gaze::parse_device;
+use super::args::{at_least_one, DeviceArgs};
 use crate::output::{check_output_dir, counted, setting_error, Progress};
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -23,9 +23,8 @@ pub struct RunArgs {
     /// folder that holds a checkpoint of the same run resumes from it.
     #[arg(long)]
     pub(crate) out: PathBuf,
-    /// `cpu` or `cuda:N`.
-    #[arg(long, default_value_t = RunArgs::default().device)]
-    pub(crate) device: String,
+    #[command(flatten)]
+    pub(crate) device: DeviceArgs,
     /// Passes over the training items.
     #[arg(long)]
     pub(crate) epochs: Option<u64>,
@@ -63,56 +62,18 @@ pub struct RunArgs {
     #[arg(long)]
     pub(crate) seed: Option<u64>,
     /// Checkpoint every N steps (and at the end).
-    #[arg(long, default_value_t = RunArgs::default().save_every)]
+    #[arg(long, default_value_t = Bookkeeping::new(PathBuf::new()).save_every)]
     pub(crate) save_every: u64,
     /// Checkpoints kept.
-    #[arg(long, default_value_t = RunArgs::default().keep)]
+    #[arg(long, default_value_t = Bookkeeping::new(PathBuf::new()).keep)]
     pub(crate) keep: usize,
     /// Evaluate every N steps (0: at the end only).
-    #[arg(long, default_value_t = RunArgs::default().eval_every)]
+    #[arg(long, default_value_t = Bookkeeping::new(PathBuf::new()).eval_every)]
     pub(crate) eval_every: u64,
     /// Items used by the periodic evaluations, at least 1 (default: all; the final one always
     /// uses all).
     #[arg(long, value_parser = at_least_one)]
     pub(crate) eval_limit: Option<usize>,
-}
-
-impl Default for RunArgs {
-    /// The flags' defaults: no override of the preset, checkpoints every 500 steps, 2 kept,
-    /// evaluation at the end only, on the CPU (`out` is empty: callers set it).
-    fn default() -> Self {
-        Self {
-            out: PathBuf::new(),
-            device: "cpu".into(),
-            epochs: None,
-            steps: None,
-            batch_size: None,
-            grad_accum: None,
-            padded_batches: false,
-            bf16: false,
-            warmup_ratio: None,
-            warmup_steps: None,
-            decay: None,
-            max_grad_norm: None,
-            seed: None,
-            save_every: 500,
-            keep: 2,
-            eval_every: 0,
-            eval_limit: None,
-        }
-    }
-}
-
-/// A count flag's value: a whole number of at least 1 (every `--limit`-like flag means "the
-/// first N"; leaving the flag out means all, and 0 is refused rather than read as either).
-pub(crate) fn at_least_one(text: &str) -> std::result::Result<usize, String> {
-    match text.parse::<usize>() {
-        Ok(0) => Err("0 would use nothing; leave the flag out to use all".into()),
-        Ok(n) => Ok(n),
-        Err(_) => Err(format!(
-            "expected a whole number of at least 1, got `{text}`"
-        )),
-    }
 }
 
 /// The evaluation split of `--eval-split` (`none`: no evaluation); `--eval-every` and
@@ -212,7 +173,7 @@ impl RunArgs {
     ) -> Result<Prepared> {
         check_outputs(&[(("--out", &self.out), OutputKind::RunFolder)], inputs)?;
         check_output_dir(&self.out, "--out")?;
-        let device = parse_device(&self.device)?;
+        let device = self.device.device()?;
         let run = self.config(preset)?;
         let book = self.bookkeeping()?;
         let env = LaunchEnv::from_env().context("the launch environment")?;

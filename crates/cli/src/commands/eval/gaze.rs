@@ -4,7 +4,8 @@
 //! A mean without any value (no pairs, every value NaN) is `–` in the table and `null` in the
 //! JSON, with the reason beside it.
 
-use crate::output::{check_not_input, check_output_file, counted, write_atomic, Progress};
+use super::super::args::{AucSeedArgs, GazeOutputsArgs};
+use crate::output::{counted, write_atomic, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use focusdrive_metrics::dataset::Groups;
@@ -29,24 +30,17 @@ pub struct GazeArgs {
     /// `*` matches everything. Without it, one group `All`.
     #[arg(long)]
     groups: Option<PathBuf>,
-    /// Write the results as JSON to this file.
-    #[arg(long)]
-    json: Option<PathBuf>,
-    /// Write one JSON line per pair (key, group, the six values; null = skipped).
-    #[arg(long)]
-    per_map: Option<PathBuf>,
+    #[command(flatten)]
+    outputs: GazeOutputsArgs,
     /// Metric definitions: `benchmark` (W3DA/LLada code, the paper's numbers) or `mit`
     /// (MIT benchmark SIM and properly sorted AUC-Borji).
     #[arg(long, value_enum, default_value_t = VariantArg::Benchmark)]
     variant: VariantArg,
-    /// AUC-Borji seed. Pair i (in key order) uses NumPy's legacy RNG seeded with
-    /// seed + i, so `np.random.seed(seed + i)` before the reference's `AUC_B` on that
-    /// pair gives the same value. (The reference itself is unseeded.)
-    #[arg(long, default_value_t = 0)]
-    seed: u32,
+    #[command(flatten)]
+    seed: AucSeedArgs,
     /// Evaluation size `WxH`, or `native` to use the maps as they are (then a
     /// prediction and its ground truth must have the same size).
-    #[arg(long, default_value = "256x256")]
+    #[arg(long, default_value_t = size_text(FolderOptions::default().size))]
     size: String,
     /// Skip (and count) files without a counterpart, unreadable images and pairs
     /// whose sizes cannot be paired, instead of failing.
@@ -67,6 +61,11 @@ enum EvalSize {
     Native,
 }
 
+/// `--size`'s text of the library's evaluation size.
+fn size_text(size: Option<(usize, usize)>) -> String {
+    size.map_or_else(|| "native".into(), |(w, h)| format!("{w}x{h}"))
+}
+
 fn parse_size(text: &str) -> Result<EvalSize> {
     if text == "native" {
         return Ok(EvalSize::Native);
@@ -84,20 +83,9 @@ fn parse_size(text: &str) -> Result<EvalSize> {
 /// Runs the command.
 pub fn run(args: GazeArgs) -> Result<()> {
     let size = parse_size(&args.size)?;
-    for (path, flag) in [(&args.json, "--json"), (&args.per_map, "--per-map")] {
-        if let Some(p) = path {
-            check_output_file(p, flag)?;
-        }
-    }
     let mut inputs = vec![("--pred", args.pred.as_path()), ("--gt", args.gt.as_path())];
     inputs.extend(args.groups.as_deref().map(|g| ("--groups", g)));
-    check_not_input(
-        &[
-            ("--json", args.json.as_deref()),
-            ("--per-map", args.per_map.as_deref()),
-        ],
-        &inputs,
-    )?;
+    args.outputs.check(&inputs)?;
     let options = MetricOptions {
         variant: match args.variant {
             VariantArg::Benchmark => Variant::Benchmark,
@@ -116,7 +104,7 @@ pub fn run(args: GazeArgs) -> Result<()> {
         &groups,
         &FolderOptions {
             metrics: options,
-            seed: args.seed,
+            seed: args.seed.seed,
             size: match size {
                 EvalSize::Fixed(w, h) => Some((w, h)),
                 EvalSize::Native => None,
@@ -147,22 +135,20 @@ pub fn run(args: GazeArgs) -> Result<()> {
             counted(report.failures.len() as u64, "pair", "pairs")
         );
     }
-    if let Some(path) = &args.per_map {
-        let lines = focusdrive_metrics::table::per_map_jsonl(
-            report
-                .pairs
-                .iter()
-                .map(|p| (p.key.as_str(), p.group.as_str(), &p.scores)),
-        );
-        write_atomic(path, lines.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+    let per_map = args.outputs.write_per_map(
+        report
+            .pairs
+            .iter()
+            .map(|p| (p.key.as_str(), p.group.as_str(), &p.scores)),
+    )?;
+    if let Some(path) = per_map {
         eprintln!("wrote {}", path.display());
     }
-    if let Some(path) = &args.json {
+    if let Some(path) = &args.outputs.json {
         let doc = json!({
             "groups": rows_json(rows),
             "variant": match options.variant { Variant::Benchmark => "benchmark", Variant::Mit => "mit" },
-            "seed": args.seed,
+            "seed": args.seed.seed,
             "size": args.size,
             "pairs": report.paired,
             "missing": {"pred_only": report.pred_only.len(), "gt_only": report.gt_only.len(),
