@@ -15,7 +15,7 @@
 //! What it is not: the runner ([`crate::runner`]).
 
 use crate::claims::{paper_claims, verdict, ClaimSpec, Metric, Verdict};
-use crate::recipe::Recipe;
+use crate::recipe::{PlannerSpec, Recipe};
 use crate::runner::{PlanScores, SeedResult};
 use crate::stats::{mean_interval, paired_bootstrap, Interval};
 use focusdrive_pdm::metrics::Version;
@@ -206,169 +206,211 @@ fn mean_part(v: &[f64], from: f64, to: f64) -> f64 {
     }
 }
 
+/// The mean [interval] over seeds of one value per seed.
+fn over_seeds(results: &[SeedResult], f: &dyn Fn(&SeedResult) -> f64) -> Interval {
+    mean_interval(&results.iter().map(f).collect::<Vec<_>>())
+}
+
+/// The claims table: every claim whose rows every seed has, with its paired bootstrap.
+fn claim_rows(results: &[SeedResult], reps: usize) -> Vec<ClaimRow> {
+    paper_claims()
+        .into_iter()
+        .filter_map(|spec| {
+            let p = pairs(results, &spec)?;
+            let ours = paired_bootstrap(&p, reps, BOOTSTRAP_SEED);
+            Some(ClaimRow {
+                verdict: verdict(&ours),
+                spec,
+                ours,
+            })
+        })
+        .collect()
+}
+
+/// Table 1: the gaze model and the centre bias (empty unless every seed has a gaze stage).
+fn gaze_table(results: &[SeedResult]) -> Vec<TableRow> {
+    if results.is_empty() || results.iter().any(|s| s.gaze.is_none()) {
+        return Vec::new();
+    }
+    [
+        (crate::claims::rows::GAZE_MODEL, true),
+        (crate::claims::rows::CENTRE_BIAS, false),
+    ]
+    .iter()
+    .map(|(row, model)| TableRow {
+        row: row.to_string(),
+        columns: GAZE_COLUMNS
+            .iter()
+            .map(|(key, _)| {
+                let v = over_seeds(results, &|s| {
+                    let g = s.gaze.as_ref().expect("checked above");
+                    gaze_value(if *model { &g.model } else { &g.centre_bias }, key)
+                });
+                (key.to_string(), v)
+            })
+            .collect(),
+    })
+    .collect()
+}
+
+/// The planner rows, in the first seed's order.
+fn plan_rows(results: &[SeedResult]) -> Vec<String> {
+    results
+        .first()
+        .map(|s| s.plans.iter().map(|p| p.row.clone()).collect())
+        .unwrap_or_default()
+}
+
+/// A table of one row per planner row: the column `key`s, each `value(scores, key)` over seeds
+/// (NaN for a seed without the row).
+fn plan_table<'k>(
+    results: &[SeedResult],
+    rows: &[String],
+    keys: impl Iterator<Item = &'k str> + Clone,
+    value: &dyn Fn(&PlanScores, &str) -> f64,
+) -> Vec<TableRow> {
+    rows.iter()
+        .map(|row| TableRow {
+            row: row.clone(),
+            columns: keys
+                .clone()
+                .map(|key| {
+                    let v = over_seeds(results, &|s| {
+                        find(s, row).map_or(f64::NAN, |p| value(p, key))
+                    });
+                    (key.to_string(), v)
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+/// Tables 2 and 3: `cols` of `version` for every row.
+fn score_table(
+    results: &[SeedResult],
+    rows: &[String],
+    version: Version,
+    cols: &[(&str, &str)],
+) -> Vec<TableRow> {
+    plan_table(
+        results,
+        rows,
+        cols.iter().map(|(_, key)| *key),
+        &|p, key| p.mean(version, key),
+    )
+}
+
+/// Does a planner read the scene: the displacement columns for every row.
+fn displacement_table(results: &[SeedResult], rows: &[String]) -> Vec<TableRow> {
+    plan_table(
+        results,
+        rows,
+        DISPLACEMENT_COLUMNS.iter().map(|(key, _)| *key),
+        &displacement_value,
+    )
+}
+
+/// Table 4: SFT → RFT of every planner with a GRPO stage, with the paired difference.
+fn stage_changes(results: &[SeedResult], specs: &[PlannerSpec], reps: usize) -> Vec<StageChange> {
+    specs
+        .iter()
+        .filter(|s| s.grpo)
+        .map(|spec| {
+            let (sft, rft) = (spec.row.clone(), spec.rft_row());
+            let metrics = [Metric::Pdms, Metric::Epdms]
+                .into_iter()
+                .map(|metric| {
+                    let (version, key) = match metric {
+                        Metric::Pdms => (Version::V1, "pdms"),
+                        _ => (Version::V2, "epdms"),
+                    };
+                    let side = |row: &str| {
+                        over_seeds(results, &|s| {
+                            find(s, row).map_or(f64::NAN, |p| p.mean(version, key))
+                        })
+                    };
+                    let claim = ClaimSpec {
+                        claim: String::new(),
+                        better: rft.clone(),
+                        worse: sft.clone(),
+                        metric,
+                        paper: None,
+                    };
+                    let diff = pairs(results, &claim)
+                        .map(|p| paired_bootstrap(&p, reps, BOOTSTRAP_SEED))
+                        .unwrap_or(Interval {
+                            mean: f64::NAN,
+                            lo: f64::NAN,
+                            hi: f64::NAN,
+                            n: 0,
+                        });
+                    (metric, side(&sft), side(&rft), diff)
+                })
+                .collect();
+            StageChange { sft, rft, metrics }
+        })
+        .collect()
+}
+
+/// The GRPO stages: sampled reward (first vs last fifth), parse and skip rates, greedy training
+/// PDMS before and after, and the focus rates.
+fn grpo_summaries(results: &[SeedResult], specs: &[PlannerSpec]) -> Vec<GrpoSummary> {
+    specs
+        .iter()
+        .filter(|s| s.grpo)
+        .map(|spec| {
+            let rft = spec.rft_row();
+            let trace = |s: &SeedResult| s.grpo.iter().find(|g| g.row == rft).cloned();
+            let by = |f: &dyn Fn(&crate::runner::GrpoTrace) -> f64| {
+                over_seeds(results, &|s| trace(s).map_or(f64::NAN, |t| f(&t)))
+            };
+            let plan = |row: &str, f: &dyn Fn(&PlanScores) -> Option<f64>| {
+                over_seeds(results, &|s| find(s, row).and_then(f).unwrap_or(f64::NAN))
+            };
+            GrpoSummary {
+                row: rft.clone(),
+                reward_first: by(&|t| mean_part(&t.reward, 0.0, 0.2)),
+                reward_last: by(&|t| mean_part(&t.reward, 0.8, 1.0)),
+                reward_gain: by(&|t| {
+                    mean_part(&t.reward, 0.8, 1.0) - mean_part(&t.reward, 0.0, 0.2)
+                }),
+                parse_rate: by(&|t| mean_part(&t.parse_rate, 0.0, 1.0)),
+                skipped: by(&|t| mean_part(&t.skipped, 0.0, 1.0)),
+                train_before: plan(&spec.row, &|p| p.train_pdms),
+                train_after: plan(&rft, &|p| p.train_pdms),
+                focus_sft: plan(&spec.row, &|p| p.focus_rate),
+                focus_rft: plan(&rft, &|p| p.focus_rate),
+            }
+        })
+        .collect()
+}
+
+/// Scenes of a seed whose EC was measured (the most of any planner).
+fn ec_scenes(s: &SeedResult) -> usize {
+    s.plans.iter().map(|p| p.ec_scenes).max().unwrap_or(0)
+}
+
 impl Report {
     /// The report of `recipe`'s per-seed `results`.
     pub fn new(recipe: &Recipe, results: Vec<SeedResult>, seconds: f64) -> Self {
         let reps = recipe.bootstrap_replicates;
-        let claims = paper_claims()
-            .into_iter()
-            .filter_map(|spec| {
-                let p = pairs(&results, &spec)?;
-                let ours = paired_bootstrap(&p, reps, BOOTSTRAP_SEED);
-                Some(ClaimRow {
-                    verdict: verdict(&ours),
-                    spec,
-                    ours,
-                })
-            })
-            .collect();
-        let over_seeds = |f: &dyn Fn(&SeedResult) -> f64| {
-            mean_interval(&results.iter().map(f).collect::<Vec<_>>())
-        };
-        let gaze = if results.iter().all(|s| s.gaze.is_some()) && !results.is_empty() {
-            [
-                (crate::claims::rows::GAZE_MODEL, true),
-                (crate::claims::rows::CENTRE_BIAS, false),
-            ]
-            .iter()
-            .map(|(row, model)| TableRow {
-                row: row.to_string(),
-                columns: GAZE_COLUMNS
-                    .iter()
-                    .map(|(key, _)| {
-                        let v = over_seeds(&|s| {
-                            let g = s.gaze.as_ref().expect("checked above");
-                            gaze_value(if *model { &g.model } else { &g.centre_bias }, key)
-                        });
-                        (key.to_string(), v)
-                    })
-                    .collect(),
-            })
-            .collect()
-        } else {
-            Vec::new()
-        };
-        let rows: Vec<String> = results
-            .first()
-            .map(|s| s.plans.iter().map(|p| p.row.clone()).collect())
-            .unwrap_or_default();
-        let table = |version: Version, cols: &[(&str, &str)]| -> Vec<TableRow> {
-            rows.iter()
-                .map(|row| TableRow {
-                    row: row.clone(),
-                    columns: cols
-                        .iter()
-                        .map(|(_, key)| {
-                            let v = over_seeds(&|s| {
-                                find(s, row).map_or(f64::NAN, |p| p.mean(version, key))
-                            });
-                            (key.to_string(), v)
-                        })
-                        .collect(),
-                })
-                .collect()
-        };
-        let (pdms, epdms) = (
-            table(Version::V1, &PDMS_COLUMNS),
-            table(Version::V2, &EPDMS_COLUMNS),
-        );
-        let displacement = rows
-            .iter()
-            .map(|row| TableRow {
-                row: row.clone(),
-                columns: DISPLACEMENT_COLUMNS
-                    .iter()
-                    .map(|(key, _)| {
-                        let v = over_seeds(&|s| {
-                            find(s, row).map_or(f64::NAN, |p| displacement_value(p, key))
-                        });
-                        (key.to_string(), v)
-                    })
-                    .collect(),
-            })
-            .collect();
+        let rows = plan_rows(&results);
         let specs = recipe
             .plan
             .as_ref()
             .map_or(&[][..], |p| p.planners.as_slice());
-        let stages = specs
-            .iter()
-            .filter(|s| s.grpo)
-            .map(|spec| {
-                let (sft, rft) = (spec.row.clone(), spec.rft_row());
-                let metrics = [Metric::Pdms, Metric::Epdms]
-                    .into_iter()
-                    .map(|metric| {
-                        let (version, key) = match metric {
-                            Metric::Pdms => (Version::V1, "pdms"),
-                            _ => (Version::V2, "epdms"),
-                        };
-                        let side = |row: &str| {
-                            over_seeds(&|s| find(s, row).map_or(f64::NAN, |p| p.mean(version, key)))
-                        };
-                        let claim = ClaimSpec {
-                            claim: String::new(),
-                            better: rft.clone(),
-                            worse: sft.clone(),
-                            metric,
-                            paper: None,
-                        };
-                        let diff = pairs(&results, &claim)
-                            .map(|p| paired_bootstrap(&p, reps, BOOTSTRAP_SEED))
-                            .unwrap_or(Interval {
-                                mean: f64::NAN,
-                                lo: f64::NAN,
-                                hi: f64::NAN,
-                                n: 0,
-                            });
-                        (metric, side(&sft), side(&rft), diff)
-                    })
-                    .collect();
-                StageChange { sft, rft, metrics }
-            })
-            .collect();
-        let ablation = specs.iter().map(|s| s.row.clone()).collect();
-        let grpo = specs
-            .iter()
-            .filter(|s| s.grpo)
-            .map(|spec| {
-                let rft = spec.rft_row();
-                let trace = |s: &SeedResult| s.grpo.iter().find(|g| g.row == rft).cloned();
-                let by = |f: &dyn Fn(&crate::runner::GrpoTrace) -> f64| {
-                    over_seeds(&|s| trace(s).map_or(f64::NAN, |t| f(&t)))
-                };
-                let plan = |row: &str, f: &dyn Fn(&PlanScores) -> Option<f64>| {
-                    over_seeds(&|s| find(s, row).and_then(f).unwrap_or(f64::NAN))
-                };
-                GrpoSummary {
-                    row: rft.clone(),
-                    reward_first: by(&|t| mean_part(&t.reward, 0.0, 0.2)),
-                    reward_last: by(&|t| mean_part(&t.reward, 0.8, 1.0)),
-                    reward_gain: by(&|t| {
-                        mean_part(&t.reward, 0.8, 1.0) - mean_part(&t.reward, 0.0, 0.2)
-                    }),
-                    parse_rate: by(&|t| mean_part(&t.parse_rate, 0.0, 1.0)),
-                    skipped: by(&|t| mean_part(&t.skipped, 0.0, 1.0)),
-                    train_before: plan(&spec.row, &|p| p.train_pdms),
-                    train_after: plan(&rft, &|p| p.train_pdms),
-                    focus_sft: plan(&spec.row, &|p| p.focus_rate),
-                    focus_rft: plan(&rft, &|p| p.focus_rate),
-                }
-            })
-            .collect();
-        let ec = |s: &SeedResult| s.plans.iter().map(|p| p.ec_scenes).max().unwrap_or(0);
         Self {
             recipe: recipe.clone(),
-            claims,
-            gaze,
-            pdms,
-            epdms,
-            displacement,
-            stages,
-            ablation,
-            grpo,
+            claims: claim_rows(&results, reps),
+            gaze: gaze_table(&results),
+            pdms: score_table(&results, &rows, Version::V1, &PDMS_COLUMNS),
+            epdms: score_table(&results, &rows, Version::V2, &EPDMS_COLUMNS),
+            displacement: displacement_table(&results, &rows),
+            stages: stage_changes(&results, specs, reps),
+            ablation: specs.iter().map(|s| s.row.clone()).collect(),
+            grpo: grpo_summaries(&results, specs),
             test_scenes: results.iter().map(|s| s.test_scenes).collect(),
-            ec_scenes: results.iter().map(ec).collect(),
+            ec_scenes: results.iter().map(ec_scenes).collect(),
             seeds: results,
             seconds,
         }
