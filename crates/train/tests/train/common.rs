@@ -1,13 +1,23 @@
-//! What the tests share: a toy problem (a 2-layer MLP regression with deterministic data) and
-//! the gaze task with each item's contribution passed through a test's hook ([`GazeWith`]).
+//! What the tests share: a toy problem (a 2-layer MLP regression with deterministic data),
+//! the GRPO tests' start (an SFT planner on a tiny world, the task over it) and
+//! a task with its micro-batches passed through a test's hook ([`Hooked`]; the gaze task with
+//! each item's contribution through one: [`GazeWith`]).
 
+use super::world::{planner, tiny_world, Run};
 use candle_core::{Device, Tensor, Var};
+use focusdrive_format::Variant;
+use focusdrive_model::model::ModelLoadOptions;
 use focusdrive_model::FocusDriveModel;
-use focusdrive_train::gaze::{EvalReport, GazeTask};
-use focusdrive_train::{
-    clip_grad_norm, AdamW, AdamWConfig, Contribution, Evaluated, Grads, Item, MicroBatch, Param,
-    ParamGroup, Result, Schedule, StepContext, Task,
+use focusdrive_train::gaze::GazeTask;
+use focusdrive_train::plan::{
+    GrpoEval, GrpoSettings, GrpoTask, LmKind, LmSettings, PdmReward, PlanSet, PlanTask,
 };
+use focusdrive_train::{
+    clip_grad_norm, fit, AdamW, AdamWConfig, Bookkeeping, Contribution, Evaluated, Grads, Item,
+    MicroBatch, Param, ParamGroup, Result, RunConfig, Schedule, Sharding, StepContext, Task,
+    Warmup,
+};
+use std::path::{Path, PathBuf};
 
 /// Deterministic values in (−1, 1) (a fixed sine pattern, no RNG).
 pub fn pattern(n: usize, phase: f32) -> Vec<f32> {
@@ -122,15 +132,20 @@ pub trait ItemHook: Sync {
     ) -> Result<Contribution>;
 }
 
-/// The gaze task with every item's contribution through `hook` (micro-batches one by one);
-/// everything else is the gaze task's.
-pub struct GazeWith<H> {
-    pub inner: GazeTask,
+/// What a test changes in a task: its micro-batches, given the inner task to delegate to.
+pub trait Hook<T>: Sync {
+    /// The micro-batch `items` of `inner`, as the test changes it.
+    fn micro_batch(&self, inner: &T, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch>;
+}
+
+/// `inner` with its micro-batches through `hook`; every other method is the inner task's.
+pub struct Hooked<T, H> {
+    pub inner: T,
     pub hook: H,
 }
 
-impl<H: ItemHook> Task for GazeWith<H> {
-    type Report = EvalReport;
+impl<T: Task, H: Hook<T>> Task for Hooked<T, H> {
+    type Report = T::Report;
     fn name(&self) -> &'static str {
         self.inner.name()
     }
@@ -140,19 +155,129 @@ impl<H: ItemHook> Task for GazeWith<H> {
     fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup> {
         self.inner.param_groups(model)
     }
+    fn sharding(&self) -> Sharding {
+        self.inner.sharding()
+    }
     fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch> {
-        ctx.one_by_one(items, |item| {
-            self.hook.contribution(&self.inner, ctx.model, item)
-        })
+        self.hook.micro_batch(&self.inner, ctx, items)
     }
     fn evaluate(
         &self,
         model: &FocusDriveModel,
         limit: Option<usize>,
-    ) -> Result<Option<Evaluated<EvalReport>>> {
+    ) -> Result<Option<Evaluated<T::Report>>> {
         self.inner.evaluate(model, limit)
     }
     fn identity(&self) -> Result<serde_json::Value> {
         self.inner.identity()
     }
+}
+
+/// An item hook runs the gaze task's micro-batches one by one, each item through it.
+impl<H: ItemHook> Hook<GazeTask> for H {
+    fn micro_batch(
+        &self,
+        inner: &GazeTask,
+        ctx: &StepContext<'_>,
+        items: &[Item],
+    ) -> Result<MicroBatch> {
+        ctx.one_by_one(items, |item| self.contribution(inner, ctx.model, item))
+    }
+}
+
+/// The gaze task with every item's contribution through `hook` (micro-batches one by one);
+/// everything else is the gaze task's.
+pub type GazeWith<H> = Hooked<GazeTask, H>;
+
+/// A tiny world of one scene ([`tiny_world`]), its folder, and a FocusDrive SFT planner of
+/// `steps` steps on its training scenes in `dir/sft/model`: where the GRPO tests start.
+pub struct SftWorld {
+    pub world: Run,
+    pub dir: PathBuf,
+    pub sft_dir: PathBuf,
+}
+
+/// [`SftWorld`] after `steps` SFT steps (one item each, lr 1e-3, 2 warm-up steps, seed 1).
+pub fn sft_world(steps: u64) -> SftWorld {
+    let world = tiny_world(1);
+    let dir = world.root.parent().unwrap().to_path_buf();
+    let set = PlanSet::read(&world.root, "navtrain").unwrap();
+    let model = planner(&world.base, Variant::FocusDrive);
+    let settings = LmSettings {
+        lr: 1e-3,
+        ..LmSettings::default()
+    };
+    let task = PlanTask::new(&model, LmKind::Sft, settings, set, None).unwrap();
+    let run = RunConfig {
+        epochs: None,
+        steps: Some(steps),
+        batch_size: 1,
+        grad_accum: 1,
+        warmup: Warmup::Steps(2),
+        seed: 1,
+        ..PlanTask::preset(LmKind::Sft)
+    };
+    let sft_dir = fit(
+        &model,
+        &task,
+        &run,
+        &Bookkeeping::new(dir.join("sft")),
+        |_| {},
+    )
+    .unwrap()
+    .model_dir;
+    SftWorld {
+        world,
+        dir,
+        sft_dir,
+    }
+}
+
+/// GRPO settings under which [`sft_world`]'s 120-step planner's completions parse and rewards
+/// vary: G = `group`, temperature 0.2, at most 192 new tokens, lr 1e-4.
+pub fn parsing_grpo(group: usize) -> GrpoSettings {
+    GrpoSettings {
+        group,
+        temperature: 0.2,
+        max_new_tokens: 192,
+        lr: 1e-4,
+        ..GrpoSettings::default()
+    }
+}
+
+/// A planner directory loaded as a trainable GRPO policy (its own description, seed 0, CPU).
+pub fn grpo_policy(dir: &Path) -> FocusDriveModel {
+    FocusDriveModel::load(
+        dir,
+        &ModelLoadOptions {
+            description: None,
+            seed: 0,
+            device: Device::Cpu,
+        },
+    )
+    .unwrap()
+}
+
+/// GRPO of `policy` on `set` with the PDMS reward and `dir`'s planner frozen as the KL
+/// reference; `train_scenes` decoded greedily at every evaluation, no test split.
+pub fn grpo_task(
+    policy: &FocusDriveModel,
+    dir: &Path,
+    settings: GrpoSettings,
+    set: PlanSet,
+    train_scenes: usize,
+) -> GrpoTask {
+    let reference = FocusDriveModel::load_frozen(dir, &Device::Cpu).unwrap();
+    GrpoTask::new(
+        policy,
+        reference,
+        settings,
+        PdmReward::pdms(&set).unwrap(),
+        set,
+        GrpoEval {
+            train_scenes,
+            test: None,
+        },
+    )
+    .unwrap()
 }

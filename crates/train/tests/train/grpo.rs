@@ -3,41 +3,16 @@
 //! bit-exact (sampling streams, rewards, KL included) after updating past the resume point, and
 //! steps whose groups are all skipped leave the policy and the optimiser as they were.
 
-use super::world::{planner, tiny_world, Run};
+use super::common::{grpo_policy, grpo_task, parsing_grpo, sft_world, SftWorld};
+use super::world::Run;
 use candle_core::{Device, Tensor};
-use focusdrive_format::Variant;
-use focusdrive_model::model::ModelLoadOptions;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::dist::{Collective, Solo};
 use focusdrive_train::plan::{
-    evaluate_plans, DecodeSettings, GrpoEval, GrpoReport, GrpoSettings, GrpoTask, LmKind,
-    LmSettings, ParseOutcome, PdmReward, PlanSet, PlanTask,
+    evaluate_plans, DecodeSettings, GrpoReport, GrpoSettings, GrpoTask, ParseOutcome, PlanSet,
 };
-use focusdrive_train::{fit, fit_distributed, Bookkeeping, FitSummary, RunConfig, Warmup};
-use std::path::{Path, PathBuf};
-
-/// A FocusDrive SFT planner of `steps` steps on the world's training scenes: `out/model`.
-fn sft(r: &Run, out: &Path, steps: u64) -> PathBuf {
-    let set = PlanSet::read(&r.root, "navtrain").unwrap();
-    let model = planner(&r.base, Variant::FocusDrive);
-    let settings = LmSettings {
-        lr: 1e-3,
-        ..LmSettings::default()
-    };
-    let task = PlanTask::new(&model, LmKind::Sft, settings, set, None).unwrap();
-    let run = RunConfig {
-        epochs: None,
-        steps: Some(steps),
-        batch_size: 1,
-        grad_accum: 1,
-        warmup: Warmup::Steps(2),
-        seed: 1,
-        ..PlanTask::preset(LmKind::Sft)
-    };
-    fit(&model, &task, &run, &Bookkeeping::new(out), |_| {})
-        .unwrap()
-        .model_dir
-}
+use focusdrive_train::{fit_distributed, Bookkeeping, FitSummary, RunConfig};
+use std::path::Path;
 
 fn grpo(
     r: &Run,
@@ -59,28 +34,8 @@ fn grpo_on(
     comm: &dyn Collective,
 ) -> FitSummary<GrpoReport> {
     let set = PlanSet::read(&r.root, "navtrain").unwrap();
-    let policy = FocusDriveModel::load(
-        sft_dir,
-        &ModelLoadOptions {
-            description: None,
-            seed: 0,
-            device: Device::Cpu,
-        },
-    )
-    .unwrap();
-    let reference = FocusDriveModel::load_frozen(sft_dir, &Device::Cpu).unwrap();
-    let task = GrpoTask::new(
-        &policy,
-        reference,
-        settings.clone(),
-        PdmReward::pdms(&set).unwrap(),
-        set,
-        GrpoEval {
-            train_scenes: 2,
-            test: None,
-        },
-    )
-    .unwrap();
+    let policy = grpo_policy(sft_dir);
+    let task = grpo_task(&policy, sft_dir, settings.clone(), set, 2);
     let run = RunConfig {
         steps: Some(steps),
         seed: 7,
@@ -102,16 +57,14 @@ fn grpo_on(
 /// [`grpo_raises_the_reward_of_its_scene`], so that completions parse and rewards vary.
 #[test]
 fn a_group_spread_over_two_ranks_takes_the_steps_of_one_process() {
-    let r = tiny_world(1);
-    let dir = r.root.parent().unwrap().to_path_buf();
-    let sft_dir = sft(&r, &dir.join("sft"), 120);
+    let SftWorld {
+        world: r,
+        dir,
+        sft_dir,
+    } = sft_world(120);
     let settings = GrpoSettings {
-        group: 4,
-        temperature: 0.2,
-        max_new_tokens: 192,
-        lr: 1e-4,
         min_reward_std: 0.0,
-        ..GrpoSettings::default()
+        ..parsing_grpo(4)
     };
     let solo = grpo(&r, &sft_dir, &dir.join("solo"), 3, &settings);
     let ranks = crate::dist::on_ranks(2, crate::dist::TIMEOUT, |_, group| {
@@ -185,17 +138,15 @@ fn a_group_spread_over_two_ranks_takes_the_steps_of_one_process() {
 /// checkpoint-2's, so the run's bit-exact end is not that of steps that change nothing.
 #[test]
 fn grpo_resume_is_bit_exact() {
-    let r = tiny_world(1);
-    let dir = r.root.parent().unwrap().to_path_buf();
-    let sft_dir = sft(&r, &dir.join("sft"), 120);
+    let SftWorld {
+        world: r,
+        dir,
+        sft_dir,
+    } = sft_world(120);
     let settings = GrpoSettings {
-        group: 4,
-        temperature: 0.2,
-        max_new_tokens: 192,
-        lr: 1e-4,
         // Every group takes part, whatever its spread.
         min_reward_std: 0.0,
-        ..GrpoSettings::default()
+        ..parsing_grpo(4)
     };
     let (a, b) = (dir.join("a"), dir.join("b"));
     let straight = grpo(&r, &sft_dir, &a, 4, &settings);
@@ -254,16 +205,14 @@ fn grpo_resume_is_bit_exact() {
 /// `log.jsonl` too.
 #[test]
 fn grpo_logs_entropy_parse_rate_parsed_reward_and_focus_rate_of_its_samples() {
-    let r = tiny_world(1);
-    let dir = r.root.parent().unwrap().to_path_buf();
-    let sft_dir = sft(&r, &dir.join("sft"), 120);
+    let SftWorld {
+        world: r,
+        dir,
+        sft_dir,
+    } = sft_world(120);
     let settings = GrpoSettings {
-        group: 4,
-        temperature: 0.2,
-        max_new_tokens: 192,
-        lr: 1e-4,
         min_reward_std: 0.0,
-        ..GrpoSettings::default()
+        ..parsing_grpo(4)
     };
     let out = dir.join("grpo");
     let run = grpo(&r, &sft_dir, &out, 1, &settings);
@@ -271,19 +220,7 @@ fn grpo_logs_entropy_parse_rate_parsed_reward_and_focus_rate_of_its_samples() {
     // The group again, as step 1 (step index 0) of the run seeded 7 samples it.
     let set = PlanSet::read(&r.root, "navtrain").unwrap();
     let model = FocusDriveModel::load_frozen(&sft_dir, &Device::Cpu).unwrap();
-    let reference = FocusDriveModel::load_frozen(&sft_dir, &Device::Cpu).unwrap();
-    let task = GrpoTask::new(
-        &model,
-        reference,
-        settings.clone(),
-        PdmReward::pdms(&set).unwrap(),
-        set.clone(),
-        GrpoEval {
-            train_scenes: 0,
-            test: None,
-        },
-    )
-    .unwrap();
+    let task = grpo_task(&model, &sft_dir, settings.clone(), set.clone(), 0);
     let (prompt, image, rows) = task.sample_group(&model, 0, 0, 7, 0..4).unwrap();
     let parsed: Vec<f64> = rows
         .iter()
@@ -365,9 +302,11 @@ fn grpo_logs_entropy_parse_rate_parsed_reward_and_focus_rate_of_its_samples() {
 /// gradient norm — and the run ends with the SFT weights and an optimiser that never stepped.
 #[test]
 fn grpo_steps_whose_groups_are_all_skipped_leave_the_policy_as_it_was() {
-    let r = tiny_world(1);
-    let dir = r.root.parent().unwrap().to_path_buf();
-    let sft_dir = sft(&r, &dir.join("sft"), 1);
+    let SftWorld {
+        world: r,
+        dir,
+        sft_dir,
+    } = sft_world(1);
     let settings = GrpoSettings {
         group: 2,
         max_new_tokens: 8,
@@ -419,16 +358,12 @@ fn grpo_steps_whose_groups_are_all_skipped_leave_the_policy_as_it_was() {
 /// but 0.428 → 0.350 with 5.
 #[test]
 fn grpo_raises_the_reward_of_its_scene() {
-    let r = tiny_world(1);
-    let dir = r.root.parent().unwrap().to_path_buf();
-    let sft_dir = sft(&r, &dir.join("sft"), 120);
-    let settings = GrpoSettings {
-        group: 8,
-        temperature: 0.2,
-        max_new_tokens: 192,
-        lr: 1e-4,
-        ..GrpoSettings::default()
-    };
+    let SftWorld {
+        world: r,
+        dir,
+        sft_dir,
+    } = sft_world(120);
+    let settings = parsing_grpo(8);
     let greedy_pdms = |model_dir: &Path| {
         let model = FocusDriveModel::load_frozen(model_dir, &Device::Cpu).unwrap();
         let set = PlanSet::read(&r.root, "navtrain").unwrap();

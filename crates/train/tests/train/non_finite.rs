@@ -5,20 +5,19 @@
 //! weight of the model is set to NaN before the step's first micro-batch (weights are refused at
 //! load, so a run can only meet one through its updates or data).
 
+use super::common::{grpo_policy, grpo_task, Hook, Hooked};
 use super::gaze::{description, load, run_config, settings, setup, source};
 use super::world::{planner, tiny_world};
 use candle_core::{Device, Tensor};
 use focusdrive_format::Variant;
-use focusdrive_model::model::ModelLoadOptions;
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::gaze::GazeTask;
-use focusdrive_train::plan::{GrpoEval, GrpoSettings, GrpoTask, LmKind, LmSettings, PdmReward};
+use focusdrive_train::plan::{GrpoSettings, GrpoTask, LmKind, LmSettings};
 use focusdrive_train::plan::{PlanSet, PlanTask};
 use focusdrive_train::{
-    fit, Bookkeeping, Evaluated, Item, MicroBatch, Param, ParamGroup, Result, RunConfig, Sharding,
-    StepContext, Task, TrainError, Warmup,
+    fit, Bookkeeping, Item, MicroBatch, Param, Result, RunConfig, StepContext, Task, TrainError,
+    Warmup,
 };
-use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -46,30 +45,16 @@ fn snapshot(dir: &Path) -> Files {
         .collect()
 }
 
-/// `inner` with one trained weight set to NaN when step [`GOOD_STEPS`] + 1 begins (after
+/// One trained weight set to NaN when step [`GOOD_STEPS`] + 1 begins (after
 /// `checkpoint-GOOD_STEPS` was written, whose files it records first).
-struct NanAt<'a, T> {
-    inner: &'a T,
+struct NanAt {
     weight: Param,
     checkpoint: PathBuf,
     good: Mutex<Option<Files>>,
 }
 
-impl<T: Task> Task for NanAt<'_, T> {
-    type Report = T::Report;
-    fn name(&self) -> &'static str {
-        self.inner.name()
-    }
-    fn len(&self) -> usize {
-        self.inner.len()
-    }
-    fn param_groups(&self, model: &FocusDriveModel) -> Vec<ParamGroup> {
-        self.inner.param_groups(model)
-    }
-    fn sharding(&self) -> Sharding {
-        self.inner.sharding()
-    }
-    fn micro_batch(&self, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch> {
+impl<T: Task> Hook<T> for NanAt {
+    fn micro_batch(&self, inner: &T, ctx: &StepContext<'_>, items: &[Item]) -> Result<MicroBatch> {
         if items.first().is_some_and(|i| i.step == GOOD_STEPS) {
             let mut good = self.good.lock().unwrap();
             if good.is_none() {
@@ -79,23 +64,13 @@ impl<T: Task> Task for NanAt<'_, T> {
                 self.weight.var.set(&nan)?;
             }
         }
-        self.inner.micro_batch(ctx, items)
-    }
-    fn evaluate(
-        &self,
-        model: &FocusDriveModel,
-        limit: Option<usize>,
-    ) -> Result<Option<Evaluated<Self::Report>>> {
-        self.inner.evaluate(model, limit)
-    }
-    fn identity(&self) -> Result<Value> {
-        self.inner.identity()
+        inner.micro_batch(ctx, items)
     }
 }
 
 /// Runs `task` for 6 steps of one item (a checkpoint every step) with a NaN weight from step
 /// [`GOOD_STEPS`] + 1 on; checks the refusal and what the run folder holds.
-fn stops_at_the_nan<T: Task>(name: &str, model: &FocusDriveModel, task: &T, run: RunConfig) {
+fn stops_at_the_nan<T: Task>(name: &str, model: &FocusDriveModel, task: T, run: RunConfig) {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
     let book = Bookkeeping {
@@ -110,11 +85,13 @@ fn stops_at_the_nan<T: Task>(name: &str, model: &FocusDriveModel, task: &T, run:
         .find(|p| p.var.rank() >= 2)
         .expect("a trained matrix")
         .clone();
-    let task = NanAt {
+    let task = Hooked {
         inner: task,
-        weight,
-        checkpoint: out.join(format!("checkpoint-{GOOD_STEPS}")),
-        good: Mutex::new(None),
+        hook: NanAt {
+            weight,
+            checkpoint: out.join(format!("checkpoint-{GOOD_STEPS}")),
+            good: Mutex::new(None),
+        },
     };
     let run = RunConfig {
         epochs: None,
@@ -126,7 +103,7 @@ fn stops_at_the_nan<T: Task>(name: &str, model: &FocusDriveModel, task: &T, run:
     let Err(err) = fit(model, &task, &run, &book, |_| {}) else {
         panic!("{name}: a NaN weight did not stop the run");
     };
-    let good = task.good.lock().unwrap().take();
+    let good = task.hook.good.lock().unwrap().take();
     assert!(good.is_some(), "{name}: the NaN was never set");
     let step = GOOD_STEPS + 1;
     match &err {
@@ -161,7 +138,7 @@ fn a_nan_stops_gaze_training_at_its_step() {
     let s = setup(3);
     let model = load(&s.model_dir, Some(description()), 0);
     let task = GazeTask::new(&model, settings(), source(&s.root, "training"), None).unwrap();
-    stops_at_the_nan("gaze", &model, &task, run_config(6));
+    stops_at_the_nan("gaze", &model, task, run_config(6));
 }
 
 fn plan_task(kind: LmKind, variant: Variant) {
@@ -180,7 +157,7 @@ fn plan_task(kind: LmKind, variant: Variant) {
             LmKind::Sft => "sft",
         },
         &model,
-        &task,
+        task,
         run,
     );
 }
@@ -206,37 +183,17 @@ fn a_nan_stops_grpo_at_its_step() {
         .export(&sft)
         .expect("the planner exported");
     let set = PlanSet::read(&r.root, "navtrain").unwrap();
-    let policy = FocusDriveModel::load(
-        &sft,
-        &ModelLoadOptions {
-            description: None,
-            seed: 0,
-            device: Device::Cpu,
-        },
-    )
-    .unwrap();
-    let reference = FocusDriveModel::load_frozen(&sft, &Device::Cpu).unwrap();
+    let policy = grpo_policy(&sft);
     let settings = GrpoSettings {
         group: 2,
         max_new_tokens: 8,
         min_reward_std: 0.0,
         ..GrpoSettings::default()
     };
-    let task = GrpoTask::new(
-        &policy,
-        reference,
-        settings,
-        PdmReward::pdms(&set).unwrap(),
-        set,
-        GrpoEval {
-            train_scenes: 0,
-            test: None,
-        },
-    )
-    .unwrap();
+    let task = grpo_task(&policy, &sft, settings, set, 0);
     let run = RunConfig {
         seed: 7,
         ..GrpoTask::preset()
     };
-    stops_at_the_nan("grpo", &policy, &task, run);
+    stops_at_the_nan("grpo", &policy, task, run);
 }
