@@ -1,6 +1,6 @@
 //! Export: the written split holds exactly what was accepted, on the planning grid.
 
-use crate::common::{full_hd, items, screened_db, served, Client, Served};
+use crate::common::{full_hd, items, screened_db, served};
 use focusdrive_annotate::export::export;
 use focusdrive_annotate::stats::Statistics;
 use focusdrive_annotate::store::Store;
@@ -15,14 +15,9 @@ use std::collections::HashMap;
 #[test]
 fn export_holds_exactly_what_was_accepted() {
     let world = full_hd();
-    let Served {
-        dir,
-        db,
-        tokens,
-        server,
-    } = served(&["alice"]);
-    let c = Client::bearer(&server, &tokens[0]);
-    let queue = items(&db);
+    let s = served(&["alice"]);
+    let c = s.client(0);
+    let queue = items(&s.db);
     assert!(queue.len() >= 4, "{queue:?}");
     // Item 0: the top candidate as proposed; item 1: moved cell, new category and text;
     // item 2: an unproposed object; item 3: rejected; the rest stay pending.
@@ -61,10 +56,10 @@ fn export_holds_exactly_what_was_accepted() {
             accepted.insert(t.clone(), e);
         }
     }
-    server.stop().unwrap();
+    s.server.stop().unwrap();
 
-    let out = dir.path().join("reviewed");
-    let store = Store::open_existing(&db).unwrap();
+    let out = s.dir.path().join("reviewed");
+    let store = Store::open_existing(&s.db).unwrap();
     let report = export(&store, &world.root, "navtrain", &out, false).unwrap();
     assert_eq!(
         (report.samples, report.labelled),

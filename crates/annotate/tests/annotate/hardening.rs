@@ -2,9 +2,9 @@
 //! databases that are not ours, a second data root, an empty split, and the server's limits
 //! (declared length, header and body timeouts, connections) against real clients on loopback.
 
-use crate::common::{add_user, many_scenes, screened_db, write_world, Client, World};
-use focusdrive_annotate::screen::{
-    screen_split, CandidateSource, RiskSource, TrafficControlSource,
+use crate::common::{
+    add_user, double_review_db, many_scenes, screen_navtrain, screened_db, serve, serve_with,
+    write_world, Client, World,
 };
 use focusdrive_annotate::server::{self, ServerConfig};
 use focusdrive_annotate::store::Store;
@@ -14,20 +14,6 @@ use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::path::Path;
 use std::time::{Duration, Instant};
-
-const SOURCES: [&dyn CandidateSource; 2] = [&RiskSource, &TrafficControlSource];
-
-fn serve_with(db: &Path, data: &Path, config: ServerConfig) -> server::RunningServer {
-    server::start(
-        ServerConfig {
-            addr: "127.0.0.1:0".into(),
-            ..config
-        },
-        db,
-        data,
-    )
-    .expect("server starts")
-}
 
 /// The first token with two review passes.
 fn double_reviewed(db: &Path) -> String {
@@ -44,17 +30,12 @@ fn double_reviewed(db: &Path) -> String {
 fn double_review_is_blind_through_the_api_until_both_passes_are_decided() {
     let dir = tempfile::tempdir().unwrap();
     let world = many_scenes();
-    let config = ScreenConfig {
-        double_review_every: 1,
-        ..ScreenConfig::default()
-    };
-    let db = screened_db(world, dir.path(), &config);
-    let [alice, bob, carol] = ["alice", "bob", "carol"].map(|n| add_user(&db, n));
+    let (db, [alice, bob, carol]) = double_review_db(dir.path(), ["alice", "bob", "carol"]);
     Store::open_existing(&db)
         .unwrap()
         .set_admin("carol", true)
         .unwrap();
-    let server = serve_with(&db, &world.root, ServerConfig::default());
+    let server = serve(&db, &world.root);
     let (a, b, c) = (
         Client::bearer(&server, &alice),
         Client::bearer(&server, &bob),
@@ -144,13 +125,7 @@ fn images_are_checked_before_screening_and_serving_and_sent_with_their_real_type
     image::RgbImage::new(100, 100).save(&path).unwrap();
     let db = dir.path().join("ann.sqlite");
     let mut store = Store::open_or_create(&db).unwrap();
-    match screen_split(
-        &mut store,
-        &world.split,
-        "navtrain",
-        &SOURCES,
-        &ScreenConfig::default(),
-    ) {
+    match screen_navtrain(&mut store, &world.split) {
         Err(AnnotateError::Sample { token, problem, .. }) => {
             assert_eq!(token, sample.token);
             assert!(
@@ -166,18 +141,11 @@ fn images_are_checked_before_screening_and_serving_and_sent_with_their_real_type
     let jpeg =
         focusdrive_imageio::encode(&img, focusdrive_imageio::OutputFormat::Jpeg, &path).unwrap();
     std::fs::write(&path, &jpeg).unwrap();
-    screen_split(
-        &mut store,
-        &world.split,
-        "navtrain",
-        &SOURCES,
-        &ScreenConfig::default(),
-    )
-    .unwrap();
+    screen_navtrain(&mut store, &world.split).unwrap();
     drop(store);
     let token = add_user(&db, "alice");
     {
-        let server = serve_with(&db, &root, ServerConfig::default());
+        let server = serve(&db, &root);
         let r = Client::bearer(&server, &token).get(&format!("/images/{}", sample.token));
         assert_eq!((r.status, r.content_type.as_str()), (200, "image/jpeg"));
         assert_eq!(r.body, jpeg);
@@ -242,30 +210,10 @@ fn foreign_databases_a_second_data_root_and_an_empty_split_are_refused() {
     let second = small_world(&dir.path().join("b"), 3200, 2);
     let db = dir.path().join("ann.sqlite");
     let mut store = Store::open_or_create(&db).unwrap();
-    screen_split(
-        &mut store,
-        &first.split,
-        "navtrain",
-        &SOURCES,
-        &ScreenConfig::default(),
-    )
-    .unwrap();
+    screen_navtrain(&mut store, &first.split).unwrap();
     // Screening the same root again is fine.
-    screen_split(
-        &mut store,
-        &first.split,
-        "navtrain",
-        &SOURCES,
-        &ScreenConfig::default(),
-    )
-    .unwrap();
-    match screen_split(
-        &mut store,
-        &second.split,
-        "navtrain",
-        &SOURCES,
-        &ScreenConfig::default(),
-    ) {
+    screen_navtrain(&mut store, &first.split).unwrap();
+    match screen_navtrain(&mut store, &second.split) {
         Err(AnnotateError::OtherDataRoot {
             recorded, given, ..
         }) => {
@@ -284,13 +232,7 @@ fn foreign_databases_a_second_data_root_and_an_empty_split_are_refused() {
     std::fs::write(split_dir.join(focusdrive_data::layout::SCENES_FILE), "").unwrap();
     let empty = focusdrive_data::read_split(&split_dir).unwrap();
     let mut fresh = Store::open_or_create(&dir.path().join("fresh.sqlite")).unwrap();
-    match screen_split(
-        &mut fresh,
-        &empty,
-        "navtrain",
-        &SOURCES,
-        &ScreenConfig::default(),
-    ) {
+    match screen_navtrain(&mut fresh, &empty) {
         Err(AnnotateError::DataFolder { path, problem }) => {
             assert_eq!(path, split_dir);
             assert!(problem.contains("no samples"), "{problem}");
@@ -328,17 +270,7 @@ fn the_server_bounds_lengths_timeouts_and_connections_on_loopback() {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().join("data");
     let world = small_world(&root, 3300, 2);
-    let db = dir.path().join("ann.sqlite");
-    let mut store = Store::open_or_create(&db).unwrap();
-    screen_split(
-        &mut store,
-        &world.split,
-        "navtrain",
-        &SOURCES,
-        &ScreenConfig::default(),
-    )
-    .unwrap();
-    drop(store);
+    let db = screened_db(&world, dir.path(), &ScreenConfig::default());
     let token = add_user(&db, "alice");
     let limit = 4;
     let server = serve_with(

@@ -2,7 +2,7 @@
 //! default K = 2 and a server with K = 3), their limits and checks, blind double review of
 //! them, the export's `extra_foci` in order, and a schema-version-2 database migrating.
 
-use crate::common::{add_user, full_hd, items, many_scenes, screened_db, served, Client, Served};
+use crate::common::{double_review_db, full_hd, items, many_scenes, screened_db, served, Client};
 use focusdrive_annotate::export::export;
 use focusdrive_annotate::server::{self, ServerConfig};
 use focusdrive_annotate::store::{Decision, FocusChoice, Store, DEFAULT_MAX_FOCI};
@@ -39,15 +39,10 @@ fn exported(f: &FocusLabel) -> (u32, FocusCategory, String, String) {
 #[test]
 fn accepts_hold_further_foci_in_order_within_k_and_the_export_writes_them() {
     let world = full_hd();
-    let Served {
-        dir,
-        db,
-        tokens,
-        server,
-    } = served(&["alice"]);
-    let c = Client::bearer(&server, &tokens[0]);
+    let s = served(&["alice"]);
+    let c = s.client(0);
     assert_eq!(c.get("/api/session").json()["max_foci"], 2);
-    let queue = items(&db);
+    let queue = items(&s.db);
     assert!(queue.len() >= 3, "{queue:?}");
     let [(a, pa), (b, pb), (third, p3)] = [0, 1, 2].map(|i| queue[i].clone());
     let other_candidate =
@@ -117,7 +112,7 @@ fn accepts_hold_further_foci_in_order_within_k_and_the_export_writes_them() {
     assert!(history[0]["after"].get("extra_foci").is_none(), "{history}");
     let history = c.get(&format!("/api/items/{a}/{pa}/history")).json();
     assert_eq!(history[0]["after"]["extra_foci"], want, "{history}");
-    server.stop().unwrap();
+    s.server.stop().unwrap();
 
     // With K = 3 two further foci are kept in the reviewer's order (not sorted).
     let server = server::start(
@@ -126,11 +121,11 @@ fn accepts_hold_further_foci_in_order_within_k_and_the_export_writes_them() {
             max_foci: 3,
             ..ServerConfig::default()
         },
-        &db,
+        &s.db,
         &world.root,
     )
     .unwrap();
-    let c = Client::bearer(&server, &tokens[0]);
+    let c = Client::bearer(&server, &s.tokens[0]);
     let two = json!([
         {"cell": 900, "category": "traffic_light", "description": "red light"},
         {"cell": 300, "category": "bicycle", "description": "cyclist"}
@@ -145,15 +140,15 @@ fn accepts_hold_further_foci_in_order_within_k_and_the_export_writes_them() {
             max_foci: 0,
             ..ServerConfig::default()
         },
-        &db,
+        &s.db,
         &world.root,
     ) {
         Err(AnnotateError::ServerSetting { field, .. }) => assert_eq!(field, "max_foci"),
         other => panic!("expected a max_foci error, got {:?}", other.err()),
     }
 
-    let out = dir.path().join("reviewed");
-    let store = Store::open_existing(&db).unwrap();
+    let out = s.dir.path().join("reviewed");
+    let store = Store::open_existing(&s.db).unwrap();
     let report = export(&store, &world.root, "navtrain", &out, false).unwrap();
     assert_eq!(report.labelled, 3);
     let written = read_split(&out.join("navtrain")).unwrap();
@@ -210,12 +205,7 @@ fn accepts_hold_further_foci_in_order_within_k_and_the_export_writes_them() {
 fn blind_double_review_hides_the_other_pass_s_further_foci() {
     let dir = tempfile::tempdir().unwrap();
     let world = many_scenes();
-    let config = ScreenConfig {
-        double_review_every: 1,
-        ..ScreenConfig::default()
-    };
-    let db = screened_db(world, dir.path(), &config);
-    let [alice, bob] = ["alice", "bob"].map(|n| add_user(&db, n));
+    let (db, [alice, bob]) = double_review_db(dir.path(), ["alice", "bob"]);
     let server = crate::common::serve(&db, &world.root);
     let (a, b) = (
         Client::bearer(&server, &alice),

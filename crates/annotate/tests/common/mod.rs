@@ -3,11 +3,11 @@
 #![allow(dead_code)] // each test target uses its own subset
 
 use focusdrive_annotate::screen::{
-    screen_split, CandidateSource, RiskSource, TrafficControlSource,
+    screen_split, CandidateSource, RiskSource, ScreenReport, TrafficControlSource,
 };
 use focusdrive_annotate::server::{self, RunningServer, ServerConfig};
 use focusdrive_annotate::store::Store;
-use focusdrive_annotate::ScreenConfig;
+use focusdrive_annotate::{AnnotateError, ScreenConfig};
 use focusdrive_data::layout::{read_split, samples_to_jsonl, SAMPLES_FILE, SCENES_FILE};
 use focusdrive_data::Split;
 use focusdrive_pdm::scene::scenes_to_jsonl;
@@ -86,13 +86,34 @@ pub fn full_hd() -> &'static World {
     world(&SLOT, 2000, 16, (1920, 1080))
 }
 
+/// The physical candidate sources: risk and traffic control.
+pub const SOURCES: [&dyn CandidateSource; 2] = [&RiskSource, &TrafficControlSource];
+
+/// Screens `split` as `navtrain` into `store` with the physical sources and the default
+/// thresholds.
+pub fn screen_navtrain(store: &mut Store, split: &Split) -> Result<ScreenReport, AnnotateError> {
+    screen_split(store, split, "navtrain", &SOURCES, &ScreenConfig::default())
+}
+
 /// Screens `world`'s navtrain into a new database in `dir` with the physical sources.
 pub fn screened_db(world: &World, dir: &Path, config: &ScreenConfig) -> PathBuf {
     let db = dir.join("ann.sqlite");
     let mut store = Store::open_or_create(&db).expect("create database");
-    let sources: [&dyn CandidateSource; 2] = [&RiskSource, &TrafficControlSource];
-    screen_split(&mut store, &world.split, "navtrain", &sources, config).expect("screening");
+    screen_split(&mut store, &world.split, "navtrain", &SOURCES, config).expect("screening");
     db
+}
+
+/// The many-scene world screened into a new database in `dir` with every scene queued for a
+/// second, blind review, and the annotators `names` added; returns the database and their
+/// tokens, in order.
+pub fn double_review_db<const N: usize>(dir: &Path, names: [&str; N]) -> (PathBuf, [String; N]) {
+    let config = ScreenConfig {
+        double_review_every: 1,
+        ..ScreenConfig::default()
+    };
+    let db = screened_db(many_scenes(), dir, &config);
+    let tokens = names.map(|n| add_user(&db, n));
+    (db, tokens)
 }
 
 /// Adds an annotator and returns its token.
@@ -106,9 +127,14 @@ pub fn add_user(db: &Path, name: &str) -> String {
 
 /// A server on a random loopback port.
 pub fn serve(db: &Path, data: &Path) -> RunningServer {
+    serve_with(db, data, ServerConfig::default())
+}
+
+/// A server of `config` on a random loopback port.
+pub fn serve_with(db: &Path, data: &Path, config: ServerConfig) -> RunningServer {
     let config = ServerConfig {
         addr: "127.0.0.1:0".into(),
-        ..ServerConfig::default()
+        ..config
     };
     server::start(config, db, data).expect("server starts")
 }
@@ -121,6 +147,13 @@ pub struct Served {
     /// Access tokens, in the order the names were given.
     pub tokens: Vec<String>,
     pub server: RunningServer,
+}
+
+impl Served {
+    /// A client of the `i`-th annotator.
+    pub fn client(&self, i: usize) -> Client {
+        Client::bearer(&self.server, &self.tokens[i])
+    }
 }
 
 pub fn served(users: &[&str]) -> Served {
