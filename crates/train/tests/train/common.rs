@@ -189,16 +189,10 @@ impl<H: ItemHook> Hook<GazeTask> for H {
 /// everything else is the gaze task's.
 pub type GazeWith<H> = Hooked<GazeTask, H>;
 
-/// A tiny world of one scene ([`tiny_world`]), its folder, and a FocusDrive SFT planner of
-/// `steps` steps on its training scenes in `dir/sft/model`: where the GRPO tests start.
-pub struct SftWorld {
-    pub world: Run,
-    pub dir: PathBuf,
-    pub sft_dir: PathBuf,
-}
-
-/// [`SftWorld`] after `steps` SFT steps (one item each, lr 1e-3, 2 warm-up steps, seed 1).
-pub fn sft_world(steps: u64) -> SftWorld {
+/// Where the GRPO tests start: a tiny world of one scene ([`tiny_world`]), its folder `dir`, and
+/// a FocusDrive SFT planner of `steps` steps on its training scenes (one item each, lr 1e-3, 2
+/// warm-up steps, seed 1), `dir/sft/model`.
+pub fn sft_world(steps: u64) -> (Run, PathBuf, PathBuf) {
     let world = tiny_world(1);
     let dir = world.root.parent().unwrap().to_path_buf();
     let set = PlanSet::read(&world.root, "navtrain").unwrap();
@@ -226,11 +220,7 @@ pub fn sft_world(steps: u64) -> SftWorld {
     )
     .unwrap()
     .model_dir;
-    SftWorld {
-        world,
-        dir,
-        sft_dir,
-    }
+    (world, dir, sft_dir)
 }
 
 /// GRPO settings under which [`sft_world`]'s 120-step planner's completions parse and rewards
@@ -242,6 +232,14 @@ pub fn parsing_grpo(group: usize) -> GrpoSettings {
         max_new_tokens: 192,
         lr: 1e-4,
         ..GrpoSettings::default()
+    }
+}
+
+/// [`parsing_grpo`] with every group taking part in the update, whatever its rewards' spread.
+pub fn every_group(group: usize) -> GrpoSettings {
+    GrpoSettings {
+        min_reward_std: 0.0,
+        ..parsing_grpo(group)
     }
 }
 

@@ -3,7 +3,7 @@
 //! bit-exact (sampling streams, rewards, KL included) after updating past the resume point, and
 //! steps whose groups are all skipped leave the policy and the optimiser as they were.
 
-use super::common::{grpo_policy, grpo_task, parsing_grpo, sft_world, SftWorld};
+use super::common::{every_group, grpo_policy, grpo_task, parsing_grpo, sft_world};
 use super::world::Run;
 use candle_core::{Device, Tensor};
 use focusdrive_model::FocusDriveModel;
@@ -57,15 +57,8 @@ fn grpo_on(
 /// [`grpo_raises_the_reward_of_its_scene`], so that completions parse and rewards vary.
 #[test]
 fn a_group_spread_over_two_ranks_takes_the_steps_of_one_process() {
-    let SftWorld {
-        world: r,
-        dir,
-        sft_dir,
-    } = sft_world(120);
-    let settings = GrpoSettings {
-        min_reward_std: 0.0,
-        ..parsing_grpo(4)
-    };
+    let (r, dir, sft_dir) = sft_world(120);
+    let settings = every_group(4);
     let solo = grpo(&r, &sft_dir, &dir.join("solo"), 3, &settings);
     let ranks = crate::dist::on_ranks(2, crate::dist::TIMEOUT, |_, group| {
         grpo_on(&r, &sft_dir, &dir.join("dp"), 3, &settings, &group)
@@ -138,16 +131,8 @@ fn a_group_spread_over_two_ranks_takes_the_steps_of_one_process() {
 /// checkpoint-2's, so the run's bit-exact end is not that of steps that change nothing.
 #[test]
 fn grpo_resume_is_bit_exact() {
-    let SftWorld {
-        world: r,
-        dir,
-        sft_dir,
-    } = sft_world(120);
-    let settings = GrpoSettings {
-        // Every group takes part, whatever its spread.
-        min_reward_std: 0.0,
-        ..parsing_grpo(4)
-    };
+    let (r, dir, sft_dir) = sft_world(120);
+    let settings = every_group(4);
     let (a, b) = (dir.join("a"), dir.join("b"));
     let straight = grpo(&r, &sft_dir, &a, 4, &settings);
     grpo(&r, &sft_dir, &b, 4, &settings);
@@ -205,15 +190,8 @@ fn grpo_resume_is_bit_exact() {
 /// `log.jsonl` too.
 #[test]
 fn grpo_logs_entropy_parse_rate_parsed_reward_and_focus_rate_of_its_samples() {
-    let SftWorld {
-        world: r,
-        dir,
-        sft_dir,
-    } = sft_world(120);
-    let settings = GrpoSettings {
-        min_reward_std: 0.0,
-        ..parsing_grpo(4)
-    };
+    let (r, dir, sft_dir) = sft_world(120);
+    let settings = every_group(4);
     let out = dir.join("grpo");
     let run = grpo(&r, &sft_dir, &out, 1, &settings);
     let logged = &run.history[0].extra;
@@ -302,11 +280,7 @@ fn grpo_logs_entropy_parse_rate_parsed_reward_and_focus_rate_of_its_samples() {
 /// gradient norm — and the run ends with the SFT weights and an optimiser that never stepped.
 #[test]
 fn grpo_steps_whose_groups_are_all_skipped_leave_the_policy_as_it_was() {
-    let SftWorld {
-        world: r,
-        dir,
-        sft_dir,
-    } = sft_world(1);
+    let (r, dir, sft_dir) = sft_world(1);
     let settings = GrpoSettings {
         group: 2,
         max_new_tokens: 8,
@@ -358,11 +332,7 @@ fn grpo_steps_whose_groups_are_all_skipped_leave_the_policy_as_it_was() {
 /// but 0.428 → 0.350 with 5.
 #[test]
 fn grpo_raises_the_reward_of_its_scene() {
-    let SftWorld {
-        world: r,
-        dir,
-        sft_dir,
-    } = sft_world(120);
+    let (r, dir, sft_dir) = sft_world(120);
     let settings = parsing_grpo(8);
     let greedy_pdms = |model_dir: &Path| {
         let model = FocusDriveModel::load_frozen(model_dir, &Device::Cpu).unwrap();
