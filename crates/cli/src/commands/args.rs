@@ -93,22 +93,20 @@ pub struct PlanSplitsArgs {
 pub struct BaseModelArgs {
     /// A FocusDrive model directory (e.g. a warm-up run's `model/`), a Qwen3-VL checkpoint
     /// directory, or `tiny` for a fresh tiny model (written to `OUT/base`).
-    #[arg(long)]
-    pub(crate) model: String,
+    #[arg(long, value_parser = model_source)]
+    pub(crate) model: ModelSource,
+}
+
+/// `--model`'s text as the library reads it.
+fn model_source(text: &str) -> std::result::Result<ModelSource, std::convert::Infallible> {
+    Ok(ModelSource::parse(text))
 }
 
 impl BaseModelArgs {
-    /// The library's model source.
-    pub(crate) fn source(&self) -> ModelSource {
-        ModelSource::parse(&self.model)
-    }
-
-    /// The run's inputs: `data` (as `--data`) and the model directory, unless `tiny`.
+    /// The run's inputs: `data` (as `--data`) and the model directory, unless a fresh tiny one.
     pub(crate) fn inputs<'a>(&'a self, data: &'a Path) -> Vec<(&'static str, &'a Path)> {
         let mut inputs = vec![("--data", data)];
-        if self.model != "tiny" {
-            inputs.push(("--model", Path::new(&self.model)));
-        }
+        inputs.extend(self.model.dir().map(|dir| ("--model", dir)));
         inputs
     }
 }

@@ -261,7 +261,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
     let run = GazeRun {
         train: a.data.source(&a.split),
         eval: check_eval_flags(&a.eval_split, &a.run)?.map(|split| a.data.source(&split)),
-        base: a.model.source(),
+        base: a.model.model.clone(),
         settings: GazeSettings {
             lr_vlm: a.lr_vlm,
             lr_adapter: a.lr_adapter,
@@ -287,7 +287,8 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
             ..ModelDescription::default()
         },
     };
-    run.settings.validate().context("gaze settings")?;
+    // `gaze_run` checks the settings and the heads first; the heads are checked here too to say
+    // a refusal with its flag.
     run.description
         .validate(Path::new("the model's heads"))
         .map_err(description_flag)?;

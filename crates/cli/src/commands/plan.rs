@@ -252,7 +252,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
         data: a.data.data.clone(),
         split: a.splits.split.clone(),
         eval_split,
-        base: a.model.source(),
+        base: a.model.model.clone(),
         variant,
         frame: a
             .frame
