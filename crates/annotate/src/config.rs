@@ -95,12 +95,19 @@ impl ScreenConfig {
     pub fn from_json_file(path: &Path) -> Result<Self, AnnotateError> {
         let text = std::fs::read_to_string(path).map_err(|e| AnnotateError::io(path, e))?;
         let mut de = serde_json::Deserializer::from_str(&text);
-        let config: ScreenConfig =
-            serde_path_to_error::deserialize(&mut de).map_err(|e| AnnotateError::Config {
+        let config: ScreenConfig = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let parts = focusdrive_pdm::scene::json_error_parts(&e);
+            AnnotateError::Config {
                 path: path.to_path_buf(),
-                field: focusdrive_pdm::scene::json_error_field(&e),
-                problem: e.inner().to_string(),
-            })?;
+                field: parts.field,
+                problem: format!(
+                    "{} (line {}, column {})",
+                    parts.problem,
+                    e.inner().line(),
+                    e.inner().column()
+                ),
+            }
+        })?;
         config
             .validate()
             .map_err(|(field, problem)| AnnotateError::Config {

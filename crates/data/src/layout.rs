@@ -71,9 +71,11 @@ pub(crate) fn parse_jsonl<T: DeserializeOwned>(
             } else {
                 ""
             };
+            let parts = focusdrive_pdm::scene::json_error_parts(&e);
+            let column = e.inner().column();
             err(
-                focusdrive_pdm::scene::json_error_field(&e),
-                format!("{}{bom}", e.inner()),
+                parts.field,
+                format!("{} (column {column}){bom}", parts.problem),
             )
         })?;
         check(&value).map_err(|(f, p)| err(f, p))?;

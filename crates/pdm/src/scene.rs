@@ -275,6 +275,8 @@ pub struct FieldError {
     pub field: String,
     /// What is wrong, with the value seen and what would work.
     pub problem: String,
+    /// The field is absent from the line (`problem` says so).
+    pub missing: bool,
 }
 
 /// Errors reading scene or trajectory files.
@@ -312,30 +314,58 @@ pub enum SceneError {
     },
 }
 
-/// The field a JSON error is about, as a dotted path (`""` for the document itself): for a
-/// missing field the field's own name under its parent (serde reports the parent's path and
-/// names the field only in its message), so no message reads ``field ``: missing field``.
-pub fn json_error_field(e: &serde_path_to_error::Error<serde_json::Error>) -> String {
+/// A JSON error split into the field it is about, as a dotted path (`""` for the document
+/// itself), and the problem without the field's name said twice: serde reports a missing field
+/// at its parent's path and names it only in its message (``missing field `token` ``), so the
+/// field becomes the parent's path plus the name and the problem reads `missing (required)`.
+/// The problem keeps serde's words otherwise, without the `at line L column C` of a one-line
+/// document (the caller says the column where it helps).
+pub fn json_error_parts(e: &serde_path_to_error::Error<serde_json::Error>) -> JsonErrorParts {
     let parent = e.path().to_string().trim_start_matches('.').to_string();
-    let text = e.inner().to_string();
-    let missing = text
+    let inner = e.inner();
+    let text = inner.to_string();
+    let suffix = format!(" at line {} column {}", inner.line(), inner.column());
+    let message = text.strip_suffix(&suffix).unwrap_or(&text);
+    let missing = message
         .strip_prefix("missing field `")
-        .and_then(|rest| rest.split('`').next());
+        .and_then(|rest| rest.strip_suffix('`'));
     match missing {
-        Some(name) if parent.is_empty() => name.to_string(),
-        Some(name) => format!("{parent}.{name}"),
-        None => parent,
+        Some(name) => JsonErrorParts {
+            field: if parent.is_empty() {
+                name.to_string()
+            } else {
+                format!("{parent}.{name}")
+            },
+            problem: MISSING.to_string(),
+            missing: true,
+        },
+        None => JsonErrorParts {
+            field: parent,
+            problem: message.to_string(),
+            missing: false,
+        },
     }
+}
+
+/// The problem of an absent required field.
+const MISSING: &str = "missing (required)";
+
+/// What [`json_error_parts`] returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JsonErrorParts {
+    /// Path of the field.
+    pub field: String,
+    /// What is wrong, not naming the field again.
+    pub problem: String,
+    /// The field is absent (`problem` says so).
+    pub missing: bool,
 }
 
 fn parse_json<T: serde::de::DeserializeOwned>(line: &str) -> Result<T, FieldError> {
     let mut de = serde_json::Deserializer::from_str(line);
     let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let inner = e.inner();
-        // serde_json appends " at line L column C" (of this one-line document): keep the column.
-        let text = inner.to_string();
-        let suffix = format!(" at line {} column {}", inner.line(), inner.column());
-        let message = text.strip_suffix(&suffix).unwrap_or(&text);
+        let parts = json_error_parts(&e);
+        let message = parts.problem.as_str();
         // A bare NaN / Infinity is not JSON: say so instead of serde's terse "expected value";
         // a byte-order mark inside the line gets its own words.
         let hint = if line.contains(BOM) {
@@ -346,13 +376,15 @@ fn parse_json<T: serde::de::DeserializeOwned>(line: &str) -> Result<T, FieldErro
             ""
         };
         FieldError {
-            field: json_error_field(&e),
-            problem: format!("{message} (column {}){hint}", inner.column()),
+            problem: format!("{message} (column {}){hint}", e.inner().column()),
+            field: parts.field,
+            missing: parts.missing,
         }
     })?;
     de.end().map_err(|e| FieldError {
         field: String::new(),
         problem: format!("trailing characters after the JSON object: {e}"),
+        missing: false,
     })?;
     Ok(value)
 }
@@ -361,6 +393,7 @@ fn bad(field: impl Into<String>, problem: impl Into<String>) -> FieldError {
     FieldError {
         field: field.into(),
         problem: problem.into(),
+        missing: false,
     }
 }
 

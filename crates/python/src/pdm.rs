@@ -97,13 +97,9 @@ fn dict_error(e: &FieldError) -> String {
     if problem.starts_with("expected value") {
         problem = "expected a finite number (NaN and infinities are not allowed)".into();
     }
-    if let Some(rest) = problem.strip_prefix("missing field `") {
-        let key = rest.split('`').next().unwrap_or(rest);
+    if e.missing {
         // The field names the missing key itself; the path said is the dict that lacks it.
-        let parent = e
-            .field
-            .strip_suffix(key)
-            .map_or(e.field.as_str(), |p| p.trim_end_matches('.'));
+        let (parent, key) = e.field.rsplit_once('.').unwrap_or(("", e.field.as_str()));
         return format!("{}: missing key {key:?}", key_path(parent));
     }
     format!("{}: {problem}", key_path(&e.field))
