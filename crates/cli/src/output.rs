@@ -165,13 +165,6 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(focusdrive_train::runs::write_atomic(path, bytes)?)
 }
 
-/// Encodes `img` in the format `path`'s extension names (PNG or JPEG; anything else is an
-/// error) and writes it atomically.
-pub fn write_image(path: &Path, img: &image::DynamicImage) -> Result<()> {
-    let bytes = focusdrive_imageio::encode_for_path(img, path)?;
-    write_atomic(path, &bytes)
-}
-
 /// Checks before any work that `path` (named `flag`) can receive a picture: a file path whose
 /// extension names a format we write.
 pub fn check_image_output(path: &Path, flag: &str) -> Result<()> {

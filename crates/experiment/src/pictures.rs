@@ -16,7 +16,7 @@ use focusdrive_train::gaze::{
     OverlayScale,
 };
 use focusdrive_train::plan::{PlanEval, PlanSet};
-use focusdrive_train::runs::{plan_overlay_image, write_png};
+use focusdrive_train::runs::{plan_overlay_image, write_image};
 use image::DynamicImage;
 use std::path::Path;
 
@@ -53,15 +53,15 @@ pub(crate) fn gaze_overlays(
         for (suffix, map) in [("pred", &pred), ("gt", &ex.gaze)] {
             let img = gaze_overlay(&ex.image, map, size, OverlayScale::Stretch);
             let path = dir.join(format!("{stem}_{suffix}.png"));
-            in_run(dir, write_png(&path, &img.into()))?;
+            in_run(dir, write_image(&path, &img.into()))?;
         }
         let path = dir.join(format!("{stem}_heatmap.png"));
-        in_run(dir, write_png(&path, &gaze_levels(&pred, size).into()))?;
+        in_run(dir, write_image(&path, &gaze_levels(&pred, size).into()))?;
     }
     let path = dir.join("centre_bias.png");
     in_run(
         dir,
-        write_png(&path, &gaze_levels(&centre_bias(size), size).into()),
+        write_image(&path, &gaze_levels(&centre_bias(size), size).into()),
     )
 }
 
@@ -70,7 +70,7 @@ pub(crate) fn plan_overlays(test: &PlanSet, report: &PlanEval, dir: &Path, n: us
     for i in 0..n.min(test.len()) {
         let img = in_run(dir, plan_overlay_image(test, i, &report.predictions[i]))?;
         let path = dir.join(format!("plan_{}.png", test.sample(i).token));
-        in_run(dir, write_png(&path, &img))?;
+        in_run(dir, write_image(&path, &img))?;
     }
     in_run(
         dir,
@@ -108,7 +108,7 @@ pub(crate) fn delta_bars(panels: &[DeltaPanel], path: &Path) -> Result<()> {
         })
         .collect();
     let img = DynamicImage::ImageRgb8(render(&drawn, 2));
-    in_run(path, write_png(path, &img))
+    in_run(path, write_image(path, &img))
 }
 
 /// Per GRPO stage, one row of three panels: the sampled mean reward per step, one line per
@@ -128,7 +128,7 @@ pub(crate) fn grpo_rewards(report: &crate::Report, path: &Path) -> Result<()> {
         }
     }
     let img = DynamicImage::ImageRgb8(render(&panels, 3));
-    in_run(path, write_png(path, &img))
+    in_run(path, write_image(path, &img))
 }
 
 /// The sampled mean reward of GRPO stage `g` per step, one line per seed, over the SFT

@@ -557,15 +557,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// Writes `img` as a PNG at `path` atomically.
-pub fn write_png(path: &Path, img: &image::DynamicImage) -> Result<()> {
-    let mut bytes = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut bytes, image::ImageFormat::Png)
-        .map_err(|e| TrainError::Layout {
-            path: path.to_path_buf(),
-            message: format!("encoding the PNG: {e}"),
-        })?;
-    write_atomic(path, bytes.get_ref())
+/// Writes `img` at `path` atomically, in the format its extension names (PNG or JPEG;
+/// `focusdrive_imageio::encode_for_path`).
+pub fn write_image(path: &Path, img: &image::DynamicImage) -> Result<()> {
+    let bytes = focusdrive_imageio::encode_for_path(img, path)?;
+    write_atomic(path, &bytes)
 }
 
 /// Writes the outputs of a plan evaluation into `out` (`pdms.txt`, `epdms.txt`, `eval.json`,
@@ -586,7 +582,7 @@ pub fn write_plan_eval(report: &PlanEval, out: &Path) -> Result<Vec<PathBuf>> {
         written.push(path);
     }
     let path = out.join("subscores.png");
-    write_png(
+    write_image(
         &path,
         &image::DynamicImage::ImageRgb8(subscore_histograms(report)),
     )?;
@@ -662,6 +658,6 @@ pub fn write_curves_with(
         })
         .collect();
     let path = out.join("curves.png");
-    write_png(&path, &image::DynamicImage::ImageRgb8(render(&panels, 2)))?;
+    write_image(&path, &image::DynamicImage::ImageRgb8(render(&panels, 2)))?;
     Ok(path)
 }

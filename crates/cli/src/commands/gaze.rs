@@ -16,7 +16,7 @@ use super::args::{
 use super::eval::gaze::render_table;
 use super::run::{check_eval_flags, report_summary, RunArgs};
 use crate::output::{
-    check_image_output, check_max_new_tokens, check_not_input, write_atomic, write_image, Progress,
+    check_image_output, check_max_new_tokens, check_not_input, write_atomic, Progress,
 };
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
@@ -32,7 +32,7 @@ use focusdrive_train::gaze::{
     evaluate, explain as gaze_explain, gaze_levels, gaze_overlay, predict as gaze_predict,
     scan_frames, EvalReport, GazeSettings, GazeSource, GazeTask, OverlayScale,
 };
-use focusdrive_train::runs::{gaze_run, GazeRun};
+use focusdrive_train::runs::{gaze_run, write_image, GazeRun};
 use focusdrive_train::FitSummary;
 use serde_json::json;
 use std::path::{Path, PathBuf};

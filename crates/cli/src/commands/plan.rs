@@ -17,7 +17,7 @@ use super::args::{
 };
 use super::run::{check_eval_flags, report_summary, RunArgs};
 use crate::output::{
-    check_image_output, check_not_input, check_output_dir, setting_error, write_image, Progress,
+    check_image_output, check_not_input, check_output_dir, setting_error, Progress,
 };
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
@@ -30,8 +30,8 @@ use focusdrive_train::plan::{
     PlanSet, PlanTask,
 };
 use focusdrive_train::runs::{
-    grpo_run, lm_run, plan_overlay_image, write_curves, write_plan_eval, GrpoRun, LmRun,
-    GRPO_CURVES,
+    grpo_run, lm_run, plan_overlay_image, write_curves, write_image, write_plan_eval, GrpoRun,
+    LmRun, GRPO_CURVES,
 };
 use focusdrive_train::FitSummary;
 use std::path::{Path, PathBuf};

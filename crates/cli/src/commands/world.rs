@@ -10,14 +10,13 @@
 //!   patch grid, the focus box and its cell next to a bird's-eye plot of the map, agents and
 //!   the human and PDM-Closed trajectories, with a legend (`focusdrive_world::plot::scene_sheet`).
 
-use crate::output::{
-    check_image_output, check_not_input, check_output_dir, counted, write_image, Progress,
-};
+use crate::output::{check_image_output, check_not_input, check_output_dir, counted, Progress};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use focusdrive_data::layout::{read_split, SAMPLES_FILE};
 use focusdrive_format::PatchGrid;
 use focusdrive_imageio::{read_rgb, ReadLimits};
+use focusdrive_train::runs::write_image;
 use focusdrive_world::dataset::{
     check_output, write_world, Existing, Split, WorldConfig, WorldSummary, SPLIT_NAMES,
 };
