@@ -9,6 +9,7 @@ mod commands;
 mod output;
 
 use clap::{Parser, Subcommand};
+use focusdrive_model::threads::on_pool;
 use std::process::ExitCode;
 
 /// FocusDrive: a vision-language driving model that reasons through explicit visual focus.
@@ -76,15 +77,19 @@ fn main() -> ExitCode {
     focusdrive_model::allocator::keep_freed_memory();
     let cli = Cli::parse();
     init_logging(cli.log.as_deref());
+    // The compute commands run on a thread of rayon's pool, so that each parallel op splits its
+    // work with the calling thread instead of waking the pool and sleeping until it is done
+    // (`focusdrive_model::threads`). The launcher waits on child processes and keeps the main
+    // thread; `annotate` puts its screening on the pool (its server waits on sockets).
     let result = match cli.command {
-        Command::Eval(cmd) => commands::eval::run(cmd),
-        Command::Pdm(cmd) => commands::pdm::run(cmd),
-        Command::Chat(args) => commands::chat::run(args),
-        Command::World(cmd) => commands::world::run(cmd),
-        Command::Gaze(cmd) => commands::gaze::run(cmd),
-        Command::Plan(cmd) => commands::plan::run(cmd),
-        Command::Demo(args) => commands::demo::run(args),
-        Command::Reproduce(args) => commands::demo::reproduce(args),
+        Command::Eval(cmd) => on_pool(|| commands::eval::run(cmd)),
+        Command::Pdm(cmd) => on_pool(|| commands::pdm::run(cmd)),
+        Command::Chat(args) => on_pool(|| commands::chat::run(args)),
+        Command::World(cmd) => on_pool(|| commands::world::run(cmd)),
+        Command::Gaze(cmd) => on_pool(|| commands::gaze::run(cmd)),
+        Command::Plan(cmd) => on_pool(|| commands::plan::run(cmd)),
+        Command::Demo(args) => on_pool(|| commands::demo::run(args)),
+        Command::Reproduce(args) => on_pool(|| commands::demo::reproduce(args)),
         Command::Annotate(cmd) => commands::annotate::run(cmd),
         Command::Launch(args) => commands::launch::run(args),
     };

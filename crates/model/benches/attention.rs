@@ -133,6 +133,11 @@ fn run(
 }
 
 fn main() {
+    // As the CLI: the work on a thread of rayon's pool (`focusdrive_model::threads`).
+    focusdrive_model::threads::on_pool(bench);
+}
+
+fn bench() {
     let args: Vec<String> = std::env::args()
         .skip(1)
         .filter(|a| !a.starts_with('-'))

@@ -81,6 +81,11 @@ impl Scene {
 
 fn main() {
     focusdrive_model::allocator::keep_freed_memory();
+    // As the CLI: the work on a thread of rayon's pool (`focusdrive_model::threads`).
+    focusdrive_model::threads::on_pool(run);
+}
+
+fn run() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let value = |flag: &str, default: usize| {
         args.iter()

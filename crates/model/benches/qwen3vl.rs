@@ -53,6 +53,11 @@ fn run(name: &str, cfg: &Config, (w, h): (usize, usize), n_text: usize) {
 
 fn main() {
     focusdrive_model::allocator::keep_freed_memory();
+    // As the CLI: the work on a thread of rayon's pool (`focusdrive_model::threads`).
+    focusdrive_model::threads::on_pool(bench);
+}
+
+fn bench() {
     let which: Vec<String> = std::env::args()
         .skip(1)
         .filter(|a| !a.starts_with('-'))

@@ -31,7 +31,8 @@
 //! a 256×256 gaze map (paper App. A.2.1); [`gaze::gaze_loss`] is its BCE + KL loss.
 //!
 //! [`allocator::keep_freed_memory`] keeps glibc from returning (and re-faulting) the buffers
-//! a forward pass frees; binaries call it once at start.
+//! a forward pass frees; binaries call it once at start, and run their work through
+//! [`threads::on_pool`], on a thread of rayon's pool, so that parallel ops share it with the caller.
 //!
 //! # Example
 //! ```no_run
@@ -59,6 +60,7 @@ pub mod gaze;
 pub mod model;
 pub mod padt;
 pub mod qwen3vl;
+pub mod threads;
 
 pub use device::parse_device;
 pub use error::{ModelError, Result};

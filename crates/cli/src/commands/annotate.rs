@@ -252,7 +252,7 @@ pub struct StatsArgs {
 /// Runs an annotation subcommand.
 pub fn run(cmd: AnnotateCommand) -> Result<()> {
     match cmd {
-        AnnotateCommand::Screen(a) => screen(a),
+        AnnotateCommand::Screen(a) => focusdrive_model::threads::on_pool(|| screen(a)),
         AnnotateCommand::User(u) => user(u),
         AnnotateCommand::Serve(a) => serve(a),
         AnnotateCommand::Export(a) => export(a),
