@@ -432,11 +432,30 @@ impl Tensor {
                         // Skipping checks, the op went ok, we can skip
                         // the matmul size checks for now.
 
-                        let lhs_grad = grad.matmul(&rhs.t()?)?;
-                        grads.accumulate(lhs, &lhs_grad)?;
-
-                        let rhs_grad = lhs.t()?.matmul(&grad)?;
-                        grads.accumulate(rhs, &rhs_grad)?;
+                        // FocusDrive patch (patches/candle-core/PATCH.md): an operand that
+                        // tracks no gradient (an input, a constant) gets none computed, and on a
+                        // thread of a pool of several the two products run in parallel. Each
+                        // product is upstream's and they are accumulated in upstream's order.
+                        let lhs_grad = || match lhs.track_op() {
+                            true => grad.matmul(&rhs.t()?).map(Some),
+                            false => Ok(None),
+                        };
+                        let rhs_grad = || match rhs.track_op() {
+                            true => lhs.t()?.matmul(&grad).map(Some),
+                            false => Ok(None),
+                        };
+                        let in_pool = rayon::current_thread_index().is_some();
+                        let (lhs_grad, rhs_grad) = if in_pool && rayon::current_num_threads() > 1 {
+                            rayon::join(lhs_grad, rhs_grad)
+                        } else {
+                            (lhs_grad(), rhs_grad())
+                        };
+                        if let Some(lhs_grad) = lhs_grad? {
+                            grads.accumulate(lhs, &lhs_grad)?;
+                        }
+                        if let Some(rhs_grad) = rhs_grad? {
+                            grads.accumulate(rhs, &rhs_grad)?;
+                        }
                     }
                     Op::Cat(args, dim) => {
                         let mut start_idx = 0;

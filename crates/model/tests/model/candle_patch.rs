@@ -5,7 +5,9 @@
 //! upstream's are); the blockwise sum over leading or middle dimensions (the same terms in the
 //! same order as a plain loop, so equal bit for bit); the matmul that does not zero-fill its
 //! output and that sums k in the same blocks on every CPU; the row-wise strided copy of
-//! transposed tensors; float-only unary ops refusing integer tensors with an error.
+//! transposed tensors; a matmul's backward that computes no gradient for a constant operand and
+//! runs its two products in parallel on a pool (the same bits); float-only unary ops refusing
+//! integer tensors with an error.
 
 use candle_core::{Device, Tensor, Var};
 
@@ -82,6 +84,61 @@ fn a_gradient_shared_by_two_inputs_is_not_changed_by_later_contributions() {
         grads.get(&b).unwrap().to_vec1::<f32>().unwrap(),
         vec![1f32; 3]
     );
+}
+
+/// `n` integers in −16..=16 (so that the small sums of products below are exact in any order).
+fn integers(n: usize, seed: u64) -> Vec<f32> {
+    values(n, seed).into_iter().map(f32::round).collect()
+}
+
+/// `L = Σ (x·w)·c` for a constant `x` (3 × 4), variables `w` (4 × 2) and `c` (2 × 3): the
+/// gradients of the variables and whether `x` got a gradient stored.
+fn matmul_chain_grads() -> (Vec<Vec<f32>>, Vec<Vec<f32>>, bool) {
+    let dev = Device::Cpu;
+    let x = Tensor::from_vec(integers(12, 1), (3, 4), &dev).unwrap();
+    let w = Var::from_tensor(&Tensor::from_vec(integers(8, 2), (4, 2), &dev).unwrap()).unwrap();
+    let c = Var::from_tensor(&Tensor::from_vec(integers(6, 3), (2, 3), &dev).unwrap()).unwrap();
+    let loss = x.matmul(&w).unwrap().matmul(&c).unwrap().sum_all().unwrap();
+    let grads = loss.backward().unwrap();
+    let g = |v: &Var| grads.get(v).unwrap().to_vec2::<f32>().unwrap();
+    (g(&w), g(&c), grads.get(&x).is_some())
+}
+
+#[test]
+fn a_matmul_backward_skips_constant_operands_and_gives_the_same_bits_on_the_pool() {
+    let (xs, ws, cs) = (integers(12, 1), integers(8, 2), integers(6, 3));
+    // ∂L/∂w_jk = Σ_i x_ij · Σ_l c_kl; ∂L/∂c_kl = Σ_i (x·w)_ik.
+    let col_x: Vec<f32> = (0..4)
+        .map(|j| (0..3).map(|i| xs[i * 4 + j]).sum())
+        .collect();
+    let row_c: Vec<f32> = (0..2)
+        .map(|k| (0..3).map(|l| cs[k * 3 + l]).sum())
+        .collect();
+    let want_w: Vec<Vec<f32>> = (0..4)
+        .map(|j| (0..2).map(|k| col_x[j] * row_c[k]).collect())
+        .collect();
+    let want_c: Vec<Vec<f32>> = (0..2)
+        .map(|k| {
+            let s: f32 = (0..3)
+                .map(|i| (0..4).map(|j| xs[i * 4 + j] * ws[j * 2 + k]).sum::<f32>())
+                .sum();
+            vec![s; 3]
+        })
+        .collect();
+    let here = matmul_chain_grads();
+    assert_eq!(here.0, want_w);
+    assert_eq!(here.1, want_c);
+    assert!(
+        !here.2,
+        "the constant input got a gradient computed and stored"
+    );
+    // On a thread of a pool of two the two products of each backward run in parallel.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let on_pool = pool.install(matmul_chain_grads);
+    assert_eq!(on_pool, here);
 }
 
 #[test]
