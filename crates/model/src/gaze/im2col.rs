@@ -9,7 +9,7 @@
 //! What it is not: a general convolution (stride 1, padding 1, 3×3 only); other devices
 //! take the `narrow`/`stack` form (same values).
 
-use crate::qwen3vl::fast::contiguous_f32;
+use crate::qwen3vl::fast::{contiguous_f32, min_units};
 use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
@@ -48,6 +48,7 @@ impl CustomOp1 for Im2Col3 {
         // One (b, c) input plane fills nine output rows.
         out.par_chunks_mut(9 * plane)
             .zip(x.par_chunks(plane))
+            .with_min_len(min_units(9 * plane))
             .for_each(|(rows, src)| {
                 for ((dy, dx), dst) in shifts().zip(rows.chunks_mut(plane)) {
                     let (x0, x1) = span(dx, w);
@@ -87,6 +88,7 @@ impl CustomOp1 for Col2Im3 {
         let mut out = vec![0f32; b * c * plane];
         out.par_chunks_mut(plane)
             .zip(g.par_chunks(9 * plane))
+            .with_min_len(min_units(9 * plane))
             .for_each(|(dst, rows)| {
                 for ((dy, dx), row) in shifts().zip(rows.chunks(plane)) {
                     let (x0, x1) = span(dx, w);

@@ -22,6 +22,17 @@ use rayon::prelude::*;
 
 const SQRT_2_OVER_PI: f32 = 0.797_884_6;
 
+/// The fewest elements one parallel job of these ops takes (candle's own element-wise maps split
+/// from 64 Ki elements too): a smaller map runs in one job on the calling thread. A job of a few
+/// thousand elements takes a microsecond or two, less than waking another thread for it costs, and
+/// the tiny and demo models' activations (e.g. 576 × 32 vision, 317 × 64 text) are all below it.
+pub(crate) const PAR_GRAIN: usize = 64 * 1024;
+
+/// The fewest units of `unit` elements each (rows, chunks, planes) one parallel job takes.
+pub(crate) fn min_units(unit: usize) -> usize {
+    PAR_GRAIN.div_ceil(unit.max(1))
+}
+
 /// `eˣ` in f32 with the Cephes `expf` range reduction and degree-5 polynomial (≤ 2 ulp on
 /// the normal range), written branch-free so that loops over slices vectorise. Inputs below
 /// −87 (where `eˣ` is subnormal) give 0, `−∞` included; inputs above 88 saturate at `e⁸⁸`.
@@ -139,6 +150,7 @@ impl CustomOp1 for GeluTanh {
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(4096)
             .zip(x.par_chunks(4096))
+            .with_min_len(min_units(4096))
             .for_each(|(o, x)| {
                 gelu_tanh_chunk(o, x);
             });
@@ -171,6 +183,7 @@ impl CustomOp1 for GeluErf {
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(4096)
             .zip(x.par_chunks(4096))
+            .with_min_len(min_units(4096))
             .for_each(|(o, x)| gelu_erf_chunk(o, x));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
@@ -234,6 +247,7 @@ impl CustomOp1 for Normalize {
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(n)
             .zip(x.par_chunks(n))
+            .with_min_len(min_units(n))
             .for_each(|(o, x)| normalize_row(o, x, centre, inv_n, eps));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
@@ -293,6 +307,7 @@ impl CustomOp1 for Silu {
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(4096)
             .zip(x.par_chunks(4096))
+            .with_min_len(min_units(4096))
             .for_each(|(o, x)| silu_chunk(o, x));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
@@ -337,6 +352,7 @@ impl CustomOp1 for SoftmaxLast {
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(n)
             .zip(x.par_chunks(n))
+            .with_min_len(min_units(n))
             .for_each(|(o, x)| softmax_row(o, x, scale));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
@@ -417,6 +433,7 @@ impl CustomOp3 for RopeRows {
         out.par_chunks_mut(h * d)
             .zip(x.par_chunks(h * d))
             .zip(cos.par_chunks(d).zip(sin.par_chunks(d)))
+            .with_min_len(min_units(h * d))
             .for_each(|((o, x), (c, s))| rope_row(o, x, c, s, d));
         Ok((CpuStorage::F32(out), l1.shape().clone()))
     }
