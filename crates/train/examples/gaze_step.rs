@@ -5,8 +5,8 @@
 //! LayerNorm weight set to 1 so that `P ≠ 0`), encodes the first training frame of a
 //! W3DA-layout root, and writes the example, the Rust loss terms and a few gradient norms to
 //! `DIR/step.safetensors` + `DIR/step.json`; then times `loss` + `backward` over N steps
-//! (median, ms). `tools/bench/gaze_step.py` recomputes the same step in transformers and
-//! compares. With `--bf16` the model computes in bf16 over its f32 weights
+//! (median wall and CPU time, ms). `tools/bench/gaze_step.py` recomputes the same step in
+//! transformers and compares. With `--bf16` the model computes in bf16 over its f32 weights
 //! (`FocusDriveModel::with_compute_dtype`; the dump is then that step's, to set beside the f32
 //! one). What it is not: a training run (no optimiser step; every step sees the same weights).
 //!
@@ -32,9 +32,10 @@ use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::time::Instant;
 
-type Error = Box<dyn std::error::Error>;
+mod common;
+
+type Error = Box<dyn std::error::Error + Send + Sync>;
 
 /// Parameters whose gradient norms are dumped (one per part of the model).
 const GRAD_PARAMS: [&str; 8] = [
@@ -114,6 +115,10 @@ fn parse_args() -> Result<Args, Error> {
 
 fn main() -> Result<(), Error> {
     focusdrive_model::allocator::keep_freed_memory();
+    focusdrive_model::threads::on_pool(run)
+}
+
+fn run() -> Result<(), Error> {
     let a = parse_args()?;
     let source = GazeSource {
         root: a.data.clone(),
@@ -179,22 +184,15 @@ fn main() -> Result<(), Error> {
         grad_norms.insert(name.into(), json!(norm));
     }
     // 4. Timing: loss + backward, N times.
-    let mut ms = Vec::with_capacity(a.steps);
-    for _ in 0..a.steps {
-        let t = Instant::now();
+    let steps = common::Steps::time(a.steps, || -> Result<_, Error> {
         let terms = settings.loss(&model, &enc)?;
-        let grads = terms.total.backward()?;
-        ms.push(t.elapsed().as_secs_f64() * 1e3);
-        drop(grads);
-    }
-    let mut sorted = ms.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
+        Ok(terms.total.backward()?)
+    })?;
+    let median = steps.wall_median();
     let threads = candle_core::utils::get_num_threads();
     println!(
-        "rust: loss+backward median {median:.1} ms over {} steps ({threads} threads, {:?} \
-         compute); lm {:.6} bce {:.6} kl {:.6} total {:.6}",
-        a.steps,
+        "rust: loss+backward {} ({:?} compute); lm {:.6} bce {:.6} kl {:.6} total {:.6}",
+        steps.summary(),
         a.compute,
         terms.lm,
         terms.bce,
@@ -236,7 +234,8 @@ fn main() -> Result<(), Error> {
         "grad_norms": grad_norms,
         "threads": threads,
         "compute_dtype": format!("{:?}", a.compute),
-        "step_ms": ms,
+        "step_ms": steps.wall,
+        "step_cpu_ms": steps.cpu,
         "median_ms": median,
     });
     let path = a.out.join("step.json");
