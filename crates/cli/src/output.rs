@@ -133,6 +133,20 @@ pub fn setting_error(e: TrainError, flags: &[(&str, &str)]) -> anyhow::Error {
                 return anyhow::anyhow!("{flag} {value}: {expected}");
             }
         }
+        TrainError::Meaningless {
+            setting,
+            value,
+            other,
+            other_value,
+            reason,
+        } => {
+            if let (Some(flag), Some(other)) = (flag(setting), flag(other)) {
+                let value = value.as_ref().map(|v| format!(" {v}")).unwrap_or_default();
+                return anyhow::anyhow!(
+                    "{flag}{value} with {other} {other_value}: {reason}; leave out one of them"
+                );
+            }
+        }
         TrainError::TooLarge { field, value, max } => {
             if let Some(flag) = flag(field) {
                 return anyhow::anyhow!("{flag} {value}: at most {max}");

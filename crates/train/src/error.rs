@@ -194,6 +194,24 @@ pub enum TrainError {
         /// Why it cannot be used.
         why: &'static str,
     },
+    /// A setting that another setting makes meaningless (given both, the caller meant something
+    /// else): `setting` (a switch when `value` is `None`) with `other` = `other_value`.
+    #[error(
+        "`{setting}`{} with `{other}` = {other_value}: {reason}; leave out one of them",
+        value.as_ref().map(|v| format!(" = {v}")).unwrap_or_default()
+    )]
+    Meaningless {
+        /// The setting that means nothing here.
+        setting: &'static str,
+        /// Its value (`None`: a switch that is on).
+        value: Option<String>,
+        /// The setting that makes it meaningless.
+        other: &'static str,
+        /// That setting's value.
+        other_value: String,
+        /// Why.
+        reason: &'static str,
+    },
     /// An out-of-range setting.
     #[error("`{field}` = {value}: {expected}")]
     InvalidSetting {

@@ -267,6 +267,7 @@ pub fn gaze_run(
     run.settings.validate()?;
     run.description
         .validate(Path::new("the gaze run's model description"))?;
+    check_periodic_eval(run.eval.is_some(), &setup.book)?;
     let mut inputs = vec![("train.root", run.train.root.as_path())];
     if let Some(eval) = &run.eval {
         inputs.push(("eval.root", eval.root.as_path()));
@@ -292,6 +293,36 @@ pub fn gaze_run(
         let task = GazeTask::new(&model, run.settings.clone(), run.train.clone(), eval)?;
         fit_distributed(&model, &task, &setup.run, &setup.book, comm, on_step)
     })
+}
+
+/// Refuses the periodic-evaluation settings of a run without an evaluation set (`eval_every`,
+/// `eval_limit` would mean nothing).
+fn check_periodic_eval(has_eval: bool, book: &Bookkeeping) -> Result<()> {
+    if has_eval {
+        return Ok(());
+    }
+    let meaningless = |setting, value: String, reason| TrainError::Meaningless {
+        setting,
+        value: Some(value),
+        other: "eval_split",
+        other_value: "none".into(),
+        reason,
+    };
+    if book.eval_every > 0 {
+        return Err(meaningless(
+            "eval_every",
+            book.eval_every.to_string(),
+            "there is no evaluation to repeat",
+        ));
+    }
+    if let Some(n) = book.eval_limit {
+        return Err(meaningless(
+            "eval_limit",
+            n.to_string(),
+            "there is no evaluation to limit",
+        ));
+    }
+    Ok(())
 }
 
 /// A reference warm-up or planning SFT run (paper Sec. 3.4.1, App. A.3.3).
@@ -343,6 +374,16 @@ pub fn lm_run(
     on_step: impl FnMut(&StepReport<'_, LmReport>),
 ) -> Result<FitSummary<LmReport>> {
     run.decode.validate()?;
+    check_periodic_eval(run.eval_split.is_some(), &setup.book)?;
+    if run.settings.robust_ce && !run.variant.has_references() {
+        return Err(TrainError::Meaningless {
+            setting: "robust_ce",
+            value: None,
+            other: "variant",
+            other_value: run.variant.to_string(),
+            reason: "the robust CE masks the focus reference, which this variant has none of",
+        });
+    }
     let base = run.base.dir();
     check_run_outputs(
         setup,
@@ -426,6 +467,7 @@ pub fn grpo_run(
     on_step: impl FnMut(&StepReport<'_, GrpoReport>),
 ) -> Result<FitSummary<GrpoReport>> {
     run.settings.validate()?;
+    check_periodic_eval(run.eval_split.is_some(), &setup.book)?;
     check_run_outputs(
         setup,
         &[("data", run.data.as_path()), ("model", run.model.as_path())],

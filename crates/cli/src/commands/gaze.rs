@@ -14,9 +14,10 @@ use super::args::{
     AucSeedArgs, BaseModelArgs, DeviceArgs, GazeOutputsArgs, LimitArgs, RobustCeArgs,
 };
 use super::eval::gaze::render_table;
-use super::run::{check_eval_flags, report_summary, RunArgs};
+use super::run::{eval_split, report_summary, RunArgs, PAIR_FLAGS};
 use crate::output::{
-    check_image_output, check_max_new_tokens, check_not_input, write_atomic, Progress,
+    check_image_output, check_max_new_tokens, check_not_input, setting_error, write_atomic,
+    Progress,
 };
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
@@ -260,7 +261,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
         .prepare(GazeTask::preset(), &a.model.inputs(&a.data.data))?;
     let run = GazeRun {
         train: a.data.source(&a.split),
-        eval: check_eval_flags(&a.eval_split, &a.run)?.map(|split| a.data.source(&split)),
+        eval: eval_split(&a.eval_split).map(|split| a.data.source(&split)),
         base: a.model.model.clone(),
         settings: GazeSettings {
             lr_vlm: a.lr_vlm,
@@ -298,6 +299,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<FitSummary<EvalReport>> {
         prepared.comm.as_ref(),
         prepared.observer("gaze"),
     )
+    .map_err(|e| setting_error(e, &PAIR_FLAGS))
     .with_context(|| prepared.context())?;
     if !prepared.lead() {
         return Ok(summary); // rank 0 reports and draws

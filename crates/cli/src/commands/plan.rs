@@ -15,7 +15,7 @@
 use super::args::{
     BaseModelArgs, DecodeArgs, DeviceArgs, LimitArgs, PlanDataArgs, PlanSplitsArgs, RobustCeArgs,
 };
-use super::run::{check_eval_flags, report_summary, RunArgs};
+use super::run::{eval_split, report_summary, RunArgs, PAIR_FLAGS};
 use crate::output::{
     check_image_output, check_not_input, check_output_dir, setting_error, Progress,
 };
@@ -236,13 +236,7 @@ const GRPO_FLAGS: [(&str, &str); 8] = [
 /// Trains a warm-up or SFT run; returns the summary.
 pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> {
     let variant = Variant::from(a.variant);
-    if a.robust_ce.robust_ce && !variant.has_references() {
-        bail!(
-            "--robust-ce with --variant {variant}: the robust CE masks the focus reference, which \
-             this variant has none of; leave out one of them"
-        );
-    }
-    let eval_split = check_eval_flags(&a.splits.eval_split, &a.run)?;
+    let eval_split = eval_split(&a.splits.eval_split);
     let decode = a.decode.settings()?;
     let prepared = a
         .run
@@ -276,6 +270,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
         prepared.comm.as_ref(),
         prepared.observer(what),
     )
+    .map_err(|e| setting_error(e, &PAIR_FLAGS))
     .with_context(|| prepared.context())?;
     if !prepared.lead() {
         return Ok(summary); // rank 0 reports and draws
@@ -293,7 +288,7 @@ pub(crate) fn train(kind: LmKind, a: TrainArgs) -> Result<FitSummary<LmReport>> 
 
 /// Runs GRPO; returns the summary.
 pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
-    let eval_split = check_eval_flags(&a.splits.eval_split, &a.run)?;
+    let eval_split = eval_split(&a.splits.eval_split);
     let settings = GrpoSettings {
         group: a.group,
         temperature: a.temperature,
@@ -333,6 +328,7 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
         prepared.comm.as_ref(),
         prepared.observer("grpo"),
     )
+    .map_err(|e| setting_error(e, &PAIR_FLAGS))
     .with_context(|| prepared.context())?;
     if !prepared.lead() {
         return Ok(summary); // rank 0 reports and draws

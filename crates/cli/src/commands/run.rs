@@ -6,7 +6,7 @@
 
 use super::args::{at_least_one, DeviceArgs};
 use crate::output::{check_output_dir, counted, setting_error, Progress};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
 use focusdrive_model::qwen3vl::DType;
 use focusdrive_train::dist::{self, Collective, LaunchEnv};
@@ -76,23 +76,21 @@ pub struct RunArgs {
     pub(crate) eval_limit: Option<usize>,
 }
 
-/// The evaluation split of `--eval-split` (`none`: no evaluation); `--eval-every` and
-/// `--eval-limit`, which only a periodic evaluation reads, are refused with `none`.
-pub(crate) fn check_eval_flags(split: &str, run: &RunArgs) -> Result<Option<String>> {
-    if split != "none" {
-        return Ok(Some(split.to_string()));
-    }
-    if run.eval_every > 0 {
-        bail!(
-            "--eval-every {} with --eval-split none: there is no evaluation to repeat; leave out one of them",
-            run.eval_every
-        );
-    }
-    if let Some(n) = run.eval_limit {
-        bail!("--eval-limit {n} with --eval-split none: there is no evaluation to limit; leave out one of them");
-    }
-    Ok(None)
+/// The evaluation split of `--eval-split` (`none`: no evaluation; the library refuses
+/// `--eval-every` and `--eval-limit` then, [`PAIR_FLAGS`] naming them).
+pub(crate) fn eval_split(split: &str) -> Option<String> {
+    (split != "none").then(|| split.to_string())
 }
+
+/// The flags of the settings a training run refuses in pairs (one makes the other meaningless):
+/// `setting_error` names them in the refusal.
+pub(crate) const PAIR_FLAGS: [(&str, &str); 5] = [
+    ("eval_every", "--eval-every"),
+    ("eval_limit", "--eval-limit"),
+    ("eval_split", "--eval-split"),
+    ("robust_ce", "--robust-ce"),
+    ("variant", "--variant"),
+];
 
 /// `--decay`.
 #[derive(Debug, Clone, Copy, clap::ValueEnum, PartialEq, Eq)]

@@ -1,7 +1,8 @@
 //! A resume on other data names the file that changed: an image and a samples line, through
 //! `run.json` and through the tiny base's origin; a run recorded before per-file records still
 //! resumes on the same data, and on other data says which combined hash changed. Also: a run
-//! refused before it starts leaves its folder as it was (the tiny base it wrote is removed).
+//! refused before it starts leaves its folder as it was (the tiny base it wrote is removed), and
+//! settings one of which makes the other meaningless are refused before any work.
 
 use super::world::write_split;
 use focusdrive_format::Variant;
@@ -22,6 +23,12 @@ fn sft(root: &Path, out: &Path) -> Summary {
 
 /// [`sft`] at learning rate `lr`.
 fn sft_with(root: &Path, out: &Path, lr: f64) -> Summary {
+    let (run, setup) = sft_parts(root, out, lr);
+    lm_run(&run, &setup, &Solo, |_| {})
+}
+
+/// The run and set-up of [`sft_with`].
+fn sft_parts(root: &Path, out: &Path, lr: f64) -> (LmRun, RunSetup) {
     let run = LmRun {
         kind: LmKind::Sft,
         data: root.to_path_buf(),
@@ -52,7 +59,7 @@ fn sft_with(root: &Path, out: &Path, lr: f64) -> Summary {
         },
         ..RunSetup::cpu(config, out)
     };
-    lm_run(&run, &setup, &Solo, |_| {})
+    (run, setup)
 }
 
 /// Interrupts a finished run after its first step: only `checkpoint-1` is left.
@@ -270,4 +277,50 @@ fn a_run_refused_before_it_starts_leaves_its_folder_as_it_was() {
     interrupt(&out);
     sft_with(&root, &out, -1.0).expect_err("a negative learning rate");
     assert!(out.join("base/tiny.json").is_file() && out.join("run.json").is_file());
+}
+
+/// A setting another makes meaningless is refused by the library before any work, naming both:
+/// the robust CE with a variant without references, a periodic evaluation without an
+/// evaluation split.
+#[test]
+fn a_setting_another_makes_meaningless_is_refused_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("world");
+    write_split(&root, "navtrain", 0..2);
+    let out = tmp.path().join("run");
+    let (mut run, setup) = sft_parts(&root, &out, 1e-3);
+    run.variant = Variant::TextCot;
+    run.settings.robust_ce = true;
+    match lm_run(&run, &setup, &Solo, |_| {}) {
+        Err(TrainError::Meaningless {
+            setting: "robust_ce",
+            value: None,
+            other: "variant",
+            other_value,
+            ..
+        }) => assert_eq!(other_value, "text-cot"),
+        other => panic!("expected the robust CE refused with text-cot, got {other:?}"),
+    }
+    let (run, mut setup) = sft_parts(&root, &out, 1e-3);
+    setup.book.eval_every = 5;
+    match lm_run(&run, &setup, &Solo, |_| {}) {
+        Err(TrainError::Meaningless {
+            setting: "eval_every",
+            value: Some(value),
+            other: "eval_split",
+            ..
+        }) => assert_eq!(value, "5"),
+        other => panic!("expected eval_every refused without an evaluation, got {other:?}"),
+    }
+    setup.book.eval_every = 0;
+    setup.book.eval_limit = Some(3);
+    match lm_run(&run, &setup, &Solo, |_| {}) {
+        Err(TrainError::Meaningless {
+            setting: "eval_limit",
+            value: Some(value),
+            ..
+        }) => assert_eq!(value, "3"),
+        other => panic!("expected eval_limit refused without an evaluation, got {other:?}"),
+    }
+    assert!(!out.exists(), "a refused run wrote {}", out.display());
 }
