@@ -457,14 +457,15 @@ fn a_killed_run_resumes_only_with_its_own_data_and_model() {
             &a.iter().map(String::as_str).collect::<Vec<_>>(),
         ))
     };
+    // Each refusal names the identity that differs and a file of it, old → new.
     let err = refused(&world_b, &fixture);
     assert!(
-        err.contains("another run") && err.contains("train.files"),
+        err.contains("a run on other files: `settings.train.files`") && err.contains(" changed ("),
         "{err}"
     );
     let err = refused(&world_a, &other_model);
     assert!(
-        err.contains("another run") && err.contains("`model."),
+        err.contains("a run on other files: `model`") && err.contains(" changed ("),
         "{err}"
     );
     // The refusals changed nothing: the original run goes on from its last checkpoint.

@@ -12,7 +12,7 @@ use focusdrive_train::plan::{DecodeSettings, LmKind, LmSettings, PlanTask};
 use focusdrive_train::runs::{lm_run, LmRun, ModelSource, RunSetup};
 use focusdrive_train::{Bookkeeping, FitSummary, RunConfig, TrainError, Warmup};
 use serde_json::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 type Summary = focusdrive_train::Result<FitSummary<focusdrive_train::plan::LmReport>>;
 
@@ -62,6 +62,18 @@ fn sft_parts(root: &Path, out: &Path, lr: f64) -> (LmRun, RunSetup) {
     (run, setup)
 }
 
+/// A world of two training scenes and an SFT run on it interrupted after its first step:
+/// `(the folder holding both, the data root, the run)`.
+fn interrupted_sft() -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("world");
+    write_split(&root, "navtrain", 0..2);
+    let out = tmp.path().join("run");
+    sft(&root, &out).unwrap();
+    interrupt(&out);
+    (tmp, root, out)
+}
+
 /// Interrupts a finished run after its first step: only `checkpoint-1` is left.
 fn interrupt(out: &Path) {
     std::fs::remove_dir_all(out.join("checkpoint-2")).unwrap();
@@ -82,12 +94,7 @@ fn size(path: &Path) -> u64 {
 
 #[test]
 fn a_resume_on_a_changed_image_or_samples_line_names_the_file() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("world");
-    write_split(&root, "navtrain", 0..2);
-    let out = tmp.path().join("run");
-    sft(&root, &out).unwrap();
-    interrupt(&out);
+    let (_tmp, root, out) = interrupted_sft();
     let split = root.join("navtrain");
 
     // One image: the tiny base's corpus is the same, so run.json refuses, naming the image.
@@ -200,12 +207,7 @@ fn edit_json(path: &Path, edit: impl FnOnce(&mut Value) -> usize) -> usize {
 
 #[test]
 fn a_run_recorded_before_per_file_records_resumes_and_names_the_combined_hash() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("world");
-    write_split(&root, "navtrain", 0..2);
-    let out = tmp.path().join("run");
-    sft(&root, &out).unwrap();
-    interrupt(&out);
+    let (_tmp, root, out) = interrupted_sft();
     // Data and base model identities, in run.json and in the checkpoint.
     assert_eq!(edit_json(&out.join("run.json"), strip_records), 2);
     assert_eq!(
