@@ -3,33 +3,16 @@
 //! per seed, over the SFT model's greedy PDMS dashed at its row; each seed's navtest EPDMS and
 //! PDMS, SFT beside RFT, as bars whose heights are the scores.
 
+use super::common::model_row;
 use focusdrive_draw::chart::{pixels_per_row, plot_area, INK, PALETTE, PANEL_H, PANEL_W};
 use focusdrive_experiment::claims::rows;
 use focusdrive_experiment::{write_report, GrpoTrace, PlanScores, Recipe, Report, SeedResult};
-use focusdrive_train::plan::Displacement;
 use image::RgbImage;
 
 /// A model row scoring `epdms` and `pdms` on each of 4 navtest scenes, with the greedy PDMS
 /// `train_pdms` on training scenes.
 fn row(name: &str, epdms: f64, pdms: f64, train_pdms: Option<f64>) -> PlanScores {
-    PlanScores {
-        row: name.into(),
-        pdms: vec![("pdms".into(), pdms)],
-        epdms: vec![("epdms".into(), epdms)],
-        per_scene_pdms: vec![pdms; 4],
-        per_scene_epdms: vec![epdms; 4],
-        parse_rate: Some(1.0),
-        focus_rate: Some(0.5),
-        train_pdms,
-        ec_scenes: 0,
-        displacement: Displacement {
-            scenes: 0,
-            ade: None,
-            fde: None,
-            distinct: 0,
-            final_x_corr: None,
-        },
-    }
+    model_row(name, vec![pdms; 4], vec![epdms; 4], train_pdms)
 }
 
 /// Seed `seed` with FocusDrive's SFT and RFT rows (`(EPDMS, PDMS)` each) and a GRPO trace of

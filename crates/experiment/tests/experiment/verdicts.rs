@@ -2,32 +2,14 @@
 //! a difference within the scenes' noise is not resolved; a claim whose rows a recipe lacks is
 //! left out.
 
+use super::common::model_row;
 use focusdrive_experiment::claims::{rows, Metric, Verdict};
 use focusdrive_experiment::{PlanScores, Recipe, Report, SeedResult};
-use focusdrive_train::plan::Displacement;
 
 /// A model row whose per-scene scores are `base[i] + shift`.
 fn row(name: &str, base: &[f64], shift: f64) -> PlanScores {
     let per: Vec<f64> = base.iter().map(|b| (b + shift).clamp(0.0, 1.0)).collect();
-    let mean = per.iter().sum::<f64>() / per.len() as f64;
-    PlanScores {
-        row: name.into(),
-        pdms: vec![("pdms".into(), mean)],
-        epdms: vec![("epdms".into(), mean)],
-        per_scene_pdms: per.clone(),
-        per_scene_epdms: per,
-        parse_rate: Some(1.0),
-        focus_rate: Some(0.5),
-        train_pdms: None,
-        ec_scenes: 0,
-        displacement: Displacement {
-            scenes: 0,
-            ade: None,
-            fde: None,
-            distinct: 0,
-            final_x_corr: None,
-        },
-    }
+    model_row(name, per.clone(), per, None)
 }
 
 /// Scene scores with a spread (a fixed pseudo-random pattern in [0.3, 0.9]).
