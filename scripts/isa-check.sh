@@ -83,14 +83,15 @@ fake_cpu_dir() {
 }
 
 # `DIR`'s files that carry the result: the model's tensors and config, the checkpoint (weights, AdamW
-# moments, the trainer's state less its timestamp), the training log (per step: the loss terms, the gradient norm) and the evaluation (means and per
+# moments, the trainer's state less its timestamp and the folders its files were read from, which
+# differ per run and are recorded, not compared, by a resume too), the training log (per step: the loss terms, the gradient norm) and the evaluation (means and per
 # frame).
 digest() {
     local dir=$1
     (
         cd "$dir"
         find run/model run/checkpoint-* -type f ! -name state.json | LC_ALL=C sort | xargs sha256sum
-        for f in run/checkpoint-*/state.json; do echo "$(grep -v '"timestamp"' "$f" | sha256sum) $f"; done
+        for f in run/checkpoint-*/state.json; do echo "$(grep -v -e '"timestamp"' -e '"root"' "$f" | sha256sum) $f"; done
         sha256sum run/log.jsonl eval.json per_map.jsonl
     )
 }
