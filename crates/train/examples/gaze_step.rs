@@ -88,18 +88,8 @@ fn parse_args() -> Result<Args, Error> {
                     }
                 }
             }
-            "--steps" => {
-                steps = value
-                    .parse()
-                    .ok()
-                    .filter(|&n| n >= 1)
-                    .ok_or_else(|| format!("--steps: expected an integer ≥ 1, got `{value}`"))?
-            }
-            "--seed" => {
-                seed = value
-                    .parse()
-                    .map_err(|_| format!("--seed: expected an unsigned integer, got `{value}`"))?
-            }
+            "--steps" => steps = common::count(&flag, &value, 1)?,
+            "--seed" => seed = common::seed(&value)?,
             _ => return Err(format!("unknown option `{flag}`; {USAGE}").into()),
         }
     }

@@ -68,24 +68,14 @@ fn parse_args() -> Result<Args, Error> {
         let value = it
             .next()
             .ok_or_else(|| format!("{flag}: missing value; {USAGE}"))?;
-        let count = |min: usize| {
-            value
-                .parse::<usize>()
-                .ok()
-                .filter(|&n| n >= min)
-                .ok_or_else(|| format!("{flag}: expected an integer ≥ {min}, got `{value}`"))
-        };
+        let count = |min: usize| common::count(&flag, &value, min);
         match flag.as_str() {
             "--data" => data = Some(PathBuf::from(&value)),
             "--out" => out = Some(PathBuf::from(&value)),
             "--steps" => steps = count(1)?,
             "--group" => group = count(2)?,
             "--scenes" => scenes = count(1)?,
-            "--seed" => {
-                seed = value
-                    .parse()
-                    .map_err(|_| format!("--seed: expected an unsigned integer, got `{value}`"))?
-            }
+            "--seed" => seed = common::seed(&value)?,
             _ => return Err(format!("unknown option `{flag}`; {USAGE}").into()),
         }
     }

@@ -1,6 +1,7 @@
 //! What the training-step examples share: per-step wall time, CPU time (all the process's threads,
 //! user + system) and minor page faults (fresh pages the kernel zero-fills: memory the allocator
-//! handed back and takes again), both from `getrusage`, summarised as medians.
+//! handed back and takes again), both from `getrusage`, summarised as medians; and the parsing
+//! of the flag values they share.
 
 use std::time::Instant;
 
@@ -77,4 +78,20 @@ impl Steps {
             candle_core::utils::get_num_threads(),
         )
     }
+}
+
+/// `value` of `flag` as a count of at least `min`.
+pub fn count(flag: &str, value: &str, min: usize) -> Result<usize, String> {
+    value
+        .parse::<usize>()
+        .ok()
+        .filter(|&n| n >= min)
+        .ok_or_else(|| format!("{flag}: expected an integer ≥ {min}, got `{value}`"))
+}
+
+/// `value` of `--seed`.
+pub fn seed(value: &str) -> Result<u64, String> {
+    value
+        .parse()
+        .map_err(|_| format!("--seed: expected an unsigned integer, got `{value}`"))
 }
