@@ -13,10 +13,15 @@
 
 use crate::error::{ExperimentError, Result};
 use focusdrive_format::Variant;
-use focusdrive_model::qwen3vl::MAX_NEW_TOKENS;
+use focusdrive_model::qwen3vl::{TinySpec, MAX_NEW_TOKENS};
 use focusdrive_train::plan::MAX_GROUP;
 use focusdrive_train::MAX_BATCH_SIZE;
 use serde::{Deserialize, Serialize};
+
+/// Text widths of a recipe's planner base.
+const PLANNER_HIDDEN: std::ops::RangeInclusive<usize> = 8..=1024;
+/// Decoder layers of a recipe's planner base.
+const PLANNER_LAYERS: std::ops::RangeInclusive<usize> = 1..=16;
 
 /// The synthetic world of each seed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -98,6 +103,11 @@ pub struct PlanStages {
     pub warmup_epochs: u64,
     /// Planning SFT epochs.
     pub sft_epochs: u64,
+    /// Text width of the planners' fresh tiny Qwen3-VL (the base every warm-up and SFT starts
+    /// from; its vision tower and vocabulary are [`TinySpec`]'s defaults).
+    pub planner_hidden: usize,
+    /// Text decoder layers of that base.
+    pub planner_layers: usize,
     /// The warm-up's and SFT's learning rate.
     pub lr: f64,
     /// The planners' frame size (the world's frames resized).
@@ -175,6 +185,8 @@ impl Recipe {
                 ],
                 warmup_epochs: 1,
                 sft_epochs: 2,
+                planner_hidden: TinySpec::default().hidden,
+                planner_layers: TinySpec::default().layers,
                 lr: 1e-3,
                 frame: [256, 144],
                 max_new_tokens: 256,
@@ -323,6 +335,18 @@ impl Recipe {
             ] {
                 if v > max {
                     return too_large(field, v, max);
+                }
+            }
+            for (field, v, range) in [
+                ("plan.planner_hidden", p.planner_hidden, PLANNER_HIDDEN),
+                ("plan.planner_layers", p.planner_layers, PLANNER_LAYERS),
+            ] {
+                if !range.contains(&v) {
+                    return bad(
+                        field,
+                        v.to_string(),
+                        "within the planner sizes a CPU run trains (width 8..=1024, 1..=16 layers)",
+                    );
                 }
             }
             positive_lr("plan.lr", p.lr)?;

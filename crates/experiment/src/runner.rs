@@ -23,7 +23,7 @@ use focusdrive_metrics::MeanReport;
 use focusdrive_model::gaze::GazeAdapterConfig;
 use focusdrive_model::model::ModelDescription;
 use focusdrive_model::padt::PadtConfig;
-use focusdrive_model::qwen3vl::Device;
+use focusdrive_model::qwen3vl::{Device, TinySpec};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_train::dist::Solo;
@@ -257,6 +257,15 @@ fn warmups(p: &PlanStages) -> Vec<Variant> {
     out
 }
 
+/// The planners' base model: the recipe's text width and depth, the rest the tiny defaults.
+fn planner_spec(p: &PlanStages) -> TinySpec {
+    TinySpec {
+        hidden: p.planner_hidden,
+        layers: p.planner_layers,
+        ..TinySpec::default()
+    }
+}
+
 fn warmup_variant(v: Variant) -> Variant {
     if v == Variant::LearnedId {
         Variant::LearnedId
@@ -423,7 +432,7 @@ fn run_seed(
         test_scenes = test.len();
         let base = in_run(
             &plan_dir,
-            tiny_base(&plan_dir, seed, || {
+            tiny_base(&plan_dir, seed, &planner_spec(p), || {
                 focusdrive_train::plan::encode::tokenizer_corpus(&train.split.samples)
             }),
         )?;

@@ -187,17 +187,19 @@ pub fn base_model(
     Ok(dir.clone())
 }
 
-/// `out/base`: a tiny Qwen3-VL written from `corpus()` and `seed`, or the one already there
-/// when it was made from the same corpus, spec and seed ([`TrainError::OtherBase`] otherwise).
+/// `out/base`: a tiny Qwen3-VL of `spec` written from `corpus()` and `seed`, or the one already
+/// there when it was made from the same corpus, spec and seed ([`TrainError::OtherBase`]
+/// otherwise).
 pub fn tiny_base(
     out: &Path,
     seed: u64,
+    spec: &TinySpec,
     corpus: impl FnOnce() -> Result<Vec<String>>,
 ) -> Result<PathBuf> {
-    tiny_base_with(out, seed, corpus, || None)
+    tiny_base_with(out, seed, spec, corpus, || None)
 }
 
-/// [`tiny_base`] of a run in `out`: a refused base also names the training files that differ
+/// [`tiny_base`] (the default spec, `--model tiny`) of a run in `out`: a refused base also names the training files that differ
 /// from those `out/run.json` records (`data()`: their files identity now).
 fn tiny_base_of_run(
     out: &Path,
@@ -205,7 +207,7 @@ fn tiny_base_of_run(
     corpus: impl FnOnce() -> Result<Vec<String>>,
     data: impl FnOnce() -> Result<Value>,
 ) -> Result<PathBuf> {
-    tiny_base_with(out, seed, corpus, || {
+    tiny_base_with(out, seed, &TinySpec::default(), corpus, || {
         // Best effort: the refusal stands without it when run.json or the files cannot be read.
         let recorded = recorded_identity(out).ok().flatten()?;
         recorded_data_change(&recorded, TRAIN_FILES, &data().ok()?)
@@ -215,13 +217,13 @@ fn tiny_base_of_run(
 fn tiny_base_with(
     out: &Path,
     seed: u64,
+    spec: &TinySpec,
     corpus: impl FnOnce() -> Result<Vec<String>>,
     data: impl FnOnce() -> Option<DataChange>,
 ) -> Result<PathBuf> {
     let base = out.join("base");
     let corpus = corpus()?;
-    let spec = TinySpec::default();
-    let want = TinyOrigin::new(&corpus, &spec, seed);
+    let want = TinyOrigin::new(&corpus, spec, seed);
     if base.exists() {
         return match TinyOrigin::read(&base)? {
             Some(have) if have == want => Ok(base),
@@ -237,7 +239,7 @@ fn tiny_base_with(
             }),
         };
     }
-    write_tiny_checkpoint(&base, &corpus, &spec, seed)?;
+    write_tiny_checkpoint(&base, &corpus, spec, seed)?;
     tracing::info!(dir = %base.display(), "wrote a fresh tiny Qwen3-VL");
     Ok(base)
 }

@@ -45,6 +45,12 @@ pub struct RecipeArgs {
     /// Planning SFT epochs (demo setting; the paper's is 3).
     #[arg(long)]
     sft_epochs: Option<u64>,
+    /// Text width of the planners' fresh tiny Qwen3-VL (demo setting).
+    #[arg(long)]
+    planner_hidden: Option<usize>,
+    /// Text decoder layers of the planners' fresh tiny Qwen3-VL (demo setting).
+    #[arg(long)]
+    planner_layers: Option<usize>,
     /// Learning rate of the planners' warm-up and SFT (demo setting).
     #[arg(long)]
     lr_plan: Option<f64>,
@@ -120,6 +126,8 @@ impl RecipeArgs {
         if let Some(p) = &mut r.plan {
             set(&mut p.warmup_epochs, self.warmup_epochs);
             set(&mut p.sft_epochs, self.sft_epochs);
+            set(&mut p.planner_hidden, self.planner_hidden);
+            set(&mut p.planner_layers, self.planner_layers);
             set(&mut p.lr, self.lr_plan);
             set(&mut p.grpo_steps, self.grpo_steps);
             set(&mut p.grpo_group, self.grpo_group);
@@ -163,6 +171,8 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "gaze.lr_adapter" => "--lr-adapter",
         "plan.warmup_epochs" => "--warmup-epochs",
         "plan.sft_epochs" => "--sft-epochs",
+        "plan.planner_hidden" => "--planner-hidden",
+        "plan.planner_layers" => "--planner-layers",
         "plan.lr" => "--lr-plan",
         "plan.grpo_steps" => "--grpo-steps",
         "plan.grpo_group" => "--grpo-group",

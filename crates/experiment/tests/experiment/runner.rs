@@ -25,6 +25,9 @@ fn small_recipe() -> Recipe {
         p.grpo_group = 2;
         p.grpo_eval_scenes = 2;
         p.max_new_tokens = 40;
+        // Narrower and shallower than the demo's planner: the recipe's size reaches the base.
+        p.planner_hidden = 48;
+        p.planner_layers = 1;
     }
     r
 }
@@ -63,6 +66,15 @@ fn a_small_recipe_runs_end_to_end_and_resumes_to_the_same_report() {
     let files = write_report(&first, &out).expect("report files");
     for name in ["report.md", "report.json", "deltas.png", "grpo.png"] {
         assert!(files.contains(&out.join(name)), "{name} in {files:?}");
+    }
+    // Every seed's planners start from a base of the recipe's size.
+    for seed in &recipe.seeds {
+        let config = out.join(format!("seed-{seed}/plan/base/config.json"));
+        let config: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&config).expect("base config"))
+                .expect("json");
+        assert_eq!(config["text_config"]["hidden_size"], 48, "seed {seed}");
+        assert_eq!(config["text_config"]["num_hidden_layers"], 1, "seed {seed}");
     }
     // Every seed scored every navtest sample (2 scenes per seed; a log scene gives 4 samples).
     assert_eq!(first.test_scenes.len(), 2);
