@@ -193,7 +193,11 @@ pub type GazeWith<H> = Hooked<GazeTask, H>;
 /// a FocusDrive SFT planner of `steps` steps on its training scenes (one item each, lr 1e-3, 2
 /// warm-up steps, seed 1), `dir/sft/model`.
 pub fn sft_world(steps: u64) -> (Run, PathBuf, PathBuf) {
-    let world = tiny_world(1);
+    sft_on(tiny_world(1), steps)
+}
+
+/// [`sft_world`] on `world`.
+pub fn sft_on(world: Run, steps: u64) -> (Run, PathBuf, PathBuf) {
     let dir = world.root.parent().unwrap().to_path_buf();
     let set = PlanSet::read(&world.root, "navtrain").unwrap();
     let model = planner(&world.base, Variant::FocusDrive);

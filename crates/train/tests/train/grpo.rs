@@ -1,7 +1,8 @@
-//! GRPO on a tiny world: a short run raises the mean reward of its scene, a step logs its
-//! samples' entropy, parse rate, parsed-row reward and focus rate as measured independently, a resumed run is
-//! bit-exact (sampling streams, rewards, KL included) after updating past the resume point, and
-//! steps whose groups are all skipped leave the policy and the optimiser as they were.
+//! GRPO on a tiny world: a short run raises the greedy PDMS of its scene and, over three seeds,
+//! of held-out scenes; a step logs its samples' entropy, parse rate, parsed-row reward and focus
+//! rate as measured independently; a resumed run is bit-exact (sampling streams, rewards, KL
+//! included) after updating past the resume point; and steps whose groups are all skipped leave
+//! the policy and the optimiser as they were.
 
 use super::common::{every_group, grpo_policy, grpo_task, parsing_grpo, sft_world};
 use super::world::Run;
@@ -334,16 +335,7 @@ fn grpo_steps_whose_groups_are_all_skipped_leave_the_policy_as_it_was() {
 fn grpo_raises_the_reward_of_its_scene() {
     let (r, dir, sft_dir) = sft_world(120);
     let settings = parsing_grpo(8);
-    let greedy_pdms = |model_dir: &Path| {
-        let model = FocusDriveModel::load_frozen(model_dir, &Device::Cpu).unwrap();
-        let set = PlanSet::read(&r.root, "navtrain").unwrap();
-        let decode = DecodeSettings {
-            max_new_tokens: settings.max_new_tokens,
-            ..DecodeSettings::default()
-        };
-        let e = evaluate_plans(&model, &set, "FocusDrive", decode, None, false, &|| {}).unwrap();
-        e.methods[0].pdms.mean_of("pdms")
-    };
+    let greedy_pdms = |model_dir: &Path| greedy_pdms(&r, "navtrain", model_dir, &settings);
     let before = greedy_pdms(&sft_dir);
     let run = grpo(&r, &sft_dir, &dir.join("grpo"), 20, &settings);
     assert!(
@@ -359,5 +351,64 @@ fn grpo_raises_the_reward_of_its_scene() {
     assert!(
         after > before + 0.05,
         "greedy PDMS of the scene {before:.3} → {after:.3}"
+    );
+}
+
+/// The mean greedy PDMS of the planner in `model_dir` over `split` of `r`, decoding at most the
+/// GRPO run's `max_new_tokens`.
+fn greedy_pdms(r: &Run, split: &str, model_dir: &Path, settings: &GrpoSettings) -> f64 {
+    let model = FocusDriveModel::load_frozen(model_dir, &Device::Cpu).unwrap();
+    let set = PlanSet::read(&r.root, split).unwrap();
+    let decode = DecodeSettings {
+        max_new_tokens: settings.max_new_tokens,
+        ..DecodeSettings::default()
+    };
+    let e = evaluate_plans(&model, &set, "FocusDrive", decode, None, false, &|| {}).unwrap();
+    e.methods[0].pdms.mean_of("pdms")
+}
+
+/// GRPO improves the planner on scenes it never trained on. An SFT planner of 200 steps on 6
+/// scenes writes no parseable answer on 6 held-out scenes (greedy PDMS 0: it repeats a word);
+/// 20 GRPO steps on the training scenes (G = 8 at temperature 0.2, where some of its samples
+/// parse and are rewarded) teach it the answer format, and the held-out greedy PDMS rises on
+/// each of three GRPO seeds. Measured: 0 → 0.641 / 0.613 / 0.176 (seeds 3, 5, 7; seed 7's run
+/// parses fewer of the held-out scenes); asserted: the SFT planner's below 0.1, each seed's at
+/// least 0.1 above it and their mean at least 0.3 above it. A small recipe, not the paper's
+/// temperature: at 1.1 such a planner's samples do not parse and nothing is learned (the same
+/// recipe through the CLI in a 20-scene world: held-out greedy PDMS 0 → 0).
+#[test]
+fn grpo_raises_the_greedy_pdms_of_held_out_scenes_on_each_of_three_seeds() {
+    let (r, dir, sft_dir) = super::common::sft_on(super::world::tiny_world_with(6, 6), 200);
+    let settings = parsing_grpo(8);
+    let before = greedy_pdms(&r, "navtest", &sft_dir, &settings);
+    let mut after = Vec::new();
+    for seed in [3, 5, 7] {
+        let set = PlanSet::read(&r.root, "navtrain").unwrap();
+        let policy = grpo_policy(&sft_dir);
+        let task = grpo_task(&policy, &sft_dir, settings.clone(), set, 2);
+        let run = RunConfig {
+            steps: Some(20),
+            seed,
+            ..GrpoTask::preset()
+        };
+        let out = dir.join(format!("grpo-{seed}"));
+        let summary =
+            fit_distributed(&policy, &task, &run, &Bookkeeping::new(&out), &Solo, |_| {}).unwrap();
+        after.push(greedy_pdms(&r, "navtest", &summary.model_dir, &settings));
+    }
+    assert!(
+        before < 0.1,
+        "the SFT planner's held-out greedy PDMS: {before:.3}"
+    );
+    for (seed, a) in [3, 5, 7].iter().zip(&after) {
+        assert!(
+            *a > before + 0.1,
+            "GRPO seed {seed}: held-out greedy PDMS {before:.3} → {a:.3}"
+        );
+    }
+    let mean = after.iter().sum::<f64>() / after.len() as f64;
+    assert!(
+        mean > before + 0.3,
+        "held-out greedy PDMS {before:.3} → {after:.3?} (mean {mean:.3})"
     );
 }

@@ -52,10 +52,15 @@ pub struct Run {
 
 /// `train` training scenes and 2 test scenes.
 pub fn tiny_world(train: u64) -> Run {
+    tiny_world_with(train, 2)
+}
+
+/// `train` training scenes (seeds 0, 1, …) and `test` held-out scenes (seeds 100, 101, …).
+pub fn tiny_world_with(train: u64, test: u64) -> Run {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("world");
     write_split(&root, "navtrain", 0..train);
-    write_split(&root, "navtest", 100..102);
+    write_split(&root, "navtest", 100..100 + test);
     let set = PlanSet::read(&root, "navtrain").unwrap();
     let base = tmp.path().join("base");
     let corpus = tokenizer_corpus(&set.split.samples).unwrap();
