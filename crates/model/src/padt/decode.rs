@@ -63,7 +63,7 @@ struct MixedHook<'a> {
 impl DecodeHook for MixedHook<'_> {
     fn scores(&self, hidden: &Tensor, rows: &[usize]) -> Result<Vec<Vec<f32>>> {
         // [W_text h ; P_r h] per row: text logits (R, V) in one product, then the references.
-        let text = self.model.vlm().logits(hidden)?;
+        let text = self.model.vlm().decode_logits(hidden)?;
         let logits = match self.protos.first() {
             None => text,
             Some(p) if self.shared_image => Tensor::cat(

@@ -201,7 +201,7 @@ impl DecodeHook for TextHook<'_> {
     fn scores(&self, hidden: &Tensor, _rows: &[usize]) -> Result<Vec<Vec<f32>>> {
         Ok(self
             .model
-            .logits(hidden)?
+            .decode_logits(hidden)?
             .to_dtype(DType::F32)?
             .to_vec2::<f32>()?)
     }

@@ -192,6 +192,35 @@ fn prefill_logits_and_hidden_states_match_within_1e4() {
     }
 }
 
+/// The decoding loop's head (`decode_logits`, which streams the head as stored for up to 16
+/// rows) gives the same logits as `logits` bit for bit, in f32 and bf16, for 1, 3 and 16 rows of
+/// the prefill's hidden states.
+#[test]
+fn decode_logits_equal_the_logits_bit_for_bit() {
+    let bits = |t: &Tensor| -> Vec<u32> {
+        let v = t.to_dtype(DType::F32).unwrap().flatten_all().unwrap();
+        v.to_vec1::<f32>()
+            .unwrap()
+            .iter()
+            .map(|x| x.to_bits())
+            .collect()
+    };
+    for case in all_cases() {
+        let ckpt = load(&case);
+        let (hidden, _) = prefill(&ckpt, &case);
+        for dtype in [DType::F32, DType::BF16] {
+            for rows in [1, 3, 16] {
+                let h = hidden.narrow(0, 0, rows).unwrap().to_dtype(dtype).unwrap();
+                let want = bits(&ckpt.model.logits(&h).unwrap());
+                let got = bits(&ckpt.model.decode_logits(&h).unwrap());
+                assert_eq!(got.len(), want.len(), "{dtype:?}, {rows} rows");
+                let differ = got.iter().zip(&want).filter(|(a, b)| a != b).count();
+                assert_eq!(differ, 0, "{dtype:?}, {rows} rows: {differ} logits differ");
+            }
+        }
+    }
+}
+
 #[test]
 fn greedy_continuation_is_identical_and_decode_logits_match() {
     for case in all_cases() {
