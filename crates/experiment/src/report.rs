@@ -427,13 +427,20 @@ impl Report {
         let r = &self.recipe;
         let seeds: Vec<String> = r.seeds.iter().map(u64::to_string).collect();
         let _ = writeln!(md, "# FocusDrive {} report\n", r.name);
+        let planners = r.plan.as_ref().map_or(String::new(), |p| {
+            format!(
+                " ({}-wide, {}-layer planners)",
+                p.planner_hidden, p.planner_layers
+            )
+        });
         let _ = writeln!(
             md,
-            "Seeds {} (world and training); {} scenes per world, navtest {} scenes per seed ({} with EC measured); tiny Qwen3-VL models trained from noise on CPU with demo budgets (not the paper's); GRPO's rules are the paper's (library presets) except its budgets (steps, G, learning rate). Intervals: 95 % Student-t over seeds for means; paired bootstrap over scenes (stratified by seed, {} replicates) for differences. {:.0} s.\n",
+            "Seeds {} (world and training); {} scenes per world, navtest {} scenes per seed ({} with EC measured); tiny Qwen3-VL models{} trained from noise on CPU with demo budgets (not the paper's); GRPO's rules are the paper's (library presets) except its budgets (steps, G, learning rate). Intervals: 95 % Student-t over seeds for means; paired bootstrap over scenes (stratified by seed, {} replicates) for differences. {:.0} s.\n",
             seeds.join(", "),
             r.world.scenes,
             join(&self.test_scenes),
             join(&self.ec_scenes),
+            planners,
             r.bootstrap_replicates,
             self.seconds
         );

@@ -76,6 +76,10 @@ fn a_small_recipe_runs_end_to_end_and_resumes_to_the_same_report() {
         assert_eq!(config["text_config"]["hidden_size"], 48, "seed {seed}");
         assert_eq!(config["text_config"]["num_hidden_layers"], 1, "seed {seed}");
     }
+    assert!(
+        first.markdown().contains("(48-wide, 1-layer planners)"),
+        "the report names the planners' size"
+    );
     // Every seed scored every navtest sample (2 scenes per seed; a log scene gives 4 samples).
     assert_eq!(first.test_scenes.len(), 2);
     for (seed, &n) in first.seeds.iter().zip(&first.test_scenes) {
