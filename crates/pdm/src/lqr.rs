@@ -43,36 +43,40 @@ pub(crate) const STOPPING_VELOCITY: f64 = 0.2;
 /// Number of displacements M (= profile length).
 const M: usize = N_STATES - 1;
 
-/// Solves the symmetric positive-definite system `g·x = b` (row-major `n×n`) by Cholesky;
-/// `g` is overwritten by its factor.
-fn cholesky_solve(g: &mut [f64], b: &mut [f64], n: usize) {
-    // Cholesky–Banachiewicz: row i of L from rows < i (lower triangle stored in place).
-    for i in 0..n {
-        let (done, rest) = g.split_at_mut(i * n);
-        let row_i = &mut rest[..n];
-        for j in 0..i {
-            let row_j = &done[j * n..j * n + n];
-            let s = row_i[j] - dot(&row_i[..j], &row_j[..j]);
-            row_i[j] = s / row_j[j];
+focusdrive_simd::wide_fn! {
+    /// Solves the symmetric positive-definite system `g·x = b` (row-major `M×M`) by Cholesky;
+    /// `g` is overwritten by its factor. Compiled for the widest SIMD the CPU has
+    /// (`focusdrive_simd`): the same operations in the same order at every width, so the same bits.
+    fn cholesky_solve(g: &mut [[f64; M]; M], b: &mut [f64; M]) {
+        // Cholesky–Banachiewicz: row i of L from rows < i (lower triangle stored in place).
+        for i in 0..M {
+            let (done, rest) = g.split_at_mut(i);
+            let row_i = &mut rest[0];
+            for (j, row_j) in done.iter().enumerate() {
+                let s = row_i[j] - dot(&row_i[..j], &row_j[..j]);
+                row_i[j] = s / row_j[j];
+            }
+            let d = row_i[i] - dot(&row_i[..i], &row_i[..i]);
+            row_i[i] = d.max(f64::MIN_POSITIVE).sqrt();
         }
-        let d = row_i[i] - dot(&row_i[..i], &row_i[..i]);
-        row_i[i] = d.max(f64::MIN_POSITIVE).sqrt();
-    }
-    for i in 0..n {
-        let row = &g[i * n..i * n + n];
-        b[i] = (b[i] - dot(&row[..i], &b[..i])) / row[i];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in (i + 1)..n {
-            s -= g[k * n + i] * b[k];
+        for (i, row) in g.iter().enumerate() {
+            b[i] = (b[i] - dot(&row[..i], &b[..i])) / row[i];
         }
-        b[i] = s / g[i * n + i];
+        for i in (0..M).rev() {
+            let mut s = b[i];
+            for k in (i + 1)..M {
+                s -= g[k][i] * b[k];
+            }
+            b[i] = s / g[i][i];
+        }
     }
 }
 
 /// Dot product with four partial sums (the factorisation does not need a fixed order).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
     let mut acc = [0.0; 4];
     let mut ca = a.chunks_exact(4);
     let mut cb = b.chunks_exact(4);
@@ -106,7 +110,7 @@ fn structured_solve(
     w: &[f64; M],
     rhs: &[f64; M],
     coef: &[f64; M],
-    penalty: impl Fn(&mut [f64]),
+    penalty: impl Fn(&mut [[f64; M]; M]),
 ) -> [f64; M] {
     // Suffix sums S_m = Σ_{i ≥ m} w_i and T_m = Σ_{i ≥ m} rhs_i.
     let mut s = [0.0; M + 1];
@@ -115,18 +119,12 @@ fn structured_solve(
         s[i] = s[i + 1] + w[i];
         t[i] = t[i + 1] + rhs[i];
     }
-    let mut g = vec![0.0; M * M];
-    for j in 0..M {
-        for k in 0..M {
-            g[j * M + k] = coef[j] * coef[k] * s[j.max(k)];
-        }
-    }
+    let mut g: [[f64; M]; M] =
+        std::array::from_fn(|j| std::array::from_fn(|k| coef[j] * coef[k] * s[j.max(k)]));
     penalty(&mut g);
-    let mut b: Vec<f64> = (0..M).map(|j| coef[j] * t[j]).collect();
-    cholesky_solve(&mut g, &mut b, M);
-    let mut z = [0.0; M];
-    z.copy_from_slice(&b);
-    z
+    let mut b: [f64; M] = std::array::from_fn(|j| coef[j] * t[j]);
+    cholesky_solve(&mut g, &mut b);
+    b
 }
 
 /// NAVSIM's `_make_banded_difference_matrix(n)`, slice assignments reproduced literally:
@@ -150,8 +148,8 @@ pub(crate) fn banded_difference_matrix(n: usize) -> Vec<f64> {
 
 /// `RᵀR` (row-major `M × M`) of the velocity fit's regulariser `R = [0 | B]`, `B` the banded
 /// matrix of size `M − 2`; built once.
-fn jerk_gram() -> &'static [f64] {
-    static GRAM: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+fn jerk_gram() -> &'static [[f64; M]; M] {
+    static GRAM: std::sync::OnceLock<[[f64; M]; M]> = std::sync::OnceLock::new();
     GRAM.get_or_init(|| {
         let n = M - 2;
         let b = banded_difference_matrix(n);
@@ -163,10 +161,10 @@ fn jerk_gram() -> &'static [f64] {
                 b[i * (n + 1) + (j - 1)]
             }
         };
-        let mut g = vec![0.0; M * M];
-        for a in 0..M {
-            for c in 0..M {
-                g[a * M + c] = (0..n).map(|i| r(i, a) * r(i, c)).sum();
+        let mut g = [[0.0; M]; M];
+        for (a, row) in g.iter_mut().enumerate() {
+            for (c, gac) in row.iter_mut().enumerate() {
+                *gac = (0..n).map(|i| r(i, a) * r(i, c)).sum();
             }
         }
         g
@@ -201,7 +199,7 @@ impl Profiles {
         }
         let rtr = jerk_gram();
         let z = structured_solve(&w, &rhs, &coef, |g| {
-            for (gi, ri) in g.iter_mut().zip(rtr.iter()) {
+            for (gi, ri) in g.iter_mut().flatten().zip(rtr.iter().flatten()) {
                 *gi += JERK_PENALTY * ri;
             }
         });
@@ -214,9 +212,9 @@ impl Profiles {
             rhs[i] = velocity[i] * dtheta[i];
         }
         let k = structured_solve(&w, &rhs, &coef, |g| {
-            g[0] += INITIAL_CURVATURE_PENALTY;
-            for j in 1..M {
-                g[j * M + j] += CURVATURE_RATE_PENALTY;
+            g[0][0] += INITIAL_CURVATURE_PENALTY;
+            for (j, row) in g.iter_mut().enumerate().skip(1) {
+                row[j] += CURVATURE_RATE_PENALTY;
             }
         });
         let mut curvature = [0.0; M];
