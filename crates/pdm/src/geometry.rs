@@ -244,39 +244,46 @@ pub fn locate_in_ring(p: Point2, ring: &[Point2]) -> Location {
     let mut p1 = ring[n - 1];
     // Edges in the order (last → 0), (0 → 1), …; the count does not depend on the order.
     for &p2 in ring {
-        let (a, b) = (p1, p2);
-        p1 = p2;
-        if a.x < p.x && b.x < p.x {
-            continue;
-        }
-        if p.x == b.x && p.y == b.y {
+        if ray_crossing(p, p1, p2, &mut crossings) {
             return Location::Boundary;
         }
-        if a.y == p.y && b.y == p.y {
-            let (lo, hi) = if a.x < b.x { (a.x, b.x) } else { (b.x, a.x) };
-            if lo <= p.x && p.x <= hi {
-                return Location::Boundary;
-            }
-            continue;
-        }
-        if (a.y > p.y && b.y <= p.y) || (b.y > p.y && a.y <= p.y) {
-            let mut orient = orientation(a, b, p);
-            if orient == 0 {
-                return Location::Boundary;
-            }
-            if b.y < a.y {
-                orient = -orient;
-            }
-            if orient == 1 {
-                crossings += 1;
-            }
-        }
+        p1 = p2;
     }
     if crossings % 2 == 1 {
         Location::Interior
     } else {
         Location::Exterior
     }
+}
+
+/// One edge `a → b` of GEOS `RayCrossingCounter::countSegment` for the ray from `p` towards +x:
+/// true when `p` lies on the edge, otherwise adds the edge's crossing to `crossings`. An edge whose
+/// closed y-range misses `p.y`, or that lies wholly left of `p`, neither touches nor crosses.
+#[inline]
+pub(crate) fn ray_crossing(p: Point2, a: Point2, b: Point2, crossings: &mut u32) -> bool {
+    if a.x < p.x && b.x < p.x {
+        return false;
+    }
+    if p.x == b.x && p.y == b.y {
+        return true;
+    }
+    if a.y == p.y && b.y == p.y {
+        let (lo, hi) = if a.x < b.x { (a.x, b.x) } else { (b.x, a.x) };
+        return lo <= p.x && p.x <= hi;
+    }
+    if (a.y > p.y && b.y <= p.y) || (b.y > p.y && a.y <= p.y) {
+        let mut orient = orientation(a, b, p);
+        if orient == 0 {
+            return true;
+        }
+        if b.y < a.y {
+            orient = -orient;
+        }
+        if orient == 1 {
+            *crossings += 1;
+        }
+    }
+    false
 }
 
 /// Closed intersection test of segments `a0a1` and `b0b1` (touching and collinear overlap count).
@@ -385,7 +392,9 @@ impl Polygon {
         &self.bbox
     }
 
-    /// Strict-interior containment (shapely `contains_xy`, `Point.within`).
+    /// Strict-interior containment (shapely `contains_xy`, `Point.within`); the scorer asks the
+    /// map index ([`crate::prepare::MapIndex::contains`]), which is tested against this.
+    #[cfg(test)]
     pub(crate) fn contains_strict(&self, p: Point2) -> bool {
         self.bbox.contains(p) && locate_in_ring(p, &self.ring) == Location::Interior
     }
@@ -441,6 +450,25 @@ impl Polyline {
             return 0.0;
         }
         measure
+    }
+
+    /// `self.distance(p) > d`, stopping at the first segment within `d`, tried from segment
+    /// `*hint` on (wrapping); `*hint` becomes that segment, where the next point along a path
+    /// is likely to find one again. The same answer as the comparison: the minimum is within `d`
+    /// exactly when some segment is (a NaN segment distance counts for neither).
+    pub fn farther_than(&self, p: Point2, d: f64, hint: &mut usize) -> bool {
+        if self.points.len() == 1 {
+            return p.distance(self.points[0]) > d;
+        }
+        let n = self.points.len().saturating_sub(1);
+        let start = if *hint < n { *hint } else { 0 };
+        for i in (start..n).chain(0..start) {
+            if point_segment_distance(p, self.points[i], self.points[i + 1]) <= d {
+                *hint = i;
+                return false;
+            }
+        }
+        true
     }
 
     /// Shapely `Point.distance(LineString)`: the smallest distance (metres) to any segment.

@@ -13,7 +13,7 @@
 //! **Quirk (first sighting):** NC and TTC read a track's type and velocity from its first
 //! appearance, whatever it does later.
 
-use crate::geometry::{ring_centroid, Aabb, Point2, Polygon, Polyline};
+use crate::geometry::{ray_crossing, ring_centroid, Aabb, Point2, Polygon, Polyline};
 use crate::interpolate::history_states;
 use crate::scene::{FieldError, MapLayer, ObjectType, Scene};
 use crate::simulate::State;
@@ -35,19 +35,40 @@ pub struct MapEntry {
 }
 
 /// A polygon listed in a grid cell: its index and whether the whole (closed) cell lies strictly
-/// inside it, so that any point of the cell is inside without an exact test.
+/// inside it, so that any point of the cell is inside without an exact test; for a *boundary*
+/// entry, what the exact test of a point in the cell needs of the polygon's edges.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CellEntry {
     /// Index into [`MapIndex::entries`].
     pub polygon: u32,
     /// The closed cell lies in the polygon's interior (no boundary crosses or touches it).
     pub inside: bool,
+    /// Boundary entry: the parity of the crossings of the edges wholly right of the cell whose
+    /// breakpoints (y extremes) lie below it.
+    right_parity: bool,
+    /// Boundary entry: its near edges are `near_edges[near .. near + n_near]`.
+    near: u32,
+    n_near: u32,
+    /// Boundary entry: the breakpoints of the right edges within the cell's rows are
+    /// `breaks[brk .. brk + n_brk]`, ascending.
+    brk: u32,
+    n_brk: u32,
 }
 
 /// Map polygons with a uniform grid for point queries. Each cell lists the polygons that overlap
 /// it: *inside* when no polygon edge touches the closed cell and its centre is interior (then
 /// every point of the cell is strictly inside), *boundary* when an edge may touch it (an exact
 /// test decides); polygons that miss the cell are not listed.
+///
+/// The exact test of a boundary entry is GEOS's ray crossing (towards +x) on fewer edges, with the
+/// same answer: an edge whose closed y-range misses the cell's rows, or that lies wholly left of
+/// the cell, neither touches nor crosses the ray of a point in the cell (see
+/// [`crate::geometry::ray_crossing`]); the *near* edges (those overlapping the cell's columns and
+/// rows) are tested as GEOS does; an edge wholly right of the cell crosses the ray exactly when
+/// `lo ≤ y < hi` for its y-range `[lo, hi)` (its orientation against a point at least the margin
+/// to its left is far above GEOS's error filter, so it is never in doubt), so the parity of
+/// those crossings is the parity of the breakpoints `lo`, `hi` at or below `y`, counted from a
+/// sorted list.
 #[derive(Debug, Clone)]
 pub struct MapIndex {
     entries: Vec<MapEntry>,
@@ -58,6 +79,10 @@ pub struct MapIndex {
     /// Cell `c` lists `entries_flat[offsets[c] .. offsets[c + 1]]` (compressed rows).
     offsets: Vec<u32>,
     entries_flat: Vec<CellEntry>,
+    /// Near edges `(a, b)` of the boundary entries.
+    near_edges: Vec<[Point2; 2]>,
+    /// Breakpoints of the boundary entries' right edges.
+    breaks: Vec<f64>,
 }
 
 impl MapIndex {
@@ -99,8 +124,15 @@ impl MapIndex {
             ny,
             offsets: Vec::new(),
             entries_flat: Vec::new(),
+            near_edges: Vec::new(),
+            breaks: Vec::new(),
         };
-        let mut cells: Vec<Vec<CellEntry>> = vec![Vec::new(); nx * ny];
+        // Cells are widened by this margin when the edges of an exact test are chosen: more than
+        // the rounding of a point's cell and of the cell bounds.
+        let edge_margin =
+            1e-9 * cell.max(extent) + 1e-12 * (origin.x.abs() + origin.y.abs() + extent);
+        // (cell, entry) in polygon order; a stable counting sort by cell builds the rows below.
+        let mut listed: Vec<(u32, CellEntry)> = Vec::new();
         let mut boundary = vec![false; nx * ny];
         for (i, e) in entries.iter().enumerate() {
             let ring = e.polygon.ring();
@@ -119,7 +151,20 @@ impl MapIndex {
                 index.mark_segment(p, q, margin, &mut boundary);
                 p = q;
             }
+            let mut row_edges: Vec<[Point2; 2]> = Vec::new();
             for cy in y0..=y1 {
+                // The edges whose closed y-range meets this row (with the margin): the only ones
+                // an exact test in the row needs (see `boundary_entry`).
+                let ya = origin.y + cy as f64 * cell - edge_margin;
+                let yb = origin.y + (cy + 1) as f64 * cell + edge_margin;
+                row_edges.clear();
+                let mut a = ring[ring.len() - 1];
+                for &b in ring {
+                    if !(a.y.max(b.y) < ya || a.y.min(b.y) > yb) {
+                        row_edges.push([a, b]);
+                    }
+                    a = b;
+                }
                 // Adjacent unmarked cells share a closed edge that no polygon edge touches, so a
                 // run of unmarked cells is all inside or all outside: test one centre per run.
                 let mut run_inside: Option<bool> = None;
@@ -127,10 +172,15 @@ impl MapIndex {
                     let id = cy * nx + cx;
                     if boundary[id] {
                         run_inside = None;
-                        cells[id].push(CellEntry {
-                            polygon: i as u32,
-                            inside: false,
-                        });
+                        let entry = index.boundary_entry(
+                            i as u32,
+                            ring.len() >= 3,
+                            &row_edges,
+                            cx,
+                            cy,
+                            edge_margin,
+                        );
+                        listed.push((id as u32, entry));
                         continue;
                     }
                     let inside = *run_inside.get_or_insert_with(|| {
@@ -142,22 +192,101 @@ impl MapIndex {
                             == crate::geometry::Location::Interior
                     });
                     if inside {
-                        cells[id].push(CellEntry {
-                            polygon: i as u32,
-                            inside: true,
-                        });
+                        listed.push((
+                            id as u32,
+                            CellEntry {
+                                polygon: i as u32,
+                                inside: true,
+                                right_parity: false,
+                                near: 0,
+                                n_near: 0,
+                                brk: 0,
+                                n_brk: 0,
+                            },
+                        ));
                     }
                 }
             }
         }
-        index.offsets.reserve(cells.len() + 1);
-        index.offsets.push(0);
-        for c in cells {
-            index.entries_flat.extend(c);
-            index.offsets.push(index.entries_flat.len() as u32);
+        let mut offsets = vec![0u32; nx * ny + 1];
+        for &(c, _) in &listed {
+            offsets[c as usize + 1] += 1;
         }
+        for c in 0..nx * ny {
+            offsets[c + 1] += offsets[c];
+        }
+        let mut fill = offsets.clone();
+        let mut flat = vec![
+            listed.first().map_or(
+                CellEntry {
+                    polygon: 0,
+                    inside: false,
+                    right_parity: false,
+                    near: 0,
+                    n_near: 0,
+                    brk: 0,
+                    n_brk: 0,
+                },
+                |l| l.1,
+            );
+            listed.len()
+        ];
+        for (c, e) in listed {
+            flat[fill[c as usize] as usize] = e;
+            fill[c as usize] += 1;
+        }
+        index.offsets = offsets;
+        index.entries_flat = flat;
         index.entries = entries;
         index
+    }
+
+    /// The boundary entry of polygon `polygon` in cell `(cx, cy)`: its near edges and the
+    /// breakpoints of its right edges (see the type's doc), from `edges`, which hold every edge
+    /// of the polygon's exterior ring that meets the cell's row (none count for a ring of fewer
+    /// than three vertices, `valid` false, as GEOS has it).
+    fn boundary_entry(
+        &mut self,
+        polygon: u32,
+        valid: bool,
+        edges: &[[Point2; 2]],
+        cx: usize,
+        cy: usize,
+        margin: f64,
+    ) -> CellEntry {
+        let x0 = self.origin.x + cx as f64 * self.cell - margin;
+        let x1 = self.origin.x + (cx + 1) as f64 * self.cell + margin;
+        let y0 = self.origin.y + cy as f64 * self.cell - margin;
+        let y1 = self.origin.y + (cy + 1) as f64 * self.cell + margin;
+        let (near, brk) = (self.near_edges.len(), self.breaks.len());
+        let mut right_parity = false;
+        for &[a, b] in edges.iter().filter(|_| valid) {
+            let (lo, hi) = (a.y.min(b.y), a.y.max(b.y));
+            if hi < y0 || lo > y1 || a.x.max(b.x) < x0 {
+                continue;
+            }
+            if a.x.min(b.x) <= x1 {
+                self.near_edges.push([a, b]);
+            } else if lo < hi {
+                for v in [lo, hi] {
+                    if v < y0 {
+                        right_parity = !right_parity;
+                    } else if v <= y1 {
+                        self.breaks.push(v);
+                    }
+                }
+            }
+        }
+        self.breaks[brk..].sort_by(f64::total_cmp);
+        CellEntry {
+            polygon,
+            inside: false,
+            right_parity,
+            near: near as u32,
+            n_near: (self.near_edges.len() - near) as u32,
+            brk: brk as u32,
+            n_brk: (self.breaks.len() - brk) as u32,
+        }
     }
 
     fn col(&self, x: f64) -> usize {
@@ -214,9 +343,25 @@ impl MapIndex {
         &self.entries_flat[self.offsets[c] as usize..self.offsets[c + 1] as usize]
     }
 
-    /// Whether `p` is strictly inside polygon `c` of its cell list.
+    /// Whether `p` is strictly inside polygon `c` of the list of `p`'s cell
+    /// ([`MapIndex::candidates`]); the answer of the polygon's `contains_strict`.
     pub fn contains(&self, c: CellEntry, p: Point2) -> bool {
-        c.inside || self.entries[c.polygon as usize].polygon.contains_strict(p)
+        if c.inside {
+            return true;
+        }
+        if !self.entries[c.polygon as usize].polygon.bbox().contains(p) {
+            return false;
+        }
+        let mut crossings = 0u32;
+        let near = &self.near_edges[c.near as usize..(c.near + c.n_near) as usize];
+        for &[a, b] in near {
+            if ray_crossing(p, a, b, &mut crossings) {
+                return false;
+            }
+        }
+        let breaks = &self.breaks[c.brk as usize..(c.brk + c.n_brk) as usize];
+        let right = breaks.iter().take_while(|&&v| v <= p.y).count() as u32;
+        (crossings + right + u32::from(c.right_parity)) % 2 == 1
     }
 
     /// Whether `p` is strictly inside some polygon of `layer` (`PDMDrivableMap.is_in_layer`).
@@ -443,8 +588,18 @@ mod tests {
                 points.push(Point2::new((x + nx) / 2.0, (y + ny) / 2.0));
             }
         }
+        let inside = check_against_exact(&map, &points);
+        assert!(
+            inside > 500,
+            "the test exercises interior points ({inside})"
+        );
+    }
+
+    /// Asserts that the index and the exact test agree on every point and polygon; returns how
+    /// many (point, polygon) pairs are inside.
+    fn check_against_exact(map: &MapIndex, points: &[Point2]) -> usize {
         let mut inside = 0;
-        for p in points {
+        for &p in points {
             for (i, e) in map.entries().iter().enumerate() {
                 let exact = e.polygon.contains_strict(p);
                 let listed = map
@@ -456,8 +611,66 @@ mod tests {
                 inside += usize::from(exact);
             }
         }
+        inside
+    }
+
+    #[test]
+    fn many_edged_polygons_with_rays_through_vertices_agree_with_exact_tests() {
+        // A comb of axis-parallel edges (horizontal edges and vertices on the rays of many
+        // points), a zigzag band whose edges lie right of most cells of its rows, and a star.
+        let mut comb = vec![(0.0, 0.0), (120.0, 0.0), (120.0, 40.0)];
+        for k in (0..12).rev() {
+            let x = 10.0 * k as f64;
+            comb.push((x + 10.0, 40.0));
+            comb.push((x + 10.0, 10.0 + 2.0 * k as f64));
+            comb.push((x + 5.0, 10.0 + 2.0 * k as f64));
+            comb.push((x + 5.0, 40.0));
+        }
+        comb.push((0.0, 40.0));
+        let mut zigzag: Vec<(f64, f64)> = (0..=40)
+            .map(|k| (3.0 * k as f64, 50.0 + if k % 2 == 0 { 0.0 } else { 3.0 }))
+            .collect();
+        zigzag.extend(
+            (0..=40)
+                .rev()
+                .map(|k| (3.0 * k as f64, 58.0 + (k % 3) as f64)),
+        );
+        let star: Vec<(f64, f64)> = (0..18)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::PI / 9.0;
+                let r = if k % 2 == 0 { 25.0 } else { 9.0 };
+                (60.0 + r * a.cos(), 90.0 + r * a.sin())
+            })
+            .collect();
+        let map = MapIndex::new(vec![
+            entry(&comb, MapLayer::Lane),
+            entry(&zigzag, MapLayer::Roadblock),
+            entry(&star, MapLayer::Intersection),
+        ]);
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut points: Vec<Point2> = (0..20000)
+            .map(|_| Point2::new(rnd() * 130.0 - 5.0, rnd() * 125.0 - 5.0))
+            .collect();
+        for ring in [&comb, &zigzag, &star] {
+            for (i, &(x, y)) in ring.iter().enumerate() {
+                let (nx, ny) = ring[(i + 1) % ring.len()];
+                points.push(Point2::new(x, y));
+                points.push(Point2::new((x + nx) / 2.0, (y + ny) / 2.0));
+                // On the ray through the vertex, left and right of it.
+                for dx in [-7.0, -1.5, -1e-9, 1e-9, 2.0] {
+                    points.push(Point2::new(x + dx, y));
+                }
+            }
+        }
+        let inside = check_against_exact(&map, &points);
         assert!(
-            inside > 500,
+            inside > 2000,
             "the test exercises interior points ({inside})"
         );
     }
