@@ -179,15 +179,11 @@ pub fn evaluate(
     opts: EvalOptions,
 ) -> Result<RawMetrics, SavgolError> {
     let v2 = opts.version == Version::V2;
-    let boxes: Vec<EgoBox> = states
-        .iter()
-        .map(|s| EgoBox::at(s[X], s[Y], s[HEADING]))
-        .collect();
-    let areas: Vec<EgoAreas> = states
-        .iter()
-        .zip(&boxes)
-        .map(|(s, b)| ego_areas(scene, b, Point2::new(s[X], s[Y])))
-        .collect();
+    let boxes: [EgoBox; N_STATES] =
+        std::array::from_fn(|t| EgoBox::at(states[t][X], states[t][Y], states[t][HEADING]));
+    let areas: [EgoAreas; N_STATES] = std::array::from_fn(|t| {
+        ego_areas(scene, &boxes[t], Point2::new(states[t][X], states[t][Y]))
+    });
     let n_tracks = scene.tracks.len();
     let visible = |track: u32| !(v2 && scene.tracks[track as usize].removed_v2);
 
@@ -333,11 +329,12 @@ pub fn evaluate(
     if v2 {
         let required = (2.0f64 / 0.1).ceil() as usize;
         let mut run = 0usize;
+        let mut hint = 0;
         for (b, a) in boxes.iter().zip(&areas) {
             if a.center_in_intersection {
                 continue;
             }
-            if scene.centerline.distance(b.center) > 0.5 {
+            if scene.centerline.farther_than(b.center, 0.5, &mut hint) {
                 run += 1;
             } else {
                 run = 0;
