@@ -1,10 +1,11 @@
 //! Scoring speed over the golden scenes (`../shared/golden/pdm/public.jsonl`): one proposal per
-//! scene on one core, the same over all cores, the first score of a scene (which also
-//! simulates PDM-Closed and the human), and a GRPO group of 16 proposals per scene through
+//! scene on one core, the same over all cores, the first score of a scene from scratch (which
+//! also validates and prepares the scene and simulates PDM-Closed and the human; the reference
+//! side is `tools/bench/upstream_pdm.py`, upstream `pdm_score` on the same cases), and a GRPO group of 16 proposals per scene through
 //! `score_many` (the Rust side of `tools/bench/python_pdm.py`, which times the same groups from
 //! Python). Skips with a note when the shared folder is absent.
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use focusdrive_pdm::geometry::Se2;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_pdm::prepare::PreparedScene;
@@ -67,21 +68,31 @@ fn bench(c: &mut Criterion) {
                 })
         })
     });
+    // From scratch: validate and prepare the scene, simulate and score PDM-Closed, the human and
+    // the proposal. Copying the parsed scenes (the owned input) is setup, not timed.
     g.bench_function("cold_scene_single_core", |b| {
-        b.iter(|| {
-            for (scene, p) in &cases {
-                let s = Scorer::new(PreparedScene::new(scene.clone()).expect("valid"));
-                criterion::black_box(s.score(p, opts).ok());
-            }
-        })
+        b.iter_batched(
+            || cases.clone(),
+            |owned| {
+                for (scene, p) in owned {
+                    let s = Scorer::new(PreparedScene::new(scene).expect("valid"));
+                    criterion::black_box(s.score(&p, opts).ok());
+                }
+            },
+            BatchSize::LargeInput,
+        )
     });
     g.bench_function("cold_scene_all_cores", |b| {
-        b.iter(|| {
-            cases.par_iter().for_each(|(scene, p)| {
-                let s = Scorer::new(PreparedScene::new(scene.clone()).expect("valid"));
-                criterion::black_box(s.score(p, opts).ok());
-            })
-        })
+        b.iter_batched(
+            || cases.clone(),
+            |owned| {
+                owned.into_par_iter().for_each(|(scene, p)| {
+                    let s = Scorer::new(PreparedScene::new(scene).expect("valid"));
+                    criterion::black_box(s.score(&p, opts).ok());
+                })
+            },
+            BatchSize::LargeInput,
+        )
     });
     // Proposal k of 16: the case's trajectory with x scaled by 1 + (k − 8)/40, as
     // tools/bench/python_pdm.py builds them.
