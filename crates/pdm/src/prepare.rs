@@ -289,12 +289,14 @@ impl MapIndex {
         }
     }
 
+    // `v.max(0.0) as usize` is `floor` for the non-negative values it keeps (the cast
+    // truncates), without a library call at the baseline x86-64 level.
     fn col(&self, x: f64) -> usize {
-        (((x - self.origin.x) / self.cell).floor().max(0.0) as usize).min(self.nx - 1)
+        (((x - self.origin.x) / self.cell).max(0.0) as usize).min(self.nx - 1)
     }
 
     fn row(&self, y: f64) -> usize {
-        (((y - self.origin.y) / self.cell).floor().max(0.0) as usize).min(self.ny - 1)
+        (((y - self.origin.y) / self.cell).max(0.0) as usize).min(self.ny - 1)
     }
 
     /// Marks the cells the segment `p–q` (widened by `margin`) may touch.
