@@ -132,7 +132,9 @@ impl MapIndex {
         let edge_margin =
             1e-9 * cell.max(extent) + 1e-12 * (origin.x.abs() + origin.y.abs() + extent);
         // (cell, entry) in polygon order; a stable counting sort by cell builds the rows below.
-        let mut listed: Vec<(u32, CellEntry)> = Vec::new();
+        let mut listed: Vec<(u32, CellEntry)> = Vec::with_capacity(2 * nx * ny);
+        index.near_edges.reserve(4 * nx * ny);
+        index.breaks.reserve(nx * ny);
         let mut boundary = vec![false; nx * ny];
         for (i, e) in entries.iter().enumerate() {
             let ring = e.polygon.ring();
@@ -277,7 +279,15 @@ impl MapIndex {
                 }
             }
         }
-        self.breaks[brk..].sort_by(f64::total_cmp);
+        // Insertion sort: an entry has a handful of breakpoints at most.
+        let breaks = &mut self.breaks[brk..];
+        for k in 1..breaks.len() {
+            let mut m = k;
+            while m > 0 && breaks[m - 1].total_cmp(&breaks[m]).is_gt() {
+                breaks.swap(m - 1, m);
+                m -= 1;
+            }
+        }
         CellEntry {
             polygon,
             inside: false,
