@@ -43,32 +43,30 @@ pub(crate) const STOPPING_VELOCITY: f64 = 0.2;
 /// Number of displacements M (= profile length).
 const M: usize = N_STATES - 1;
 
-focusdrive_simd::wide_fn! {
-    /// Solves the symmetric positive-definite system `g·x = b` (row-major `M×M`) by Cholesky;
-    /// `g` is overwritten by its factor. Compiled for the widest SIMD the CPU has
-    /// (`focusdrive_simd`): the same operations in the same order at every width, so the same bits.
-    fn cholesky_solve(g: &mut [[f64; M]; M], b: &mut [f64; M]) {
-        // Cholesky–Banachiewicz: row i of L from rows < i (lower triangle stored in place).
-        for i in 0..M {
-            let (done, rest) = g.split_at_mut(i);
-            let row_i = &mut rest[0];
-            for (j, row_j) in done.iter().enumerate() {
-                let s = row_i[j] - dot(&row_i[..j], &row_j[..j]);
-                row_i[j] = s / row_j[j];
-            }
-            let d = row_i[i] - dot(&row_i[..i], &row_i[..i]);
-            row_i[i] = d.max(f64::MIN_POSITIVE).sqrt();
+/// Solves the symmetric positive-definite system `g·x = b` (row-major `M×M`) by Cholesky;
+/// `g` is overwritten by its factor. (Compiled for AVX-512 through `focusdrive_simd` it ran
+/// the whole proposal 15–20 % slower on a Zen 5 EPYC, so it stays at the baseline width.)
+fn cholesky_solve(g: &mut [[f64; M]; M], b: &mut [f64; M]) {
+    // Cholesky–Banachiewicz: row i of L from rows < i (lower triangle stored in place).
+    for i in 0..M {
+        let (done, rest) = g.split_at_mut(i);
+        let row_i = &mut rest[0];
+        for (j, row_j) in done.iter().enumerate() {
+            let s = row_i[j] - dot(&row_i[..j], &row_j[..j]);
+            row_i[j] = s / row_j[j];
         }
-        for (i, row) in g.iter().enumerate() {
-            b[i] = (b[i] - dot(&row[..i], &b[..i])) / row[i];
+        let d = row_i[i] - dot(&row_i[..i], &row_i[..i]);
+        row_i[i] = d.max(f64::MIN_POSITIVE).sqrt();
+    }
+    for (i, row) in g.iter().enumerate() {
+        b[i] = (b[i] - dot(&row[..i], &b[..i])) / row[i];
+    }
+    for i in (0..M).rev() {
+        let mut s = b[i];
+        for k in (i + 1)..M {
+            s -= g[k][i] * b[k];
         }
-        for i in (0..M).rev() {
-            let mut s = b[i];
-            for k in (i + 1)..M {
-                s -= g[k][i] * b[k];
-            }
-            b[i] = s / g[i][i];
-        }
+        b[i] = s / g[i][i];
     }
 }
 
