@@ -1,7 +1,8 @@
 //! Scoring speed over the golden scenes (`../shared/golden/pdm/public.jsonl`): one proposal per
 //! scene on one core, the same over all cores, the first score of a scene from scratch (which
 //! also validates and prepares the scene and simulates PDM-Closed and the human; the reference
-//! side is `tools/bench/upstream_pdm.py`, upstream `pdm_score` on the same cases), and a GRPO group of 16 proposals per scene through
+//! side is upstream `pdm_score` on the same cases, interleaved by
+//! `tools/bench/pdm_vs_upstream.py`), and a GRPO group of 16 proposals per scene through
 //! `score_many` (the Rust side of `tools/bench/python_pdm.py`, which times the same groups from
 //! Python). Skips with a note when the shared folder is absent.
 
