@@ -51,6 +51,8 @@ from tokenizers import AddedToken
 from transformers import AutoTokenizer, Qwen2VLImageProcessor, Qwen3VLForConditionalGeneration
 from transformers.utils import logging
 
+from planner import Projector, completion_logits
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 FIXTURE = ROOT / "crates/model/tests/fixtures/qwen3vl-tiny"
 OUT = ROOT / "crates/train/tests/fixtures/plan_losses"
@@ -76,21 +78,6 @@ def padt_ids(tokenizer, text, v, cells):
     return [to_ref.get(i, i) for i in ids]
 
 
-class Projector(torch.nn.Module):
-    """PaDT's visual prototype projection, under the checkpoint's names."""
-
-    def __init__(self, d, rank):
-        super().__init__()
-        self.vis_norm = torch.nn.LayerNorm(d, eps=1e-5)
-        self.vis_proj = torch.nn.Sequential(
-            torch.nn.Linear(d, rank, bias=False), torch.nn.Linear(rank, d, bias=False)
-        )
-
-    def forward(self, e):
-        n = self.vis_norm(e)
-        return n + self.vis_proj(n)
-
-
 def perturbed(d, seed):
     torch.manual_seed(seed)
     p = Projector(d, RANK)
@@ -100,37 +87,6 @@ def perturbed(d, seed):
         p.vis_proj[0].weight.copy_(0.2 * torch.randn(RANK, d))
         p.vis_proj[1].weight.copy_(0.2 * torch.randn(d, RANK))
     return p
-
-
-def hidden(model, proj, ids, pixel_values, grid, v):
-    cfg = model.config
-    vis = model.model.get_image_features(pixel_values, grid, return_dict=True)
-    e = torch.cat(vis.pooler_output, dim=0)
-    deepstack = [torch.cat(f, dim=0) for f in vis.deepstack_features]
-    protos = proj(e)
-    ids = torch.tensor(ids)
-    is_ref = ids >= v
-    fed = torch.where(is_ref, torch.zeros_like(ids), ids)[None]
-    image_mask = fed == cfg.image_token_id
-    x = model.model.get_input_embeddings()(fed)
-    x = x.masked_scatter(image_mask[..., None], e).clone()
-    x[0, is_ref] = protos[ids[is_ref] - v]
-    position_ids, _ = model.model.get_rope_index(
-        fed, mm_token_type_ids=image_mask.int(), image_grid_thw=grid
-    )
-    h = model.model.language_model(
-        inputs_embeds=x,
-        position_ids=position_ids,
-        visual_pos_masks=image_mask,
-        deepstack_visual_embeds=deepstack,
-    ).last_hidden_state[0]
-    return h, protos
-
-
-def completion_logits(model, proj, prompt, completion, pixel_values, grid, v):
-    h, protos = hidden(model, proj, prompt + completion, pixel_values, grid, v)
-    rows = h[len(prompt) - 1 : len(prompt) - 1 + len(completion)]
-    return rows @ torch.cat([model.lm_head.weight, protos]).T
 
 
 def grads_of(named):
