@@ -7,7 +7,7 @@
 # (losses, log-probability sums, gradient norms) and stops the script when they differ. Printed:
 # each run's median wall and CPU time (user + system, all threads) per step, the load average
 # after each round, and per shape, step and thread count the medians over the rounds and the
-# torch / ours ratio of the wall medians.
+# torch / ours ratios of the wall and of the CPU medians.
 #
 # Run from the repository root:
 #   cargo build --release -p focusdrive-cli
@@ -80,14 +80,14 @@ done
 
 median() { tr ' ' '\n' | grep -v '^$' | sort -g | awk '{v[NR]=$1} END {print v[int(NR/2)+1]}'; }
 echo
-echo "| shape | step | threads | ours: wall per round (ms) | ours: median wall / CPU | PyTorch: wall per round (ms) | PyTorch: median wall / CPU | PyTorch / ours (wall) |"
-echo "|---|---|---|---|---|---|---|---|"
+echo "| shape | step | threads | ours: wall per round (ms) | ours: median wall / CPU | PyTorch: wall per round (ms) | PyTorch: median wall / CPU | PyTorch / ours, wall | CPU |"
+echo "|---|---|---|---|---|---|---|---|---|"
 for c in $configs; do
     for k in sft grpo; do
         for t in 1 2; do
             wr=$(median <<<"${wall[$c,$k,$t,rust]}") cr=$(median <<<"${cpu[$c,$k,$t,rust]}")
             wt=$(median <<<"${wall[$c,$k,$t,torch]}") ct=$(median <<<"${cpu[$c,$k,$t,torch]}")
-            echo "| $c | $k | $t | ${wall[$c,$k,$t,rust]% } | $wr / $cr | ${wall[$c,$k,$t,torch]% } | $wt / $ct | $(awk -v a="$wt" -v b="$wr" 'BEGIN {printf "%.2f", a / b}') |"
+            echo "| $c | $k | $t | ${wall[$c,$k,$t,rust]% } | $wr / $cr | ${wall[$c,$k,$t,torch]% } | $wt / $ct | $(awk -v a="$wt" -v b="$wr" 'BEGIN {printf "%.2f", a / b}') | $(awk -v a="$ct" -v b="$cr" 'BEGIN {printf "%.2f", a / b}') |"
         done
     done
 done
