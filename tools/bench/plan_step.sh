@@ -26,23 +26,9 @@ steps=${2:-10}
 mid_steps=${3:-5}
 python=${PYTHON:-python3}
 configs=${CONFIGS:-tiny mid}
-bin=target/release
-for b in focusdrive examples/plan_step; do
-    [ -x "$bin/$b" ] || {
-        echo "plan_step.sh: $bin/$b is missing; build it first (see the header)" >&2
-        exit 1
-    }
-done
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-out=${OUT:-$tmp/out}
-world=${WORLD:-$tmp/world}
-if [ -z "${WORLD:-}" ]; then
-    "$bin/focusdrive" world generate --scenes 10 --out "$world" >/dev/null
-fi
-
-# `... median W ms wall (...), C ms CPU per step ...` → `W C`
-figures() { sed -n 's/.*median \([0-9.]*\) ms wall.*, \([0-9.]*\) ms CPU per step.*/\1 \2/p'; }
+. tools/bench/common.sh
+require_binaries plan_step.sh focusdrive examples/plan_step
+setup_runs
 load() { cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || uptime; }
 
 echo "load before: $(load)"

@@ -15,23 +15,9 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 rounds=${1:-5}
 steps=${2:-20}
-bin=target/release
-for b in focusdrive examples/gaze_step examples/plan_step; do
-    [ -x "$bin/$b" ] || {
-        echo "threads.sh: $bin/$b is missing; build it first (see the header)" >&2
-        exit 1
-    }
-done
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-out=${OUT:-$tmp/out}
-world=${WORLD:-$tmp/world}
-if [ -z "${WORLD:-}" ]; then
-    "$bin/focusdrive" world generate --scenes 10 --out "$world" >/dev/null
-fi
-
-# `... median W ms wall (...), C ms CPU per step ...` → `W C`
-figures() { sed -n 's/.*median \([0-9.]*\) ms wall.*, \([0-9.]*\) ms CPU per step.*/\1 \2/p'; }
+. tools/bench/common.sh
+require_binaries threads.sh focusdrive examples/gaze_step examples/plan_step
+setup_runs
 
 echo "load before: $(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || uptime)"
 declare -A wall cpu

@@ -550,6 +550,16 @@ impl PreparedScene {
 mod tests {
     use super::*;
 
+    /// Uniform draws in [0, 1) from a 64-bit LCG seeded with `seed` (Knuth's MMIX constants).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     fn entry(points: &[(f64, f64)], layer: MapLayer) -> MapEntry {
         MapEntry {
             polygon: Polygon::new(points.iter().map(|&(x, y)| Point2::new(x, y)).collect()),
@@ -579,13 +589,7 @@ mod tests {
             entry(&strip, MapLayer::Lane),
             entry(&tri, MapLayer::Roadblock),
         ]);
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(12345);
         let mut points: Vec<Point2> = (0..20000)
             .map(|_| {
                 let (x, y) = rot(rnd() * 440.0 - 220.0, rnd() * 60.0 - 10.0);
@@ -659,13 +663,7 @@ mod tests {
             entry(&zigzag, MapLayer::Roadblock),
             entry(&star, MapLayer::Intersection),
         ]);
-        let mut seed = 99u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(99);
         let mut points: Vec<Point2> = (0..20000)
             .map(|_| Point2::new(rnd() * 130.0 - 5.0, rnd() * 125.0 - 5.0))
             .collect();
