@@ -38,21 +38,7 @@ from transformers.utils import logging
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools" / "golden"))
 from gaze_adapter import GazeAdapter, gaze_loss  # noqa: E402
-
-
-class Projector(torch.nn.Module):
-    """PaDT's visual prototype projection, under the checkpoint's names."""
-
-    def __init__(self, d, rank, eps):
-        super().__init__()
-        self.vis_norm = torch.nn.LayerNorm(d, eps=eps)
-        self.vis_proj = torch.nn.Sequential(
-            torch.nn.Linear(d, rank, bias=False), torch.nn.Linear(rank, d, bias=False)
-        )
-
-    def forward(self, e):
-        n = self.vis_norm(e)
-        return n + self.vis_proj(n)
+from planner import Projector  # noqa: E402
 
 
 def sub_state(tensors, prefix):
