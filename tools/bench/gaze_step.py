@@ -38,7 +38,7 @@ from transformers.utils import logging
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools" / "golden"))
 from gaze_adapter import GazeAdapter, gaze_loss  # noqa: E402
-from planner import Projector  # noqa: E402
+from planner import Projector, hidden  # noqa: E402
 
 
 def sub_state(tensors, prefix):
@@ -64,31 +64,10 @@ def load(dir_):
 
 
 def loss_terms(model, proj, adapter, fd, step, tensors):
-    cfg = model.config
     v = step["vrt_base"]
-    ids = tensors["ids"].long()
     grid = torch.tensor([step["grid"]])
-    # 1. Vision tower: merged embeddings e (N, D) and deepstack features.
-    vis = model.model.get_image_features(tensors["pixel_values"], grid, return_dict=True)
-    e = torch.cat(vis.pooler_output, dim=0)
-    deepstack = [torch.cat(f, dim=0) for f in vis.deepstack_features]
-    protos = proj(e)
-    # 2. Input embeddings: text, image rows, reference rows P[k] (placeholder id 0 first).
-    is_ref = ids >= v
-    fed = torch.where(is_ref, torch.zeros_like(ids), ids)[None]
-    image_mask = fed == cfg.image_token_id
-    x = model.model.get_input_embeddings()(fed)
-    x = x.masked_scatter(image_mask[..., None], e)
-    x = x.clone()
-    x[0, is_ref] = protos[ids[is_ref] - v]
-    # 3. M-RoPE positions and the decoder.
-    position_ids, _ = model.model.get_rope_index(fed, mm_token_type_ids=image_mask.int(), image_grid_thw=grid)
-    h = model.model.language_model(
-        inputs_embeds=x,
-        position_ids=position_ids,
-        visual_pos_masks=image_mask,
-        deepstack_visual_embeds=deepstack,
-    ).last_hidden_state[0]
+    # 1–3. Vision tower, input embeddings (text, image rows, reference rows P[k]), M-RoPE and the decoder.
+    h, protos = hidden(model, proj, tensors["ids"].long().tolist(), tensors["pixel_values"], grid, v)
     # 4. PaDT LM loss over text ∪ the image's own references.
     pos = torch.tensor(step["target_positions"])
     tgt = torch.tensor(step["target_ids"])
