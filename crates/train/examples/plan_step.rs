@@ -48,6 +48,7 @@ use focusdrive_train::dist::Solo;
 use focusdrive_train::plan::encode::tokenizer_corpus;
 use focusdrive_train::plan::grpo::{group_logprobs, group_loss};
 use focusdrive_train::plan::{LmKind, LmSettings, PlanSet, PlanTask};
+use focusdrive_train::runs::write_atomic;
 use focusdrive_train::{Contribution, Item, MicroBatch, StepContext};
 use serde_json::{json, Value};
 use std::collections::HashMap;
@@ -152,14 +153,6 @@ fn parse_args() -> Result<Args, Error> {
 fn read_json(path: &Path) -> Result<Value, Error> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?)
-}
-
-/// Writes `bytes` to `path` through a temporary file beside it.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(())
 }
 
 /// Gives the tiny checkpoint in `dir` the text and vision sizes of the Qwen3-VL config `file`

@@ -62,12 +62,18 @@ fn sft_parts(root: &Path, out: &Path, lr: f64) -> (LmRun, RunSetup) {
     (run, setup)
 }
 
-/// A world of two training scenes and an SFT run on it interrupted after its first step:
-/// `(the folder holding both, the data root, the run)`.
-fn interrupted_sft() -> (tempfile::TempDir, PathBuf, PathBuf) {
+/// A world of two training scenes: `(its temporary folder, the data root inside it)`.
+fn two_scene_world() -> (tempfile::TempDir, PathBuf) {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("world");
     write_split(&root, "navtrain", 0..2);
+    (tmp, root)
+}
+
+/// A world of two training scenes and an SFT run on it interrupted after its first step:
+/// `(the folder holding both, the data root, the run)`.
+fn interrupted_sft() -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let (tmp, root) = two_scene_world();
     let out = tmp.path().join("run");
     sft(&root, &out).unwrap();
     interrupt(&out);
@@ -249,9 +255,7 @@ fn a_run_recorded_before_per_file_records_resumes_and_names_the_combined_hash() 
 
 #[test]
 fn a_run_refused_before_it_starts_leaves_its_folder_as_it_was() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("world");
-    write_split(&root, "navtrain", 0..2);
+    let (tmp, root) = two_scene_world();
     // A new folder: the tiny base is written (the learning rate is checked by the task, after
     // the base model loads), then removed with the folder.
     let out = tmp.path().join("run");
@@ -286,9 +290,7 @@ fn a_run_refused_before_it_starts_leaves_its_folder_as_it_was() {
 /// evaluation split.
 #[test]
 fn a_setting_another_makes_meaningless_is_refused_before_any_work() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("world");
-    write_split(&root, "navtrain", 0..2);
+    let (tmp, root) = two_scene_world();
     let out = tmp.path().join("run");
     let (mut run, setup) = sft_parts(&root, &out, 1e-3);
     run.variant = Variant::TextCot;
