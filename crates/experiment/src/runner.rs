@@ -23,7 +23,7 @@ use focusdrive_metrics::MeanReport;
 use focusdrive_model::gaze::GazeAdapterConfig;
 use focusdrive_model::model::ModelDescription;
 use focusdrive_model::padt::PadtConfig;
-use focusdrive_model::qwen3vl::{Device, TinySpec};
+use focusdrive_model::qwen3vl::{DType, Device, TinySpec};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_train::dist::Solo;
@@ -905,7 +905,10 @@ fn eval_plan(
         }
     }
     let model_dir = run_dir.join("model");
-    let model = in_run(&model_dir, load_planner(&model_dir, &Device::Cpu))?;
+    let model = in_run(
+        &model_dir,
+        load_planner(&model_dir, &Device::Cpu, DType::F32),
+    )?;
     let label = model.variant().label();
     let total = ctx.test.len() as u64;
     let done = std::sync::atomic::AtomicU64::new(0);

@@ -448,8 +448,10 @@ pub struct GrpoRun {
     pub train_eval_scenes: usize,
 }
 
-/// Loads a trained planner (a directory with `focusdrive.json`) frozen, for inference.
-pub fn load_planner(dir: &Path, device: &Device) -> Result<FocusDriveModel> {
+/// Loads a trained planner (a directory with `focusdrive.json`) frozen, for inference, its
+/// Qwen3-VL weights held and computing in `dtype` (f32 or bf16:
+/// [`FocusDriveModel::load_frozen_as`]).
+pub fn load_planner(dir: &Path, device: &Device, dtype: DType) -> Result<FocusDriveModel> {
     if ModelDescription::read(dir)?.is_none() {
         return Err(TrainError::Layout {
             path: dir.to_path_buf(),
@@ -458,7 +460,7 @@ pub fn load_planner(dir: &Path, device: &Device) -> Result<FocusDriveModel> {
                     .into(),
         });
     }
-    Ok(FocusDriveModel::load_frozen(dir, device)?)
+    Ok(FocusDriveModel::load_frozen_as(dir, device, dtype)?)
 }
 
 /// Runs GRPO as `run` says; the model is `setup.book.out/model`.
@@ -487,8 +489,7 @@ pub fn grpo_run(
                 ..DecodeSettings::default()
             },
         });
-    let reference =
-        load_planner(&run.model, &setup.device)?.with_compute_dtype(setup.compute_dtype)?;
+    let reference = load_planner(&run.model, &setup.device, setup.compute_dtype)?;
     let policy = setup.load(&run.model, None)?;
     let reward = match run.reward {
         Version::V1 => PdmReward::pdms(&train)?,

@@ -24,7 +24,7 @@ use focusdrive_annotate::AnnotateError;
 use focusdrive_annotate::ScreenConfig;
 use focusdrive_data::read_split;
 use focusdrive_data::sample::FocusCategory;
-use focusdrive_model::qwen3vl::Device;
+use focusdrive_model::qwen3vl::{DType, Device};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_train::frame::read_rgb;
 use focusdrive_train::plan::{predict_image, DecodeSettings};
@@ -260,7 +260,7 @@ fn screen(a: ScreenArgs) -> Result<()> {
     let model = a
         .model
         .as_deref()
-        .map(|dir| super::plan::load_planner(dir, &Device::Cpu))
+        .map(|dir| super::plan::load_planner(dir, &Device::Cpu, DType::F32))
         .transpose()?
         .map(|model| ModelSource { model, decode });
     let mut sources: Vec<&dyn CandidateSource> = vec![&RiskSource, &TrafficControlSource];

@@ -17,7 +17,7 @@ use crate::output::{check_not_input, check_output_file, setting_error, write_ato
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use focusdrive_metrics::folders::FolderOptions;
-use focusdrive_model::qwen3vl::Device;
+use focusdrive_model::qwen3vl::{DType, Device};
 use focusdrive_model::ModelError;
 use focusdrive_train::plan::DecodeSettings;
 use focusdrive_train::runs::ModelSource;
@@ -41,6 +41,27 @@ pub struct DeviceArgs {
     /// `cpu` or `cuda:N`.
     #[arg(long, default_value = "cpu")]
     pub(crate) device: String,
+}
+
+/// The dtype an inference command holds Qwen3-VL's weights in and computes in.
+#[derive(Debug, Args)]
+pub struct PrecisionArgs {
+    /// Hold the weights in bf16 and compute in bf16 instead of f32: half the memory (a bf16
+    /// checkpoint, as Qwen3-VL-2B's, is read as stored); on the CPU decoding is faster than
+    /// f32 and the image prefill slower (docs/benchmarks.md).
+    #[arg(long)]
+    pub(crate) bf16: bool,
+}
+
+impl PrecisionArgs {
+    /// bf16 or f32.
+    pub(crate) fn dtype(&self) -> DType {
+        if self.bf16 {
+            DType::BF16
+        } else {
+            DType::F32
+        }
+    }
 }
 
 impl DeviceArgs {

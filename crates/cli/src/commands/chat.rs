@@ -9,13 +9,12 @@
 //! checked before the checkpoint is loaded; the image is read within `focusdrive-imageio`'s
 //! limits.
 
+use super::args::PrecisionArgs;
 use crate::output::check_max_new_tokens;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use focusdrive_imageio::{read_rgb, ReadLimits};
-use focusdrive_model::qwen3vl::{
-    generate, Checkpoint, CheckpointLoadOptions, DType, SamplingOptions,
-};
+use focusdrive_model::qwen3vl::{generate, Checkpoint, CheckpointLoadOptions, SamplingOptions};
 use serde::Serialize;
 use std::io::Write;
 use std::path::PathBuf;
@@ -48,9 +47,8 @@ pub struct ChatArgs {
     /// Seed of the sampling stream.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Load and run in bf16 instead of f32.
-    #[arg(long)]
-    bf16: bool,
+    #[command(flatten)]
+    precision: PrecisionArgs,
     /// Print one JSON object instead of streaming text.
     #[arg(long)]
     json: bool,
@@ -167,7 +165,7 @@ impl ChatOptions {
 pub fn run(args: ChatArgs) -> Result<()> {
     check_flags(&args)?;
     let opts = CheckpointLoadOptions {
-        dtype: if args.bf16 { DType::BF16 } else { DType::F32 },
+        dtype: args.precision.dtype(),
         ..CheckpointLoadOptions::default()
     };
     let ckpt = Checkpoint::load(&args.model, &opts)

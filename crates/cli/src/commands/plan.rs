@@ -13,7 +13,8 @@
 //! A run folder that holds a checkpoint resumes from it (same data, model and settings).
 
 use super::args::{
-    BaseModelArgs, DecodeArgs, DeviceArgs, LimitArgs, PlanDataArgs, PlanSplitsArgs, RobustCeArgs,
+    BaseModelArgs, DecodeArgs, DeviceArgs, LimitArgs, PlanDataArgs, PlanSplitsArgs, PrecisionArgs,
+    RobustCeArgs,
 };
 use super::run::{eval_split, report_summary, RunArgs, PAIR_FLAGS};
 use crate::output::{
@@ -22,7 +23,7 @@ use crate::output::{
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use focusdrive_model::padt::Variant;
-use focusdrive_model::qwen3vl::Device;
+use focusdrive_model::qwen3vl::{DType, Device};
 use focusdrive_model::FocusDriveModel;
 use focusdrive_pdm::metrics::Version;
 use focusdrive_train::plan::{
@@ -183,6 +184,8 @@ pub struct PredictArgs {
     decode: DecodeArgs,
     #[command(flatten)]
     device: DeviceArgs,
+    #[command(flatten)]
+    precision: PrecisionArgs,
 }
 
 /// Arguments of `plan eval`.
@@ -208,6 +211,8 @@ pub struct EvalArgs {
     decode: DecodeArgs,
     #[command(flatten)]
     device: DeviceArgs,
+    #[command(flatten)]
+    precision: PrecisionArgs,
 }
 
 /// Runs a `plan` subcommand.
@@ -351,9 +356,9 @@ pub(crate) fn grpo(a: GrpoArgs) -> Result<FitSummary<GrpoReport>> {
     Ok(summary)
 }
 
-/// Loads a trained planner for inference on `device`.
-pub(crate) fn load_planner(dir: &Path, device: &Device) -> Result<FocusDriveModel> {
-    focusdrive_train::runs::load_planner(dir, device)
+/// Loads a trained planner for inference on `device`, held and computing in `dtype`.
+pub(crate) fn load_planner(dir: &Path, device: &Device, dtype: DType) -> Result<FocusDriveModel> {
+    focusdrive_train::runs::load_planner(dir, device, dtype)
         .with_context(|| format!("loading {}", dir.display()))
 }
 
@@ -377,7 +382,7 @@ fn predict_one(a: PredictArgs) -> Result<()> {
             a.token
         );
     };
-    let model = load_planner(&a.model, &a.device.device()?)?;
+    let model = load_planner(&a.model, &a.device.device()?, a.precision.dtype())?;
     let p = predict(&model, &set, i, decode)?;
     if let Some(path) = &a.overlay {
         write_image(path, &plan_overlay_image(&set, i, &p)?)?;
@@ -401,7 +406,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     )?;
     check_output_dir(&a.out, "--out")?;
     let set = PlanSet::read(&a.data.data, &a.split)?;
-    let model = load_planner(&a.model, &a.device.device()?)?;
+    let model = load_planner(&a.model, &a.device.device()?, a.precision.dtype())?;
     let limit = a.limit.limit;
     let n = limit.unwrap_or(set.len()).min(set.len());
     let bar = Progress::new(n as u64, "scenes decoded");

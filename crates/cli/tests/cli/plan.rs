@@ -1,6 +1,6 @@
 //! `focusdrive plan warmup|sft|grpo|predict|eval` run as a user runs them, on a small synthetic world:
-//! the commands chain (the warm-up in padded micro-batches of 2, GRPO in bf16 compute), resume and
-//! refuse another run in the same folder.
+//! the commands chain (the warm-up in padded micro-batches of 2, GRPO in bf16 compute, eval and
+//! predict with bf16 weights), resume and refuse another run in the same folder.
 
 use crate::common::{focusdrive, ok, read_json, s};
 use std::path::Path;
@@ -262,6 +262,41 @@ fn warmup_sft_grpo_screen_predict_eval_chain() {
         table.contains(&format!("{scenes} scenes:")) && table.contains("unparseable"),
         "{table}"
     );
+
+    // The same planner held in bf16 (`--bf16`: weights and compute), on two scenes.
+    let eval16 = tmp.path().join("eval-bf16");
+    ok(&focusdrive(&[
+        "plan",
+        "eval",
+        "--model",
+        s(&model),
+        "--data",
+        s(&world),
+        "--out",
+        s(&eval16),
+        "--limit",
+        "2",
+        "--bf16",
+        "--max-new-tokens",
+        "24",
+    ]));
+    let rows = std::fs::read_to_string(eval16.join("rows.jsonl")).unwrap();
+    assert_eq!(rows.lines().count(), 2, "{rows}");
+    let json = ok(&focusdrive(&[
+        "plan",
+        "predict",
+        "--model",
+        s(&model),
+        "--data",
+        s(&world),
+        "--token",
+        &token,
+        "--bf16",
+        "--max-new-tokens",
+        "24",
+    ]));
+    let p: serde_json::Value = serde_json::from_str(&json).expect("bf16 prediction JSON");
+    assert!(p["completion"].is_string(), "{p}");
 }
 
 /// The demo's planning settings (`demo --planner-sft-only`: the demo's world, warm-up and SFT,

@@ -41,11 +41,17 @@ pub fn prompt(cfg: &Config, n_image: usize, n_text: usize) -> Vec<u32> {
 /// Random weights (the model's own initialisation), then rebuilt from them as constants, the
 /// way a loaded checkpoint is held (inference layout; PyTorch's side runs under `no_grad`).
 pub fn random_model(cfg: &Config) -> Qwen3Vl {
+    random_model_in(cfg, DType::F32)
+}
+
+/// [`random_model`] with its weights held in `dtype` (bf16: the weights stay bf16 in memory and
+/// the model computes in bf16), each f32 draw converted and dropped in turn.
+pub fn random_model_in(cfg: &Config, dtype: DType) -> Qwen3Vl {
     let device = bench_device();
     let varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &device);
     Qwen3Vl::new(cfg, vb).expect("model builds");
-    let weights: HashMap<String, Tensor> = varmap
+    let drawn: Vec<(String, Tensor)> = varmap
         .data()
         .lock()
         .expect("var map lock")
@@ -53,7 +59,18 @@ pub fn random_model(cfg: &Config) -> Qwen3Vl {
         .map(|(k, v)| (k.clone(), v.as_tensor().detach()))
         .collect();
     drop(varmap);
-    Qwen3Vl::new(cfg, VarBuilder::from_tensors(weights, DType::F32, &device)).expect("model builds")
+    let weights: HashMap<String, Tensor> = drawn
+        .into_iter()
+        .map(|(k, v)| (k, v.to_dtype(dtype).expect("cast")))
+        .collect();
+    Qwen3Vl::new(cfg, VarBuilder::from_tensors(weights, dtype, &device)).expect("model builds")
+}
+
+/// Resets the peak resident memory to the current one (Linux `clear_refs` 5), so that the peak
+/// printed later is the run's, not the random draw's.
+pub fn reset_peak_rss() {
+    // Best effort: without the file the peak includes the set-up.
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
 
 /// Random pixel rows for a `w`×`h` image and its grid.

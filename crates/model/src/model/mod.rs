@@ -161,7 +161,7 @@ impl FocusDriveModel {
         };
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &opts.device);
-        let (network, gaze, codec) = build(dir, &description, vb)?;
+        let (network, gaze, codec) = build(dir, &description, vb.clone(), vb)?;
         // The directory's own heads must all be there; heads of another description may start fresh.
         let fresh = load_weights(dir, &varmap, |name| !own && is_head_tensor(name))?;
         if !fresh.is_empty() {
@@ -189,6 +189,20 @@ impl FocusDriveModel {
     /// Loads one of our model directories frozen: memory-mapped tensors without gradients (the
     /// GRPO reference policy). Every head of its `focusdrive.json` must be in the files.
     pub fn load_frozen(dir: &Path, device: &Device) -> Result<Self> {
+        Self::load_frozen_as(dir, device, DType::F32)
+    }
+
+    /// [`FocusDriveModel::load_frozen`] with Qwen3-VL's weights held in `dtype` and the forward
+    /// computing in it: [`DType::F32`], or [`DType::BF16`], which halves the memory the weights
+    /// take (a bf16 checkpoint, as Qwen3-VL-2B's, is then read as it is stored), as a bf16
+    /// transformers model holds them. Not quite the bits of f32 weights under
+    /// [`FocusDriveModel::with_compute_dtype`] bf16: that mixed precision keeps the f32
+    /// islands' weights (LayerNorm's affine part) f32. The FocusDrive heads stay f32 (the
+    /// projector is cast at its use, the gaze adapter runs in f32).
+    pub fn load_frozen_as(dir: &Path, device: &Device, dtype: DType) -> Result<Self> {
+        if !matches!(dtype, DType::F32 | DType::BF16) {
+            return Err(ModelError::ComputeDtype { dtype });
+        }
         let path = dir.join(DESCRIPTION_FILE);
         let description = ModelDescription::read(dir)?.ok_or_else(|| ModelError::Description {
             path: path.clone(),
@@ -227,17 +241,21 @@ impl FocusDriveModel {
             }
         }
         // SAFETY: as above.
-        let vb = unsafe { VarBuilder::from_mmaped_safetensors(&files, DType::F32, device) }
-            .map_err(tensors_error(dir))?;
-        let (network, gaze, codec) = build(dir, &description, vb)?;
-        Ok(Self {
+        let mmapped = |dtype| {
+            unsafe { VarBuilder::from_mmaped_safetensors(&files, dtype, device) }
+                .map_err(tensors_error(dir))
+        };
+        let (network, gaze, codec) =
+            build(dir, &description, mmapped(dtype)?, mmapped(DType::F32)?)?;
+        let model = Self {
             network,
             gaze,
             codec,
             description,
             dir: dir.to_path_buf(),
             varmap: None,
-        })
+        };
+        model.with_compute_dtype(dtype)
     }
 
     /// The directory the model was loaded from.
@@ -285,8 +303,10 @@ impl FocusDriveModel {
     /// here ([`ModelError::ComputeDtype`]).
     ///
     /// A run setting, not part of the model: it is not written to `focusdrive.json`. CPU
-    /// runs stay f32 (candle's bf16 CPU kernels are slower than its f32 ones); bf16 is meant
-    /// for GPUs. A frozen model (the GRPO reference) may compute in bf16 too.
+    /// training stays f32 (candle's bf16 element-wise CPU kernels are slower than its f32
+    /// ones); bf16 training is meant for GPUs. A frozen model (the GRPO reference, `plan
+    /// predict --bf16`) may compute in bf16 too, and may hold its weights in bf16
+    /// ([`FocusDriveModel::load_frozen_as`]).
     pub fn with_compute_dtype(mut self, dtype: DType) -> Result<Self> {
         if !matches!(dtype, DType::F32 | DType::BF16) {
             return Err(ModelError::ComputeDtype { dtype });
@@ -558,21 +578,22 @@ fn build_heads(description: &ModelDescription, d: usize, vb: VarBuilder) -> Resu
     Ok(())
 }
 
-/// Qwen3-VL, references, adapter and codec of `dir` from `vb`.
+/// Qwen3-VL (from `vlm_vb`), references and adapter (from `heads_vb`) and the codec of `dir`.
 fn build(
     dir: &Path,
     description: &ModelDescription,
-    vb: VarBuilder,
+    vlm_vb: VarBuilder,
+    heads_vb: VarBuilder,
 ) -> Result<(FocusModel, Option<GazeAdapter>, Codec)> {
     let cfg = load_config(dir)?;
     let processor = ImageProcessor::new(load_preprocessor(dir)?);
     let tokenizer = ChatTokenizer::from_dir(dir, &cfg)?;
-    let vlm = Qwen3Vl::new(&cfg, vb.clone())?;
-    let network = FocusModel::new(vlm, &description.padt, vb.clone())?;
+    let vlm = Qwen3Vl::new(&cfg, vlm_vb)?;
+    let network = FocusModel::new(vlm, &description.padt, heads_vb.clone())?;
     let gaze = description
         .gaze_adapter
         .as_ref()
-        .map(|g| GazeAdapter::new(g, vb.pp("gaze_adapter")))
+        .map(|g| GazeAdapter::new(g, heads_vb.pp("gaze_adapter")))
         .transpose()?;
     let codec = Codec::new(
         tokenizer,

@@ -26,7 +26,7 @@
 //! Dimension letters: B batch, K key/value heads, R query heads per key head, L new positions,
 //! S keys, d head width; the vision tower calls with `(H_v, N_p, d)` per image (no mask).
 
-use super::ops::{scaled_softmax_last, softmax_last};
+use super::ops::{scale_scores, scaled_softmax_last, softmax_last};
 use crate::error::{ModelError, Result};
 use candle_core::backend::BackendStorage;
 use candle_core::{
@@ -231,7 +231,7 @@ fn masked_softmax(
     mask: Option<&Tensor>,
 ) -> candle_core::Result<Tensor> {
     match mask {
-        Some(m) => softmax_last(&(scores * scale)?.broadcast_add(m)?),
+        Some(m) => softmax_last(&scale_scores(scores, scale)?.broadcast_add(m)?),
         None => scaled_softmax_last(scores, scale),
     }
 }

@@ -11,7 +11,8 @@
 //! (SiLU, (178, 1536)); with the vectorisable [`exp_f32`], lane-wise reductions and AVX-512
 //! dispatch: 0.48, 1.96 and 0.16 ms (best of 15, 1 thread).
 //! What it is not: a replacement on other devices or dtypes — callers use the elementary ops
-//! there (see `ops.rs`). Numerics: `tanh(u) = 1 − 2 / (e^{2u} + 1)`, `silu(x) = x / (1 + e^{−x})`
+//! there (see `ops.rs`), except that a bf16 activation on the CPU takes its GELU or SiLU here,
+//! widened to f32 and rounded back once, as PyTorch's bf16 kernel does. Numerics: `tanh(u) = 1 − 2 / (e^{2u} + 1)`, `silu(x) = x / (1 + e^{−x})`
 //! (candle's and PyTorch's form), the Cephes `expf` polynomial and ATen's Abramowitz–Stegun
 //! `erf`, within a few f32 ulps of PyTorch's vectorised kernels; reductions use eight
 //! interleaved partial sums, so sums differ from candle's serial ones in the last bits.

@@ -167,24 +167,49 @@ pub(crate) fn softmax_last(x: &Tensor) -> Result<Tensor> {
     num.broadcast_div(&den)?.to_dtype(dtype)
 }
 
-/// SiLU `x·σ(x)` (the fused CPU f32 path in `fast.rs`, candle's `silu` elsewhere).
-pub(crate) fn silu(x: &Tensor) -> Result<Tensor> {
-    if x.device().is_cpu() && x.dtype() == DType::F32 {
-        x.contiguous()?.apply_op1(super::fast::Silu)
-    } else {
-        x.silu()
+/// `op` on `x` through a CPU fast path of `fast.rs`, which is f32: an f32 tensor as it is, a
+/// bf16 one widened and its result rounded back (as PyTorch's bf16 CPU kernel of one activation
+/// computes in f32 and rounds once; candle's bf16 ops would round after every step). `None`
+/// elsewhere (other devices and dtypes take the elementary ops).
+fn cpu_f32(x: &Tensor, op: impl FnOnce(&Tensor) -> Result<Tensor>) -> Option<Result<Tensor>> {
+    if !x.device().is_cpu() {
+        return None;
+    }
+    match x.dtype() {
+        DType::F32 => Some(op(x)),
+        DType::BF16 => Some(
+            x.to_dtype(DType::F32)
+                .and_then(|xf| op(&xf))
+                .and_then(|y| y.to_dtype(DType::BF16)),
+        ),
+        _ => None,
     }
 }
 
+/// SiLU `x·σ(x)` (the fused CPU path in `fast.rs`, candle's `silu` elsewhere).
+pub(crate) fn silu(x: &Tensor) -> Result<Tensor> {
+    cpu_f32(x, |x| x.contiguous()?.apply_op1(super::fast::Silu)).unwrap_or_else(|| x.silu())
+}
+
 /// `softmax_last(x · scale)` (attention scores); on CPU in f32 the scaling is fused into the
-/// softmax pass, with the same f32 products.
+/// softmax pass, with the same f32 products. Other dtypes scale as [`scale_scores`] does.
 pub(crate) fn scaled_softmax_last(x: &Tensor, scale: f64) -> Result<Tensor> {
     if x.device().is_cpu() && x.dtype() == DType::F32 && scale > 0.0 {
         return x.contiguous()?.apply_op1(super::fast::SoftmaxLast {
             scale: scale as f32,
         });
     }
-    softmax_last(&(x * scale)?)
+    softmax_last(&scale_scores(x, scale)?)
+}
+
+/// `x · scale` in the dtype of `x`. A bf16 `x` is multiplied in f32 by the f32 scale and rounded
+/// once, as PyTorch's `scores * scaling` computes a bf16 tensor times a Python float (candle's
+/// bf16 `affine` would round the scale to bf16 first, and runs element by element on the CPU).
+pub(crate) fn scale_scores(x: &Tensor, scale: f64) -> Result<Tensor> {
+    if x.dtype() == DType::BF16 {
+        return (x.to_dtype(DType::F32)? * scale)?.to_dtype(DType::BF16);
+    }
+    x * scale
 }
 
 /// `rotate_half(u) = [−u[d/2:], u[:d/2]]` over the last dimension.
@@ -204,6 +229,8 @@ pub(crate) fn apply_rope(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tenso
 /// [`apply_rope`] for `x` `(R, H, d)` with per-row tables `cos`, `sin` `(R, d)` shared by
 /// the H heads (the fused CPU f32 path in `fast.rs`, the elementary form elsewhere).
 pub(crate) fn rope_rows(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
+    // bf16 takes the elementary ops: PyTorch rounds `q·cos` and `rotate_half(q)·sin` and their
+    // sum to bf16 one by one, as candle's bf16 ops do.
     if x.device().is_cpu() && [x.dtype(), cos.dtype(), sin.dtype()] == [DType::F32; 3] {
         x.contiguous()?.apply_op3(
             &cos.contiguous()?,
@@ -228,14 +255,10 @@ impl Gelu {
     /// Applies the activation.
     pub(crate) fn apply(self, x: &Tensor) -> Result<Tensor> {
         match self {
-            Gelu::Tanh if x.device().is_cpu() && x.dtype() == DType::F32 => {
-                x.contiguous()?.apply_op1(super::fast::GeluTanh)
-            }
-            Gelu::Tanh => x.gelu(),
-            Gelu::Erf if x.device().is_cpu() && x.dtype() == DType::F32 => {
-                x.contiguous()?.apply_op1(super::fast::GeluErf)
-            }
-            Gelu::Erf => x.gelu_erf(),
+            Gelu::Tanh => cpu_f32(x, |x| x.contiguous()?.apply_op1(super::fast::GeluTanh))
+                .unwrap_or_else(|| x.gelu()),
+            Gelu::Erf => cpu_f32(x, |x| x.contiguous()?.apply_op1(super::fast::GeluErf))
+                .unwrap_or_else(|| x.gelu_erf()),
         }
     }
 }

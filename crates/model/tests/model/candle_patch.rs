@@ -6,10 +6,11 @@
 //! same order as a plain loop, so equal bit for bit); the matmul that does not zero-fill its
 //! output and that sums k in the same blocks on every CPU; the row-wise strided copy of
 //! transposed tensors; a matmul's backward that computes no gradient for a constant operand and
-//! runs its two products in parallel on a pool (the same bits); float-only unary ops refusing
+//! runs its two products in parallel on a pool (the same bits); bf16 products computed without
+//! widening whole operands, each element the sum rounded once; float-only unary ops refusing
 //! integer tensors with an error.
 
-use candle_core::{Device, Tensor, Var};
+use candle_core::{DType, Device, Tensor, Var};
 
 /// Deterministic values in steps of 1/64 between −15.6 and 15.7 (a linear congruential stream).
 fn values(n: usize, seed: u64) -> Vec<f32> {
@@ -272,6 +273,164 @@ fn matmuls_sum_k_in_the_same_blocks_on_every_cpu() {
             "({batch}, {m}, {k}) x ({batch}, {k}, {n}), transposed {transposed}, blocks of {kc}"
         );
     }
+}
+
+/// `a (b, m, k) · b (b, k, n)` summed in f64 over the operands' values (a second path).
+fn product_f64(a: &[f32], b: &[f32], (batch, m, n, k): (usize, usize, usize, usize)) -> Vec<f64> {
+    let mut out = Vec::with_capacity(batch * m * n);
+    for s in 0..batch {
+        for i in 0..m {
+            for j in 0..n {
+                let sum: f64 = (0..k)
+                    .map(|t| f64::from(a[(s * m + i) * k + t]) * f64::from(b[(s * k + t) * n + j]))
+                    .sum();
+                out.push(sum);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn bf16_products_are_the_f32_sum_of_their_values_rounded_once_on_every_path() {
+    // Upstream widened both operands whole; the patch computes a product with ≤ 16 rows (or
+    // columns) against a weight stored along k as dot products, one with ≤ 16 rows against a
+    // weight stored along n as running sums over k, and any other in panels of the right
+    // operand through the f32 gemm (read along k or along n). Every element must be the exact sum rounded to bf16,
+    // give or take the f32 sum's own rounding: within one bf16 step of the f64 sum.
+    let dev = Device::Cpu;
+    // (batch, m, k, n, right operand stored (n, k) and transposed)
+    for &(batch, m, k, n, transposed) in &[
+        (1, 1, 2048, 300, true), // a decoding step's linear layer: dots over the weight's rows
+        (1, 3, 700, 1100, false), // the weight stored transposed: running sums over k
+        (1, 16, 70, 257, true),  // the most rows the dot path takes
+        (1, 300, 600, 3, false), // W · hᵀ: dots over the left operand's rows
+        (3, 1, 64, 40, true),    // q · Kᵀ over a cache, per batch
+        (1, 17, 90, 70, true),   // one row too many: one panel through gemm
+        (2, 40, 50, 100_000, false), // several panels of the right operand
+    ] {
+        let a32: Vec<f32> = values(batch * m * k, 11).iter().map(|v| v / 16.0).collect();
+        let b32: Vec<f32> = values(batch * k * n, 12).iter().map(|v| v / 16.0).collect();
+        let a = Tensor::from_vec(a32, (batch, m, k), &dev)
+            .unwrap()
+            .to_dtype(DType::BF16)
+            .unwrap();
+        let b_kn = Tensor::from_vec(b32, (batch, k, n), &dev)
+            .unwrap()
+            .to_dtype(DType::BF16)
+            .unwrap();
+        let b = if transposed {
+            b_kn.transpose(1, 2)
+                .unwrap()
+                .contiguous()
+                .unwrap()
+                .transpose(1, 2)
+                .unwrap()
+        } else {
+            b_kn.clone()
+        };
+        let flat = |t: &Tensor| -> Vec<f32> {
+            t.to_dtype(DType::F32)
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap()
+        };
+        assert_eq!(flat(&b), flat(&b_kn));
+        let got = a.matmul(&b).unwrap();
+        assert_eq!(got.dtype(), DType::BF16);
+        let want = product_f64(&flat(&a), &flat(&b_kn), (batch, m, n, k));
+        let got = flat(&got);
+        let scale: f64 = want.iter().map(|w| w.abs()).fold(0.0, f64::max);
+        for (i, (&g, &w)) in got.iter().zip(&want).enumerate() {
+            // Half a bf16 step of the value (2⁻⁸ relative) for the rounding, a margin for
+            // the f32 sum's rounding against the f64 one.
+            let tol = w.abs() * 2f64.powi(-8) * 1.01 + scale * 1e-6;
+            assert!(
+                (f64::from(g) - w).abs() <= tol,
+                "({batch}, {m}, {k}) x ({batch}, {k}, {n}), transposed {transposed}: element {i} is {g}, the sum {w}"
+            );
+        }
+        // The same bits with two threads (the dot products and gemm split their work).
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let on_pool = pool.install(|| flat(&a.matmul(&b).unwrap()));
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(
+            bits(&on_pool),
+            bits(&got),
+            "({batch}, {m}, {k}, {n}) on two threads"
+        );
+    }
+}
+
+#[test]
+fn a_bf16_decoding_product_sums_its_terms_in_the_documented_order() {
+    // The dot-product path (`bf16_matmul.rs`): lane l adds the products of the indices ≡ l
+    // (mod 32) in order, multiply then add; then the lanes pairwise (+16, +8, +4, +2, +1); then
+    // one rounding to bf16. Row 0 of the weight tells orders apart: ±2²⁴ at indices 0 and 32
+    // swallow every 1 added between them in one running sum (2²⁴ + 1 rounds to 2²⁴), so a serial
+    // sum gives 42, sixteen lanes 72 and the documented order the exact 73; rows 1 and 2 are
+    // spread values.
+    let dev = Device::Cpu;
+    let k = 75; // two full rounds of 32 lanes and a tail of 11
+    let to_bf16 = |v: Vec<f32>, shape: (usize, usize)| {
+        Tensor::from_vec(v, shape, &dev)
+            .unwrap()
+            .to_dtype(DType::BF16)
+            .unwrap()
+    };
+    let mut cancelling = vec![1f32; k];
+    cancelling[0] = 2f32.powi(24);
+    cancelling[32] = -(2f32.powi(24));
+    let spread = |seed: u64| -> Vec<f32> {
+        values(k, seed)
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v * 2f32.powi((i % 8) as i32 - 4))
+            .collect()
+    };
+    let x = to_bf16(vec![1f32; k], (1, k));
+    // A weight (n, k) stored row-major and used transposed, as `x · Wᵀ`.
+    let w = to_bf16([cancelling, spread(22), spread(23)].concat(), (3, k));
+    let got = x.matmul(&w.t().unwrap()).unwrap();
+    let f32s = |t: &Tensor| -> Vec<f32> {
+        t.to_dtype(DType::F32)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap()
+    };
+    let (xs, ws) = (f32s(&x), f32s(&w));
+    let want: Vec<f32> = (0..3)
+        .map(|j| {
+            let mut lanes = [0f32; 32];
+            for (i, &xi) in xs.iter().enumerate() {
+                lanes[i % 32] += xi * ws[j * k + i];
+            }
+            let mut width = 16;
+            while width > 0 {
+                for l in 0..width {
+                    lanes[l] += lanes[l + width];
+                }
+                width /= 2;
+            }
+            lanes[0]
+        })
+        .collect();
+    let want = f32s(
+        &Tensor::new(want.as_slice(), &dev)
+            .unwrap()
+            .to_dtype(DType::BF16)
+            .unwrap(),
+    );
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(want[0], 73.0);
+    assert_eq!(bits(&f32s(&got)), bits(&want));
 }
 
 #[test]

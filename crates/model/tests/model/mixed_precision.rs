@@ -1,8 +1,8 @@
 //! Mixed precision on the tiny Qwen3-VL + PaDT model: bf16 compute over f32 trainable weights
 //! (`with_compute_dtype`). The forward really runs in bf16, its loss and log-probabilities are
 //! f32 and within bf16 rounding of the f32 ones, every parameter gets an f32 gradient pointing
-//! where the f32 gradient points, decoding runs, and the compute dtype is a setting of the run,
-//! not of the model directory. f32 compute is covered, unchanged, by the goldens of the other
+//! where the f32 gradient points, decoding runs, the compute dtype is a setting of the run,
+//! not of the model directory, and a frozen model can hold its weights in bf16. f32 compute is covered, unchanged, by the goldens of the other
 //! modules.
 //!
 //! Tolerances (measured values in brackets; the heads are drawn from a fixed seed, so they
@@ -259,4 +259,58 @@ fn the_compute_dtype_is_a_run_setting_not_part_of_the_model_directory() {
     );
     let back = FocusDriveModel::load(&out, &ModelLoadOptions::default()).unwrap();
     assert_eq!(back.compute_dtype(), DType::F32);
+}
+
+#[test]
+fn a_frozen_model_held_in_bf16_holds_bf16_weights_and_scores_within_bf16_rounding() {
+    // `load_frozen_as(.., BF16)` holds Qwen3-VL's weights in bf16 (half the memory), as a bf16
+    // transformers model does; its log-probabilities are within the bound of
+    // `bf16_log_probabilities_are_f32_and_decoding_runs` of the f32 ones. (Not the bits of f32
+    // weights computing in bf16: mixed precision keeps LayerNorm's affine weights f32.)
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("exported");
+    FocusDriveModel::load(&common::tiny().model_dir(), &ModelLoadOptions::default())
+        .unwrap()
+        .export(&out)
+        .unwrap();
+    let held = FocusDriveModel::load_frozen_as(&out, &Device::Cpu, DType::BF16).unwrap();
+    assert_eq!(held.network.vlm().embed_table().dtype(), DType::BF16);
+    assert_eq!(held.compute_dtype(), DType::BF16);
+    let ids = prompt();
+    let pv = pixels(0.37);
+    let p = FocusPrompt {
+        ids: &ids,
+        pixel_values: &pv,
+        grid: GRID,
+    };
+    let completions = vec![vec![20, V + 2, 30, EOS], vec![V + 5, EOS]];
+    let score = |m: &FocusDriveModel| {
+        let out = completion_logprobs(
+            &m.network,
+            &Prompts::Shared { prompt: p, rows: 2 },
+            &completions,
+            &LogprobOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(out.logprobs.dtype(), DType::F32);
+        to_f64(&out.logprobs)
+    };
+    let (got, want) = (
+        score(&held),
+        score(&FocusDriveModel::load_frozen(&out, &Device::Cpu).unwrap()),
+    );
+    let scale = want.iter().fold(0f64, |m, v| m.max(v.abs()));
+    let diff = got
+        .iter()
+        .zip(&want)
+        .fold(0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(
+        diff > 0.0 && diff < 2e-2 * scale,
+        "bf16-held log-probabilities {got:?} vs f32 {want:?}"
+    );
+    let err = FocusDriveModel::load_frozen_as(&out, &Device::Cpu, DType::F16).unwrap_err();
+    assert!(
+        matches!(err, ModelError::ComputeDtype { dtype: DType::F16 }),
+        "{err}"
+    );
 }

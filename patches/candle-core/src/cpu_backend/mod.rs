@@ -3,7 +3,7 @@ use crate::backend::{BackendDevice, BackendStorage};
 use crate::op::{BinaryOpT, CmpOp, ReduceOp, UnaryOpT};
 use crate::{DType, Error, IntDType, Layout, NdIter, Result, Shape, WithDType};
 use float8::F8E4M3;
-use half::{bf16, f16, slice::HalfFloatSliceExt, vec::HalfFloatVecExt};
+use half::{bf16, f16};
 use rayon::prelude::*;
 
 mod utils;
@@ -11,6 +11,7 @@ pub use utils::{
     binary_map, binary_map_vec, binary_map_vec_par, unary_map, unary_map_vec, unary_map_vec_par,
     Map1, Map1Any, Map2, Map2InPlace, Map2U8,
 };
+mod bf16_matmul;
 mod conv2d;
 use conv2d::Conv2D;
 
@@ -3124,15 +3125,10 @@ impl BackendStorage for CpuStorage {
         lhs_l: &Layout,
         rhs_l: &Layout,
     ) -> Result<Self> {
-        // no bf16 gemm kernel yet: widen to f32, multiply, narrow back
+        // FocusDrive patch (patches/candle-core/PATCH.md): no bf16 gemm kernel, and no whole
+        // operand widened to f32 either (`bf16_matmul`).
         if let (Self::BF16(lhs_v), Self::BF16(rhs_v)) = (self, rhs) {
-            let lhs32 = Self::F32(lhs_v.to_f32_vec());
-            let rhs32 = Self::F32(rhs_v.to_f32_vec());
-            let out = MatMul(bmnk).map(&lhs32, lhs_l, &rhs32, rhs_l)?;
-            let Self::F32(out_v) = out else {
-                crate::bail!("matmul dtype mismatch")
-            };
-            return Ok(Self::BF16(Vec::from_f32_slice(&out_v)));
+            return bf16_matmul::matmul(bmnk, lhs_v, lhs_l, rhs_v, rhs_l).map(Self::BF16);
         }
         MatMul(bmnk).map(self, lhs_l, rhs, rhs_l)
     }
