@@ -44,14 +44,14 @@ pub fn random_model(cfg: &Config) -> Qwen3Vl {
     random_model_in(cfg, DType::F32)
 }
 
-/// [`random_model`] with its weights held in `dtype` (bf16: the weights stay bf16 in memory and
-/// the model computes in bf16), each f32 draw converted and dropped in turn.
+/// [`random_model`] with its weights drawn and held in `dtype` (bf16: the weights stay bf16 in
+/// memory and the model computes in bf16, as `chat --bf16` holds a checkpoint).
 pub fn random_model_in(cfg: &Config, dtype: DType) -> Qwen3Vl {
     let device = bench_device();
     let varmap = VarMap::new();
-    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &device);
+    let vb = VarBuilder::from_varmap(&varmap, dtype, &device);
     Qwen3Vl::new(cfg, vb).expect("model builds");
-    let drawn: Vec<(String, Tensor)> = varmap
+    let weights: HashMap<String, Tensor> = varmap
         .data()
         .lock()
         .expect("var map lock")
@@ -59,10 +59,6 @@ pub fn random_model_in(cfg: &Config, dtype: DType) -> Qwen3Vl {
         .map(|(k, v)| (k.clone(), v.as_tensor().detach()))
         .collect();
     drop(varmap);
-    let weights: HashMap<String, Tensor> = drawn
-        .into_iter()
-        .map(|(k, v)| (k, v.to_dtype(dtype).expect("cast")))
-        .collect();
     Qwen3Vl::new(cfg, VarBuilder::from_tensors(weights, dtype, &device)).expect("model builds")
 }
 

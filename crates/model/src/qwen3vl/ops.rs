@@ -21,10 +21,12 @@ use candle_nn::{Init, VarBuilder};
 /// `nn.Linear`: `x · Wᵀ + b` with W `(out, in)` under `weight` (and `bias`), as candle's
 /// `Linear` and with its initialisation.
 ///
-/// A weight that is not a trainable variable (a loaded checkpoint) is stored transposed and
-/// contiguous, `Wᵀ` `(in, out)`, in place of W: the matmul then reads its right-hand side in
+/// An f32 weight that is not a trainable variable (a loaded checkpoint) is stored transposed
+/// and contiguous, `Wᵀ` `(in, out)`, in place of W: gemm then reads its right-hand side in
 /// order, measured 3–20 % faster on the benchmark shapes (CPU, 1 thread). Trainable weights
-/// (`VarMap`) keep candle's layout, since an optimiser updates them in place.
+/// (`VarMap`) keep candle's layout, since an optimiser updates them in place, and so do bf16
+/// weights: the bf16 product streams W's rows, contiguous along k, in a decoding step (the
+/// patched candle's `bf16_matmul`), and no transposed copy doubles the weights' memory.
 #[derive(Debug, Clone)]
 pub(crate) struct Linear {
     inner: candle_nn::Linear,
@@ -35,7 +37,7 @@ impl Linear {
     /// Loads `weight` `(out, in)` and, with `bias`, `bias` `(out)`.
     pub(crate) fn new(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
         let inner = candle_nn::linear_b(in_dim, out_dim, bias, vb)?;
-        if inner.weight().is_variable() {
+        if inner.weight().is_variable() || inner.weight().dtype() != DType::F32 {
             return Ok(Self {
                 inner,
                 weight_t: None,

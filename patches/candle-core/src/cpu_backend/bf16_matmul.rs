@@ -171,7 +171,54 @@ unsafe fn dot_task_avx2(
     s: usize,
     out: &mut [bf16],
 ) {
+    if s == 1 {
+        // One vector on the small side (a decoding step): widen in registers, no buffer.
+        for (local, d) in out.iter_mut().enumerate() {
+            let r = first + local;
+            // SAFETY: the CPU has AVX2 (this function's contract).
+            *d = bf16::from_f32(unsafe { dot_bf16_avx2(&big[r * stride..r * stride + k], small) });
+        }
+        return;
+    }
     dot_task(big, stride, first, k, small, s, out)
+}
+
+/// [`dot`] of a widened `a` and `b`, widening `a` in registers: the same operations on the
+/// same values in the same order, so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn dot_bf16_avx2(a: &[bf16], b: &[f32]) -> f32 {
+    use std::arch::x86_64::{
+        __m128i, _mm256_add_ps, _mm256_castsi256_ps, _mm256_cvtepu16_epi32, _mm256_loadu_ps,
+        _mm256_mul_ps, _mm256_setzero_ps, _mm256_slli_epi32, _mm256_storeu_ps, _mm_loadu_si128,
+    };
+    let full = a.len().min(b.len()) / LANES * LANES;
+    let mut s = [_mm256_setzero_ps(); LANES / 8];
+    let mut i = 0;
+    while i < full {
+        for (q, sq) in s.iter_mut().enumerate() {
+            // SAFETY: i + 8q + 8 <= full <= the length of both slices; bf16 is 16 bits.
+            let (raw, y) = unsafe {
+                (
+                    _mm_loadu_si128(a.as_ptr().add(i + 8 * q) as *const __m128i),
+                    _mm256_loadu_ps(b.as_ptr().add(i + 8 * q)),
+                )
+            };
+            let x = _mm256_castsi256_ps(_mm256_slli_epi32::<16>(_mm256_cvtepu16_epi32(raw)));
+            *sq = _mm256_add_ps(*sq, _mm256_mul_ps(x, y));
+        }
+        i += LANES;
+    }
+    let mut acc = [0f32; LANES];
+    for (q, sq) in s.iter().enumerate() {
+        // SAFETY: acc has LANES = 8 · s.len() elements.
+        unsafe { _mm256_storeu_ps(acc.as_mut_ptr().add(8 * q), *sq) };
+    }
+    let mut tail = [0f32; LANES];
+    for (t, &x) in tail.iter_mut().zip(&a[full..]) {
+        *t = widen(x);
+    }
+    dot_finish(acc, &tail[..a.len() - full], &b[full..])
 }
 
 /// Rows `first..` of [`dot_rows`], as many as `out` holds.
