@@ -195,20 +195,23 @@ fn warmup_sft_grpo_screen_predict_eval_chain() {
         .unwrap()
         .to_string();
     let overlay = tmp.path().join("pred.png");
-    let json = ok(&focusdrive(&[
-        "plan",
-        "predict",
-        "--model",
-        s(&model),
-        "--data",
-        s(&world),
-        "--token",
-        &token,
-        "--overlay",
-        s(&overlay),
-        "--max-new-tokens",
-        "24",
-    ]));
+    let predict = |extra: &[&str]| {
+        let mut args = vec![
+            "plan",
+            "predict",
+            "--model",
+            s(&model),
+            "--data",
+            s(&world),
+            "--token",
+            &token,
+            "--max-new-tokens",
+            "24",
+        ];
+        args.extend_from_slice(extra);
+        ok(&focusdrive(&args))
+    };
+    let json = predict(&["--overlay", s(&overlay)]);
     let p: serde_json::Value = serde_json::from_str(&json).expect("prediction JSON");
     assert_eq!(p["token"], token.as_str());
     assert!(
@@ -282,19 +285,7 @@ fn warmup_sft_grpo_screen_predict_eval_chain() {
     ]));
     let rows = std::fs::read_to_string(eval16.join("rows.jsonl")).unwrap();
     assert_eq!(rows.lines().count(), 2, "{rows}");
-    let json = ok(&focusdrive(&[
-        "plan",
-        "predict",
-        "--model",
-        s(&model),
-        "--data",
-        s(&world),
-        "--token",
-        &token,
-        "--bf16",
-        "--max-new-tokens",
-        "24",
-    ]));
+    let json = predict(&["--bf16"]);
     let p: serde_json::Value = serde_json::from_str(&json).expect("bf16 prediction JSON");
     assert!(p["completion"].is_string(), "{p}");
 }

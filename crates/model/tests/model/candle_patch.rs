@@ -275,6 +275,16 @@ fn matmuls_sum_k_in_the_same_blocks_on_every_cpu() {
     }
 }
 
+/// Every element of `t`, widened to f32, in row-major order.
+fn flat(t: &Tensor) -> Vec<f32> {
+    t.to_dtype(DType::F32)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap()
+}
+
 /// `a (b, m, k) · b (b, k, n)` summed in f64 over the operands' values (a second path).
 fn product_f64(a: &[f32], b: &[f32], (batch, m, n, k): (usize, usize, usize, usize)) -> Vec<f64> {
     let mut out = Vec::with_capacity(batch * m * n);
@@ -328,14 +338,6 @@ fn bf16_products_are_the_f32_sum_of_their_values_rounded_once_on_every_path() {
                 .unwrap()
         } else {
             b_kn.clone()
-        };
-        let flat = |t: &Tensor| -> Vec<f32> {
-            t.to_dtype(DType::F32)
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1()
-                .unwrap()
         };
         assert_eq!(flat(&b), flat(&b_kn));
         let got = a.matmul(&b).unwrap();
@@ -397,15 +399,7 @@ fn a_bf16_decoding_product_sums_its_terms_in_the_documented_order() {
     // A weight (n, k) stored row-major and used transposed, as `x · Wᵀ`.
     let w = to_bf16([cancelling, spread(22), spread(23)].concat(), (3, k));
     let got = x.matmul(&w.t().unwrap()).unwrap();
-    let f32s = |t: &Tensor| -> Vec<f32> {
-        t.to_dtype(DType::F32)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1()
-            .unwrap()
-    };
-    let (xs, ws) = (f32s(&x), f32s(&w));
+    let (xs, ws) = (flat(&x), flat(&w));
     let want: Vec<f32> = (0..3)
         .map(|j| {
             let mut lanes = [0f32; 32];
@@ -422,7 +416,7 @@ fn a_bf16_decoding_product_sums_its_terms_in_the_documented_order() {
             lanes[0]
         })
         .collect();
-    let want = f32s(
+    let want = flat(
         &Tensor::new(want.as_slice(), &dev)
             .unwrap()
             .to_dtype(DType::BF16)
@@ -430,7 +424,10 @@ fn a_bf16_decoding_product_sums_its_terms_in_the_documented_order() {
     );
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(want[0], 73.0);
-    assert_eq!(bits(&f32s(&got)), bits(&want));
+    assert_eq!(bits(&flat(&got)), bits(&want));
+    // One column alone takes the decoding step's kernel, which widens in registers.
+    let one = x.matmul(&w.narrow(0, 0, 1).unwrap().t().unwrap()).unwrap();
+    assert_eq!(bits(&flat(&one)), bits(&want[..1]));
 }
 
 #[test]

@@ -181,31 +181,30 @@ fn every_parameter_receives_an_f32_gradient_close_to_f32s_under_bf16_compute() {
     }
 }
 
-#[test]
-fn bf16_log_probabilities_are_f32_and_decoding_runs() {
-    let (m32, mut varmap) = model(&PadtConfig::default());
-    perturb_norm(&mut varmap);
-    let m16 = m32.clone().with_compute_dtype(DType::BF16).unwrap();
-    let ids = prompt();
-    let pv = pixels(0.37);
+/// The log-probabilities of two fixed completions (with references) of the shared prompt.
+fn fixed_logprobs(m: &FocusModel) -> Tensor {
+    let (ids, pv) = (prompt(), pixels(0.37));
     let p = FocusPrompt {
         ids: &ids,
         pixel_values: &pv,
         grid: GRID,
     };
     let completions = vec![vec![20, V + 2, 30, EOS], vec![V + 5, EOS]];
-    let score = |m: &FocusModel| {
-        completion_logprobs(
-            m,
-            &Prompts::Shared { prompt: p, rows: 2 },
-            &completions,
-            &LogprobOptions::default(),
-        )
-        .unwrap()
-    };
-    let (want, got) = (score(&m32), score(&m16));
-    assert_eq!(got.logprobs.dtype(), DType::F32);
-    let (a, b) = (to_f64(&got.logprobs), to_f64(&want.logprobs));
+    completion_logprobs(
+        m,
+        &Prompts::Shared { prompt: p, rows: 2 },
+        &completions,
+        &LogprobOptions::default(),
+    )
+    .unwrap()
+    .logprobs
+}
+
+/// bf16 log-probabilities are f32, differ from the f32 ones (the forward really ran in bf16),
+/// and by less than 2 % of their largest magnitude (module doc).
+fn assert_within_bf16_rounding(got: &Tensor, want: &Tensor) {
+    assert_eq!(got.dtype(), DType::F32);
+    let (a, b) = (to_f64(got), to_f64(want));
     let scale = b.iter().fold(0f64, |m, v| m.max(v.abs()));
     let diff = a
         .iter()
@@ -215,6 +214,15 @@ fn bf16_log_probabilities_are_f32_and_decoding_runs() {
         diff > 0.0 && diff < 2e-2 * scale,
         "bf16 log-probabilities {a:?} vs f32 {b:?}"
     );
+}
+
+#[test]
+fn bf16_log_probabilities_are_f32_and_decoding_runs() {
+    let (m32, mut varmap) = model(&PadtConfig::default());
+    perturb_norm(&mut varmap);
+    let m16 = m32.clone().with_compute_dtype(DType::BF16).unwrap();
+    assert_within_bf16_rounding(&fixed_logprobs(&m16), &fixed_logprobs(&m32));
+    let (ids, pv) = (prompt(), pixels(0.37));
     let params = SamplingOptions::greedy(4, vec![EOS]);
     let gen = generate_mixed(&m16, &ids, &pv, GRID, &params, |_| Ok(())).unwrap();
     assert!(!gen.tokens.is_empty());
@@ -276,37 +284,13 @@ fn a_frozen_model_held_in_bf16_holds_bf16_weights_and_scores_within_bf16_roundin
     let held = FocusDriveModel::load_frozen_as(&out, &Device::Cpu, DType::BF16).unwrap();
     assert_eq!(held.network.vlm().embed_table().dtype(), DType::BF16);
     assert_eq!(held.compute_dtype(), DType::BF16);
-    let ids = prompt();
-    let pv = pixels(0.37);
-    let p = FocusPrompt {
-        ids: &ids,
-        pixel_values: &pv,
-        grid: GRID,
-    };
-    let completions = vec![vec![20, V + 2, 30, EOS], vec![V + 5, EOS]];
-    let score = |m: &FocusDriveModel| {
-        let out = completion_logprobs(
-            &m.network,
-            &Prompts::Shared { prompt: p, rows: 2 },
-            &completions,
-            &LogprobOptions::default(),
-        )
-        .unwrap();
-        assert_eq!(out.logprobs.dtype(), DType::F32);
-        to_f64(&out.logprobs)
-    };
-    let (got, want) = (
-        score(&held),
-        score(&FocusDriveModel::load_frozen(&out, &Device::Cpu).unwrap()),
-    );
-    let scale = want.iter().fold(0f64, |m, v| m.max(v.abs()));
-    let diff = got
-        .iter()
-        .zip(&want)
-        .fold(0f64, |m, (x, y)| m.max((x - y).abs()));
-    assert!(
-        diff > 0.0 && diff < 2e-2 * scale,
-        "bf16-held log-probabilities {got:?} vs f32 {want:?}"
+    assert_within_bf16_rounding(
+        &fixed_logprobs(&held.network),
+        &fixed_logprobs(
+            &FocusDriveModel::load_frozen(&out, &Device::Cpu)
+                .unwrap()
+                .network,
+        ),
     );
     let err = FocusDriveModel::load_frozen_as(&out, &Device::Cpu, DType::F16).unwrap_err();
     assert!(
