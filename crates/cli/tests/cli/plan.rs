@@ -225,20 +225,24 @@ fn warmup_sft_grpo_screen_predict_eval_chain() {
         "front image beside a 256-px bird's-eye view"
     );
 
+    let plan_eval = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "plan",
+            "eval",
+            "--model",
+            s(&model),
+            "--data",
+            s(&world),
+            "--out",
+            s(out),
+            "--max-new-tokens",
+            "24",
+        ];
+        args.extend_from_slice(extra);
+        ok(&focusdrive(&args))
+    };
     let eval = tmp.path().join("eval");
-    let out = ok(&focusdrive(&[
-        "plan",
-        "eval",
-        "--model",
-        s(&model),
-        "--data",
-        s(&world),
-        "--out",
-        s(&eval),
-        "--baselines",
-        "--max-new-tokens",
-        "24",
-    ]));
+    let out = plan_eval(&eval, &["--baselines"]);
     assert!(
         out.contains("Constant velocity") && out.contains("PDM-Closed"),
         "{out}"
@@ -268,21 +272,7 @@ fn warmup_sft_grpo_screen_predict_eval_chain() {
 
     // The same planner held in bf16 (`--bf16`: weights and compute), on two scenes.
     let eval16 = tmp.path().join("eval-bf16");
-    ok(&focusdrive(&[
-        "plan",
-        "eval",
-        "--model",
-        s(&model),
-        "--data",
-        s(&world),
-        "--out",
-        s(&eval16),
-        "--limit",
-        "2",
-        "--bf16",
-        "--max-new-tokens",
-        "24",
-    ]));
+    plan_eval(&eval16, &["--limit", "2", "--bf16"]);
     let rows = std::fs::read_to_string(eval16.join("rows.jsonl")).unwrap();
     assert_eq!(rows.lines().count(), 2, "{rows}");
     let json = predict(&["--bf16"]);
