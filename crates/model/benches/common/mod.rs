@@ -62,9 +62,16 @@ pub fn random_model_in(cfg: &Config, dtype: DType) -> Qwen3Vl {
     Qwen3Vl::new(cfg, VarBuilder::from_tensors(weights, dtype, &device)).expect("model builds")
 }
 
-/// Resets the peak resident memory to the current one (Linux `clear_refs` 5), so that the peak
-/// printed later is the run's, not the random draw's.
+/// Hands the memory the random draw freed back to the kernel (`keep_freed_memory` keeps it in
+/// the heap otherwise: the drawn weights and the transposed copies a checkpoint's f32 weights
+/// are held as were alive together) and resets the peak resident memory to the current one
+/// (Linux `clear_refs` 5), so that the peak printed later is the run's, not the draw's.
 pub fn reset_peak_rss() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: `malloc_trim` only releases free heap pages; it is safe to call at any time.
+    unsafe {
+        libc::malloc_trim(0);
+    }
     // Best effort: without the file the peak includes the set-up.
     let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
