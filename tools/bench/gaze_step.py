@@ -23,7 +23,6 @@ by hand because that forward cannot embed reference ids (>= V) as prototypes.
 Then times forward + backward over --steps runs (median, ms) with torch.set_num_threads(--threads)
 and prints both sides' timings and their ratio.
 """
-import argparse
 import json
 import pathlib
 import sys
@@ -33,12 +32,12 @@ import torch
 import torch.nn.functional as F
 from safetensors.torch import load_file
 from transformers import Qwen3VLForConditionalGeneration
-from transformers.utils import logging
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools" / "golden"))
 from gaze_adapter import GazeAdapter, gaze_loss  # noqa: E402
 from planner import Projector, hidden  # noqa: E402
+from step_dump import open_dump  # noqa: E402
 
 
 def sub_state(tensors, prefix):
@@ -83,16 +82,7 @@ def loss_terms(model, proj, adapter, fd, step, tensors):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("dir", type=pathlib.Path, help="the Rust example's --out")
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--steps", type=int, default=10)
-    ap.add_argument("--tol", type=float, default=1e-4, help="max relative difference")
-    a = ap.parse_args()
-    torch.set_num_threads(a.threads)
-    logging.set_verbosity_error()  # the projector/adapter tensors are `unexpected` to transformers
-    step = json.loads((a.dir / "step.json").read_text())
-    tensors = load_file(a.dir / "step.safetensors")
+    a, step, tensors = open_dump(__doc__.splitlines()[0])
     model, proj, adapter, fd = load(a.dir)
     params = dict(model.named_parameters())
     params.update(proj.named_parameters())

@@ -31,7 +31,6 @@ Then times each step (median wall and CPU time â€” user + system, all threads â€
 after the check) with torch.set_num_threads(--threads) and prints both sides' figures and the
 torch / rust ratio of the medians.
 """
-import argparse
 import json
 import pathlib
 import resource
@@ -42,11 +41,11 @@ import torch
 import torch.nn.functional as F
 from safetensors.torch import load_file
 from transformers import Qwen3VLForConditionalGeneration
-from transformers.utils import logging
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools" / "golden"))
 from planner import Projector, completion_logits, image_features, inputs  # noqa: E402
+from step_dump import open_dump  # noqa: E402
 
 
 def load(model_dir, trainable):
@@ -151,16 +150,7 @@ def summary(wall, cpu, threads):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("dir", type=pathlib.Path, help="the Rust example's --out")
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--steps", type=int, default=10)
-    ap.add_argument("--tol", type=float, default=1e-4, help="max relative difference")
-    a = ap.parse_args()
-    torch.set_num_threads(a.threads)
-    logging.set_verbosity_error()  # the projector tensors are `unexpected` to transformers
-    step = json.loads((a.dir / "step.json").read_text())
-    tensors = load_file(a.dir / "step.safetensors")
+    a, step, tensors = open_dump(__doc__.splitlines()[0])
     model, proj = load(a.dir / "plan_model", True)
     ref_model, ref_proj = load(a.dir / "plan_model", False)
     v = step["vrt_base"]

@@ -156,7 +156,7 @@ fn dot_rows(
                     return unsafe { dot_task_avx2(big, stride, first, k, small, s, chunk) };
                 }
             }
-            dot_task(big, stride, first, k, small, s, chunk)
+            dot_task(big, stride, first, k, small, s, chunk, dot)
         });
 }
 
@@ -180,7 +180,8 @@ unsafe fn dot_task_avx2(
         }
         return;
     }
-    dot_task(big, stride, first, k, small, s, out)
+    // SAFETY: the CPU has AVX2 (this function's contract).
+    dot_task(big, stride, first, k, small, s, out, |a, b| unsafe { dot_avx2(a, b) })
 }
 
 /// [`dot`] of a widened `a` and `b`, widening `a` in registers: the same operations on the
@@ -221,7 +222,7 @@ unsafe fn dot_bf16_avx2(a: &[bf16], b: &[f32]) -> f32 {
     dot_finish(acc, &tail[..a.len() - full], &b[full..])
 }
 
-/// Rows `first..` of [`dot_rows`], as many as `out` holds.
+/// Rows `first..` of [`dot_rows`], as many as `out` holds, each product by `dot`.
 #[inline(always)]
 fn dot_task(
     big: &[bf16],
@@ -231,6 +232,7 @@ fn dot_task(
     small: &[f32],
     s: usize,
     out: &mut [bf16],
+    dot: impl Fn(&[f32], &[f32]) -> f32,
 ) {
     let mut buf = vec![0f32; k];
     for (local, dst) in out.chunks_exact_mut(s).enumerate() {
@@ -247,16 +249,10 @@ fn dot_task(
 
 /// `Σ a_i b_i` in f32: lane l sums the products of the indices ≡ l (mod 32) in index order
 /// (multiply, then add: no fused multiply-add, so every CPU rounds alike), then the lanes are
-/// added pairwise (l + 16, then + 8, + 4, + 2, + 1). With AVX2, four registers of eight lanes.
+/// added pairwise (l + 16, then + 8, + 4, + 2, + 1). [`dot_avx2`] is the same with four
+/// registers of eight lanes.
 #[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2.
-            return unsafe { dot_avx2(a, b) };
-        }
-    }
     let full = a.len() / LANES * LANES;
     let mut acc = [0f32; LANES];
     for (x, y) in a[..full].chunks_exact(LANES).zip(b[..full].chunks_exact(LANES)) {
