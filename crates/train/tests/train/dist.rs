@@ -139,14 +139,23 @@ fn two_ranks_of_batch_one_take_the_steps_of_one_process_of_batch_two() {
     let dir = s.base.parent().unwrap().to_path_buf();
     let model = load(&s.model_dir, Some(description()), 0);
     let solo_task = watched(&s, &model, None);
-    let solo = fit(
-        &model,
-        &solo_task,
-        &batch(2, 4),
-        &book(&dir.join("solo")),
-        |_| {},
-    )
-    .unwrap();
+    // A micro-batch's items run in parallel threads, so the hook would record them in the order
+    // they finish; on one thread they run, and are recorded, in window order.
+    let one_thread = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let solo = one_thread
+        .install(|| {
+            fit(
+                &model,
+                &solo_task,
+                &batch(2, 4),
+                &book(&dir.join("solo")),
+                |_| {},
+            )
+        })
+        .unwrap();
     let solo_seen = solo_task.hook.seen.into_inner().unwrap();
 
     let ranks = train_on_ranks(&s, &dir.join("dp"), 2, &batch(1, 4), None);
