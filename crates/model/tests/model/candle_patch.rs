@@ -430,6 +430,121 @@ fn a_bf16_decoding_product_sums_its_terms_in_the_documented_order() {
     assert_eq!(bits(&flat(&one)), bits(&want[..1]));
 }
 
+/// A panel product's element in the order `bf16_matmul/pairs.rs` documents: k in ⌈k / 512⌉
+/// blocks of an even length (the last shorter), each summed from zero adding index 2p + 1 and then
+/// 2p of every pair, the blocks added in order; subnormal inputs as zero; one rounding to bf16.
+fn pair_order_sum(a: &[f32], b: &[f32]) -> f32 {
+    let k = a.len();
+    let daz = |x: f32| if x.abs() < f32::MIN_POSITIVE { 0.0 } else { x };
+    let count = k.div_ceil(512).max(1);
+    let len = k.div_ceil(count).next_multiple_of(2);
+    let mut total: Option<f32> = None;
+    for k0 in (0..k).step_by(len) {
+        let end = (k0 + len).min(k);
+        let mut acc = 0f32;
+        for p in (k0..end).step_by(2) {
+            if p + 1 < end {
+                acc += daz(a[p + 1]) * daz(b[p + 1]);
+            }
+            acc += daz(a[p]) * daz(b[p]);
+        }
+        total = Some(total.map_or(acc, |t| t + acc));
+    }
+    total.unwrap_or(0.0)
+}
+
+#[test]
+fn a_bf16_panel_product_sums_its_pairs_in_the_documented_order_with_and_without_bf16_instructions()
+{
+    // Products with more than 16 rows and columns run on `vdpbf16ps` where the CPU has AVX-512
+    // BF16 (as `a · b` or as `(bᵀ · aᵀ)ᵀ`, whichever moves fewer elements: both occur below) and
+    // through the widened f32 gemm elsewhere; both must give the documented order's bits.
+    // Column 0 of the right operand tells orders apart: 2²⁴, 1, 1, −2²⁴ against a row of ones
+    // gives 1 pair by pair (1 + 2²⁴ rounds to 2²⁴, − 2²⁴, + 1), 0 serially and 2 exactly. One
+    // subnormal input in each operand must count as zero.
+    let dev = Device::Cpu;
+    let has = std::arch::is_x86_feature_detected!("avx512bf16");
+    // (m, k, n, left operand stored transposed, right operand stored transposed)
+    for &(m, k, n, a_t, b_t) in &[
+        (17, 3, 17, false, false), // the smallest shapes the pair path takes; odd k
+        (40, 1025, 70, false, true), // three blocks of 342, 342, 341
+        (100, 513, 33, true, false), // two blocks of 258 and 255, both operands strided
+        (30, 600, 300, true, true), // two blocks, several tiles of columns
+        (200, 65, 40, false, true), // the right operand packed from its columns along k
+    ] {
+        let spread = |len: usize, seed: u64| -> Vec<f32> {
+            values(len, seed)
+                .iter()
+                .enumerate()
+                .map(|(i, v)| v * 2f32.powi((i % 7) as i32 - 3))
+                .collect()
+        };
+        let mut a32 = spread(m * k, 31);
+        a32[..k].iter_mut().for_each(|x| *x = 1.0);
+        a32[k + 1] = 1e-39; // subnormal
+        let mut b32 = spread(k * n, 32);
+        for (t, x) in [2f32.powi(24), 1.0, 1.0, -(2f32.powi(24))]
+            .iter()
+            .enumerate()
+            .take(k)
+        {
+            b32[t * n] = *x;
+        }
+        b32[n + 1] = -1e-39;
+        let stored = |v: Vec<f32>, (r, c): (usize, usize), transposed: bool| {
+            let t = Tensor::from_vec(v, (r, c), &dev)
+                .unwrap()
+                .to_dtype(DType::BF16)
+                .unwrap();
+            if transposed {
+                t.t().unwrap().contiguous().unwrap().t().unwrap()
+            } else {
+                t
+            }
+        };
+        let a = stored(a32, (m, k), a_t);
+        let b = stored(b32, (k, n), b_t);
+        let (af, bf) = (flat(&a), flat(&b));
+        let want: Vec<f32> = (0..m * n)
+            .map(|e| {
+                let (i, j) = (e / n, e % n);
+                let col: Vec<f32> = (0..k).map(|t| bf[t * n + j]).collect();
+                pair_order_sum(&af[i * k..(i + 1) * k], &col)
+            })
+            .collect();
+        if k >= 4 {
+            let serial: f32 = (0..k).map(|t| af[t] * bf[t * n]).sum();
+            assert_ne!(
+                want[0].to_bits(),
+                serial.to_bits(),
+                "({m}, {k}, {n}): element 0 tells orders apart"
+            );
+        }
+        let want = flat(
+            &Tensor::new(want.as_slice(), &dev)
+                .unwrap()
+                .to_dtype(DType::BF16)
+                .unwrap(),
+        );
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for instructions in [true, false] {
+            candle_core::cpu_backend::use_bf16_instructions(instructions);
+            let got = flat(&a.matmul(&b).unwrap());
+            candle_core::cpu_backend::use_bf16_instructions(true);
+            let path = if instructions && has {
+                "vdpbf16ps"
+            } else {
+                "the portable path"
+            };
+            assert_eq!(
+                bits(&got),
+                bits(&want),
+                "({m}, {k}, {n}) transposed ({a_t}, {b_t}) on {path}"
+            );
+        }
+    }
+}
+
 #[test]
 fn transposed_tensors_made_contiguous_hold_every_element_in_place() {
     let dev = Device::Cpu;

@@ -15,13 +15,16 @@
 //!   weight stored transposed, `Wᵀ`, as loaded checkpoints hold them, or `p · V` over a cache)
 //!   adds each widened row of it, scaled, into the rows' running sums ([`axpy_rows`]: one sum
 //!   per element over k in order, again the same bits on every CPU);
-//! - any other product widens the left operand once and the right one a panel of at most
-//!   [`PANEL`] elements at a time, each panel through the f32 gemm (with the k blocks of
-//!   `MatMul`, so again the same bits on every CPU).
+//! - any other product is summed over k in pairs ([`pairs`]): on `vdpbf16ps` where the CPU has
+//!   AVX-512 BF16, elsewhere by widening the left operand once and the right one a panel of at
+//!   most [`PANEL`] elements at a time through the f32 gemm, the same bits either way.
 //!
-//! Each element of the result is an f32 sum rounded once to bf16, as upstream's is; only the
-//! order of the f32 sum differs from upstream's in the dot-product case.
+//! Each element of the result is an f32 sum rounded once to bf16, as upstream's is; the order of
+//! the f32 sum differs from upstream's in the dot-product and pair cases.
 
+mod pairs;
+
+pub use pairs::use_bf16_instructions;
 use super::{Map2, MatMul};
 use crate::{Layout, Result};
 use half::bf16;
@@ -73,6 +76,16 @@ fn widen(x: bf16) -> f32 {
     f32::from_bits(u32::from(x.to_bits()) << 16)
 }
 
+/// f32 → bf16 to nearest, ties to even, a NaN kept quiet: the bits of `bf16::from_f32`, without
+/// its branches, so that a loop of it is vectorised.
+#[inline(always)]
+fn round(x: f32) -> bf16 {
+    let b = x.to_bits();
+    let nearest = b.wrapping_add(0x7fff + ((b >> 16) & 1)) >> 16;
+    let quiet_nan = (b >> 16) | 0x40;
+    bf16::from_bits((if b & 0x7fff_ffff > 0x7f80_0000 { quiet_nan } else { nearest }) as u16)
+}
+
 /// `lhs · rhs` of bf16 operands, `(b, m, k) · (b, k, n)` → `(b, m, n)` (module doc).
 pub(super) fn matmul(
     bmnk: (usize, usize, usize, usize),
@@ -122,7 +135,7 @@ pub(super) fn matmul(
             // Rows of `bv` are contiguous along n (a weight stored transposed, `Wᵀ`).
             axpy_rows(&a.widen(0, m, k), m, bv, n, k, out);
         } else {
-            panels(a, bv, m, n, k, out)?;
+            pairs::product(a, bv, m, n, k, out)?;
         }
     }
     Ok(dst)
@@ -368,34 +381,4 @@ fn axpy_block(a32: &[f32], m: usize, b: View, c0: usize, w: usize, k: usize) -> 
         }
     }
     acc
-}
-
-/// `out (m, n)` = `a (m, k) · b (k, n)`: `a` widened once, `b` in panels of columns.
-fn panels(a: View, b: View, m: usize, n: usize, k: usize, out: &mut [bf16]) -> Result<()> {
-    let a32 = a.widen(0, m, k);
-    let a_l = Layout::contiguous((m, k));
-    let width = (PANEL / k).clamp(1, n);
-    let mut c0 = 0;
-    while c0 < n {
-        let w = width.min(n - c0);
-        // Columns c0.. of b, read along whichever of its dimensions is contiguous.
-        let (panel, p_l) = if b.cs == 1 {
-            let mut p = Vec::with_capacity(k * w);
-            for t in 0..k {
-                p.extend(b.data[t * b.rs + c0..t * b.rs + c0 + w].iter().map(|&x| widen(x)));
-            }
-            (p, Layout::contiguous((k, w)))
-        } else {
-            // As rows of bᵀ, (w, k), laid out (k, w) through the layout.
-            (b.t().widen(c0, w, k), Layout::new((k, w).into(), vec![1, k], 0))
-        };
-        let prod = MatMul((1, m, w, k)).f::<f32>(&a32, &a_l, &panel, &p_l)?;
-        for (r, row) in prod.chunks_exact(w).enumerate() {
-            for (d, &x) in out[r * n + c0..r * n + c0 + w].iter_mut().zip(row) {
-                *d = bf16::from_f32(x);
-            }
-        }
-        c0 += w;
-    }
-    Ok(())
 }

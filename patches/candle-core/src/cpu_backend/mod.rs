@@ -12,6 +12,7 @@ pub use utils::{
     Map1, Map1Any, Map2, Map2InPlace, Map2U8,
 };
 mod bf16_matmul;
+pub use bf16_matmul::use_bf16_instructions;
 mod conv2d;
 use conv2d::Conv2D;
 
