@@ -17,8 +17,10 @@
 //! `erf`, within a few f32 ulps of PyTorch's vectorised kernels; reductions use eight
 //! interleaved partial sums, so sums differ from candle's serial ones in the last bits.
 
+use candle_core::cpu_backend::{round_to_bf16, widen_bf16};
 use candle_core::{CpuStorage, CustomOp1, CustomOp3, Layout, Result, Shape, Tensor, D};
 use focusdrive_simd::wide_fn;
+use half::bf16;
 use rayon::prelude::*;
 
 const SQRT_2_OVER_PI: f32 = 0.797_884_6;
@@ -367,6 +369,65 @@ impl CustomOp1 for SoftmaxLast {
     }
 }
 
+/// Softmax over the last dimension of bf16 scores `x · scale`, forward only (no gradient): the
+/// bits of the elementary bf16 chain `ops::scaled_softmax_last` runs otherwise — `x` widened,
+/// times the f32 `scale` (`x · scale + 0`, candle's f32 `affine`), rounded to bf16 (PyTorch's
+/// `scores * scaling`), widened, [`SoftmaxLast`] in f32, rounded to bf16 — in one pass per row
+/// instead of four conversions, a multiply and a softmax over the whole block.
+pub(crate) struct ScaledSoftmaxBf16 {
+    /// Factor applied to the scores first, rounded to f32 as candle's `affine` rounds it.
+    pub scale: f32,
+}
+
+impl CustomOp1 for ScaledSoftmaxBf16 {
+    fn name(&self) -> &'static str {
+        "scaled-softmax-bf16-fast"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (CpuStorage::BF16(data), Some((start, end))) = (s, l.contiguous_offsets()) else {
+            candle_core::bail!("{}: only contiguous bf16 is handled", self.name());
+        };
+        let scale = self.scale;
+        if !(scale > 0.0 && scale.is_finite()) {
+            candle_core::bail!("{}: scale {scale} must be positive", self.name());
+        }
+        let x = &data[start..end];
+        let n = l.shape().dims().last().copied().unwrap_or(1).max(1);
+        let mut out = vec![bf16::ZERO; x.len()];
+        out.par_chunks_mut(n)
+            .zip(x.par_chunks(n))
+            .with_min_len(min_units(n))
+            .for_each_init(
+                || (vec![0f32; n], vec![0f32; n]),
+                |(scaled, probs), (o, x)| {
+                    scaled_bf16_row(scaled, x, scale);
+                    softmax_row(probs, scaled, 1.0);
+                    round_row(o, probs);
+                },
+            );
+        Ok((CpuStorage::BF16(out), l.shape().clone()))
+    }
+}
+
+wide_fn! {
+    /// `x · scale + 0` rounded to bf16 and widened back ([`ScaledSoftmaxBf16`]).
+    fn scaled_bf16_row(o: &mut [f32], x: &[bf16], scale: f32) {
+        for (d, &v) in o.iter_mut().zip(x) {
+            *d = widen_bf16(round_to_bf16(widen_bf16(v) * scale + 0.0));
+        }
+    }
+}
+
+wide_fn! {
+    /// `x` rounded to bf16.
+    fn round_row(o: &mut [bf16], x: &[f32]) {
+        for (d, &v) in o.iter_mut().zip(x) {
+            *d = round_to_bf16(v);
+        }
+    }
+}
+
 wide_fn! {
     /// [`SoftmaxLast`] of one row.
     fn softmax_row(o: &mut [f32], x: &[f32], scale: f32) {
@@ -600,6 +661,39 @@ mod tests {
             let slow = candle_nn::ops::softmax(&scaled, D::Minus1).unwrap();
             assert!(max_diff(&fast, &slow) < 1e-6);
             assert!(grad_diff(&x, &fast, &slow) < 1e-5);
+        }
+    }
+
+    #[test]
+    fn bf16_scaled_softmax_has_the_bits_of_the_elementary_chain() {
+        // The chain `ops::scaled_softmax_last` runs for a bf16 tensor with a gradient: scale in
+        // f32, round, softmax in f32, round. Scores spread over ±40 with a −0 and a −∞.
+        let dev = Device::Cpu;
+        let mut v: Vec<f32> = Tensor::randn(0f32, 12.0, 3 * 5 * 37, &dev)
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        v[3] = -0.0;
+        v[40] = f32::NEG_INFINITY;
+        let x = Tensor::from_vec(v, (3, 5, 37), &dev)
+            .unwrap()
+            .to_dtype(candle_core::DType::BF16)
+            .unwrap();
+        let bits = |t: &Tensor| -> Vec<u16> {
+            let t = t.flatten_all().unwrap().to_vec1::<bf16>().unwrap();
+            t.iter().map(|b| b.to_bits()).collect()
+        };
+        for scale in [1.0, 0.125, 0.3] {
+            let fused = x
+                .apply_op1(ScaledSoftmaxBf16 {
+                    scale: scale as f32,
+                })
+                .unwrap();
+            let chain = crate::qwen3vl::ops::softmax_last(
+                &crate::qwen3vl::ops::scale_scores(&x, scale).unwrap(),
+            )
+            .unwrap();
+            assert_eq!(bits(&fused), bits(&chain), "scale {scale}");
         }
     }
 }

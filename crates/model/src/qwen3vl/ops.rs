@@ -201,6 +201,12 @@ pub(crate) fn scaled_softmax_last(x: &Tensor, scale: f64) -> Result<Tensor> {
             scale: scale as f32,
         });
     }
+    if x.device().is_cpu() && x.dtype() == DType::BF16 && scale > 0.0 && !x.track_op() {
+        // The chain below in one pass, the same bits (no backward: nothing needs one here).
+        return x.contiguous()?.apply_op1(super::fast::ScaledSoftmaxBf16 {
+            scale: scale as f32,
+        });
+    }
     softmax_last(&scale_scores(x, scale)?)
 }
 

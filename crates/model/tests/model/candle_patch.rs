@@ -546,6 +546,88 @@ fn a_bf16_panel_product_sums_its_pairs_in_the_documented_order_with_and_without_
 }
 
 #[test]
+fn bf16_conversions_give_the_bits_of_half_for_every_bf16_and_for_edge_and_random_f32s() {
+    // The patch converts contiguous tensors without `half`'s branches, in parallel chunks; a
+    // strided tensor keeps the element-by-element map. Both must give `half`'s bits: every one of
+    // the 65 536 bf16 (NaNs made quiet) widened, and f32 edge cases (NaNs, infinities, zeros,
+    // ties either way, subnormals, the largest finite that rounds to infinity) and random bit
+    // patterns rounded.
+    use half::bf16;
+    let dev = Device::Cpu;
+    let every: Vec<bf16> = (0..=u16::MAX).map(bf16::from_bits).collect();
+    let bf = Tensor::new(every.as_slice(), &dev).unwrap();
+    let want: Vec<u32> = every.iter().map(|x| x.to_f32().to_bits()).collect();
+    let widened = |t: &Tensor| -> Vec<u32> {
+        let f = t.to_dtype(DType::F32).unwrap().flatten_all().unwrap();
+        f.to_vec1::<f32>()
+            .unwrap()
+            .iter()
+            .map(|x| x.to_bits())
+            .collect()
+    };
+    assert_eq!(widened(&bf), want, "contiguous");
+    // (256, 256) transposed: element (i, j) is every[j * 256 + i].
+    let strided = bf.reshape((256, 256)).unwrap().t().unwrap();
+    let want_t: Vec<u32> = (0..65536)
+        .map(|e| want[(e % 256) * 256 + e / 256])
+        .collect();
+    assert_eq!(widened(&strided), want_t, "strided");
+
+    let mut bits: Vec<u32> = vec![
+        0x7fc0_0000,
+        0x7f80_0001,
+        0xffff_ffff,
+        0x7f80_0000,
+        0xff80_0000,
+        0,
+        0x8000_0000,
+        0x3f80_8000,
+        0x3f81_8000,
+        0x3f80_8001,
+        0x3f81_7fff,
+        0x0000_0001,
+        0x0000_8000,
+        0x807f_ffff,
+        0x7f7f_ffff,
+        0x7f7f_8000,
+        0x7f7f_7fff,
+        0xff7f_ffff,
+    ];
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    bits.extend((0..200_000).map(|_| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 16) as u32
+    }));
+    let values: Vec<f32> = bits.iter().map(|&b| f32::from_bits(b)).collect();
+    let want: Vec<u16> = values
+        .iter()
+        .map(|&x| bf16::from_f32(x).to_bits())
+        .collect();
+    let f = Tensor::new(values.as_slice(), &dev).unwrap();
+    let rounded = |t: &Tensor| -> Vec<u16> {
+        let b = t.to_dtype(DType::BF16).unwrap().flatten_all().unwrap();
+        b.to_vec1::<bf16>()
+            .unwrap()
+            .iter()
+            .map(|x| x.to_bits())
+            .collect()
+    };
+    assert_eq!(rounded(&f), want, "contiguous");
+    let n = values.len() / 2;
+    let pairs = f
+        .narrow(0, 0, 2 * n)
+        .unwrap()
+        .reshape((n, 2))
+        .unwrap()
+        .t()
+        .unwrap();
+    let want_t: Vec<u16> = (0..2 * n).map(|e| want[(e % n) * 2 + e / n]).collect();
+    assert_eq!(rounded(&pairs), want_t, "strided");
+}
+
+#[test]
 fn transposed_tensors_made_contiguous_hold_every_element_in_place() {
     let dev = Device::Cpu;
     let (a, b, c) = (4, 6, 5);

@@ -25,6 +25,7 @@
 mod pairs;
 
 pub use pairs::use_bf16_instructions;
+use super::bf16_convert::round;
 use super::{Map2, MatMul};
 use crate::{Layout, Result};
 use half::bf16;
@@ -74,16 +75,6 @@ impl View<'_> {
 #[inline(always)]
 fn widen(x: bf16) -> f32 {
     f32::from_bits(u32::from(x.to_bits()) << 16)
-}
-
-/// f32 → bf16 to nearest, ties to even, a NaN kept quiet: the bits of `bf16::from_f32`, without
-/// its branches, so that a loop of it is vectorised.
-#[inline(always)]
-fn round(x: f32) -> bf16 {
-    let b = x.to_bits();
-    let nearest = b.wrapping_add(0x7fff + ((b >> 16) & 1)) >> 16;
-    let quiet_nan = (b >> 16) | 0x40;
-    bf16::from_bits((if b & 0x7fff_ffff > 0x7f80_0000 { quiet_nan } else { nearest }) as u16)
 }
 
 /// `lhs · rhs` of bf16 operands, `(b, m, k) · (b, k, n)` → `(b, m, n)` (module doc).
@@ -189,7 +180,7 @@ unsafe fn dot_task_avx2(
         for (local, d) in out.iter_mut().enumerate() {
             let r = first + local;
             // SAFETY: the CPU has AVX2 (this function's contract).
-            *d = bf16::from_f32(unsafe { dot_bf16_avx2(&big[r * stride..r * stride + k], small) });
+            *d = round(unsafe { dot_bf16_avx2(&big[r * stride..r * stride + k], small) });
         }
         return;
     }
@@ -255,7 +246,7 @@ fn dot_task(
             *d = widen(x);
         }
         for (j, d) in dst.iter_mut().enumerate() {
-            *d = bf16::from_f32(dot(&buf, &small[j * k..(j + 1) * k]));
+            *d = round(dot(&buf, &small[j * k..(j + 1) * k]));
         }
     }
 }
@@ -351,7 +342,7 @@ fn axpy_rows(a32: &[f32], m: usize, b: View, n: usize, k: usize, out: &mut [bf16
                 .iter_mut()
                 .zip(&acc[i * w..(i + 1) * w])
             {
-                *d = bf16::from_f32(x);
+                *d = round(x);
             }
         }
     }

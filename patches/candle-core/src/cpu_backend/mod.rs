@@ -13,6 +13,8 @@ pub use utils::{
 };
 mod bf16_matmul;
 pub use bf16_matmul::use_bf16_instructions;
+mod bf16_convert;
+pub use bf16_convert::{round as round_to_bf16, widen as widen_bf16};
 mod conv2d;
 use conv2d::Conv2D;
 
@@ -2028,7 +2030,8 @@ impl BackendStorage for CpuStorage {
                 Ok(Self::BF16(data))
             }
             (Self::F32(storage), DType::BF16) => {
-                let data = unary_map(storage, layout, bf16::from_f32);
+                // FocusDrive patch (patches/candle-core/PATCH.md): the same bits, vectorised.
+                let data = bf16_convert::to_bf16(storage, layout);
                 Ok(Self::BF16(data))
             }
             (Self::F64(storage), DType::BF16) => {
@@ -2076,7 +2079,8 @@ impl BackendStorage for CpuStorage {
                 Ok(Self::F32(data))
             }
             (Self::BF16(storage), DType::F32) => {
-                let data = unary_map(storage, layout, |v| v.to_f32());
+                // FocusDrive patch (patches/candle-core/PATCH.md): the same bits, vectorised.
+                let data = bf16_convert::to_f32(storage, layout);
                 Ok(Self::F32(data))
             }
             (Self::F16(storage), DType::F32) => {
