@@ -93,7 +93,9 @@ pub(super) fn matmul(
     if m * n == 0 {
         return Ok(dst);
     }
-    for step in 0..b {
+    // The batches in parallel too (each product splits its own work as well): attention's heads
+    // are products too small to keep every thread busy one after the other.
+    dst.par_chunks_mut(m * n).enumerate().try_for_each(|(step, out)| -> Result<()> {
         let a = View {
             data: &lhs[lhs_l.start_offset() + step * a_skip..],
             rs: ls[rank - 2],
@@ -104,9 +106,8 @@ pub(super) fn matmul(
             rs: rs[rank - 2],
             cs: rs[rank - 1],
         };
-        let out = &mut dst[step * m * n..(step + 1) * m * n];
         if k == 0 {
-            continue;
+            return Ok(());
         }
         if n <= SMALL && a.cs == 1 {
             // Rows of `a` are contiguous along k: dot each with the n columns of `bv`.
@@ -128,7 +129,8 @@ pub(super) fn matmul(
         } else {
             pairs::product(a, bv, m, n, k, out)?;
         }
-    }
+        Ok(())
+    })?;
     Ok(dst)
 }
 

@@ -51,6 +51,7 @@ pub(super) fn product(a: View, b: View, m: usize, n: usize, k: usize, out: &mut 
             && k > 2
             && BF16_INSTRUCTIONS.load(Ordering::Relaxed)
             && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512bw")
             && std::arch::is_x86_feature_detected!("avx512bf16")
         {
             vdpbf16ps(a, b, m, n, k, out);
@@ -137,10 +138,17 @@ fn portable(a: View, b: View, m: usize, n: usize, k: usize, out: &mut [bf16]) ->
 const MR: usize = 12;
 /// Columns of a tile (two registers of 16 f32).
 const NR: usize = 32;
-/// Row groups per task, and columns per pass over a block of k (its pairs of the packed
-/// operand, 256 × 256 × 4 bytes, stay in the L2 cache).
+/// The most row groups per task (fewer when that leaves under four tasks per thread), and columns
+/// per pass over a block of k (its pairs of the packed operand, 256 × 256 × 4 bytes, stay in the
+/// L2 cache).
 const GROUPS_PER_TASK: usize = 4;
 const COLUMNS_PER_PASS: usize = 256;
+
+/// Rows per task for `rows` rows: whole groups, [`GROUPS_PER_TASK`] at most.
+fn rows_per_task(rows: usize) -> usize {
+    let tasks = 4 * rayon::current_num_threads().max(1);
+    rows.div_ceil(MR).div_ceil(tasks).clamp(1, GROUPS_PER_TASK) * MR
+}
 
 /// A pair of bf16 as `vdpbf16ps` reads it: index 2p in the low half.
 #[inline(always)]
@@ -161,16 +169,15 @@ fn vdpbf16ps(a: View, b: View, m: usize, n: usize, k: usize, out: &mut [bf16]) {
     if moved_as_is <= moved_transposed {
         let rows = Rows::new(a, m, k);
         let tiles = Tiles::new(b, k, n);
-        out.par_chunks_mut(GROUPS_PER_TASK * MR * n)
+        let per_task = rows_per_task(m);
+        out.par_chunks_mut(per_task * n)
             .enumerate()
-            .for_each(|(task, out)| {
-                rows_times_tiles(&rows, task * GROUPS_PER_TASK * MR, &tiles, out);
-            });
+            .for_each(|(task, out)| rows_times_tiles(&rows, task * per_task, &tiles, out));
     } else {
         // outᵀ (n, m) = bᵀ · aᵀ, a task's rows of it being columns of out.
         let rows = Rows::new(b.t(), n, k);
         let tiles = Tiles::new(a.t(), k, m);
-        let per_task = GROUPS_PER_TASK * MR;
+        let per_task = rows_per_task(n);
         let blocks: Vec<Vec<bf16>> = (0..n.div_ceil(per_task))
             .into_par_iter()
             .map(|task| {
@@ -299,17 +306,24 @@ fn rows_times_tiles(rows: &Rows, r0: usize, tiles: &Tiles, out: &mut [bf16]) {
                     let b_t = tiles.tile((c0 + c) / NR, p0, np);
                     let s = &mut sums[g * MR * COLUMNS_PER_PASS + c..]
                         [..(MR - 1) * COLUMNS_PER_PASS + NR];
-                    // SAFETY: the CPU has AVX-512 F and BF16 (checked by `product`).
+                    // SAFETY: the CPU has AVX-512 F, BW and BF16 (checked by `product`).
                     unsafe { tile_avx512bf16(&group, odd, b_t, s, bi == 0) };
                 }
             }
         }
         for r in 0..count {
-            let src = &sums[r * COLUMNS_PER_PASS..][..w];
-            for (d, &x) in out[r * n + c0..][..w].iter_mut().zip(src) {
-                *d = round(x);
-            }
+            // SAFETY: the CPU has AVX-512 F and BW (checked by `product`).
+            unsafe { round_avx512(&mut out[r * n + c0..][..w], &sums[r * COLUMNS_PER_PASS..][..w]) };
         }
+    }
+}
+
+/// `round` of every element, compiled for AVX-512 (integer operations: the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw")]
+unsafe fn round_avx512(out: &mut [bf16], src: &[f32]) {
+    for (d, &x) in out.iter_mut().zip(src) {
+        *d = round(x);
     }
 }
 
