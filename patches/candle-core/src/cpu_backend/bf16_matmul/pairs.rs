@@ -9,7 +9,9 @@
 //! the sum is rounded once to bf16. A bf16 × bf16 product is exact in f32, so each addition
 //! rounds once whether or not it is fused with its multiplication. Inputs below 2⁻¹²⁶ in
 //! magnitude (bf16 subnormals) count as zero, as `vdpbf16ps` counts them.
-//! - [`vdpbf16ps`]: both operands packed as pairs of bf16 (no widening), 12 × 32 tiles.
+//! - [`vdpbf16ps`]: one operand read in place as rows along k (its pairs broadcast), the other
+//!   packed as pairs into 32-column tiles, `a · b` or `(bᵀ · aᵀ)ᵀ` (whichever moves fewer
+//!   elements), 12 × 32 tiles in parallel; no widening.
 //! - [`portable`]: the left operand widened once with each pair of columns swapped, the right one
 //!   a panel at a time with each pair of rows swapped, and each block through the f32 gemm,
 //!   whose microkernel sums every element in k order with one fused multiply-add per term.
@@ -36,7 +38,7 @@ pub fn use_bf16_instructions(on: bool) {
 }
 
 /// The sum's blocks over k: `(start, length)`, every start even.
-pub(super) fn blocks(k: usize) -> impl Iterator<Item = (usize, usize)> {
+fn blocks(k: usize) -> impl Iterator<Item = (usize, usize)> {
     let count = k.div_ceil(512).max(1);
     let len = k.div_ceil(count).next_multiple_of(2).max(2);
     (0..k).step_by(len).map(move |k0| (k0, len.min(k - k0)))
