@@ -285,6 +285,21 @@ fn flat(t: &Tensor) -> Vec<f32> {
         .unwrap()
 }
 
+/// The bits of each value.
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Each value rounded to bf16 (candle's conversion), widened back.
+fn rounded_to_bf16(v: &[f32]) -> Vec<f32> {
+    flat(
+        &Tensor::new(v, &Device::Cpu)
+            .unwrap()
+            .to_dtype(DType::BF16)
+            .unwrap(),
+    )
+}
+
 /// `a (b, m, k) · b (b, k, n)` summed in f64 over the operands' values (a second path).
 fn product_f64(a: &[f32], b: &[f32], (batch, m, n, k): (usize, usize, usize, usize)) -> Vec<f64> {
     let mut out = Vec::with_capacity(batch * m * n);
@@ -360,7 +375,6 @@ fn bf16_products_are_the_f32_sum_of_their_values_rounded_once_on_every_path() {
             .build()
             .unwrap();
         let on_pool = pool.install(|| flat(&a.matmul(&b).unwrap()));
-        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(
             bits(&on_pool),
             bits(&got),
@@ -416,13 +430,7 @@ fn a_bf16_decoding_product_sums_its_terms_in_the_documented_order() {
             lanes[0]
         })
         .collect();
-    let want = flat(
-        &Tensor::new(want.as_slice(), &dev)
-            .unwrap()
-            .to_dtype(DType::BF16)
-            .unwrap(),
-    );
-    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let want = rounded_to_bf16(&want);
     assert_eq!(want[0], 73.0);
     assert_eq!(bits(&flat(&got)), bits(&want));
     // One column alone takes the decoding step's kernel, which widens in registers.
@@ -520,13 +528,7 @@ fn a_bf16_panel_product_sums_its_pairs_in_the_documented_order_with_and_without_
                 "({m}, {k}, {n}): element 0 tells orders apart"
             );
         }
-        let want = flat(
-            &Tensor::new(want.as_slice(), &dev)
-                .unwrap()
-                .to_dtype(DType::BF16)
-                .unwrap(),
-        );
-        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let want = rounded_to_bf16(&want);
         for instructions in [true, false] {
             candle_core::cpu_backend::use_bf16_instructions(instructions);
             let got = flat(&a.matmul(&b).unwrap());
@@ -545,6 +547,16 @@ fn a_bf16_panel_product_sums_its_pairs_in_the_documented_order_with_and_without_
     }
 }
 
+/// `t` converted to `dtype`, flattened, each element as `bits` reads it.
+fn converted_bits<T: candle_core::WithDType, B>(
+    t: &Tensor,
+    dtype: DType,
+    bits: impl Fn(&T) -> B,
+) -> Vec<B> {
+    let c = t.to_dtype(dtype).unwrap().flatten_all().unwrap();
+    c.to_vec1::<T>().unwrap().iter().map(bits).collect()
+}
+
 #[test]
 fn bf16_conversions_give_the_bits_of_half_for_every_bf16_and_for_edge_and_random_f32s() {
     // The patch converts contiguous tensors without `half`'s branches, in parallel chunks; a
@@ -557,14 +569,7 @@ fn bf16_conversions_give_the_bits_of_half_for_every_bf16_and_for_edge_and_random
     let every: Vec<bf16> = (0..=u16::MAX).map(bf16::from_bits).collect();
     let bf = Tensor::new(every.as_slice(), &dev).unwrap();
     let want: Vec<u32> = every.iter().map(|x| x.to_f32().to_bits()).collect();
-    let widened = |t: &Tensor| -> Vec<u32> {
-        let f = t.to_dtype(DType::F32).unwrap().flatten_all().unwrap();
-        f.to_vec1::<f32>()
-            .unwrap()
-            .iter()
-            .map(|x| x.to_bits())
-            .collect()
-    };
+    let widened = |t: &Tensor| converted_bits(t, DType::F32, |x: &f32| x.to_bits());
     assert_eq!(widened(&bf), want, "contiguous");
     // (256, 256) transposed: element (i, j) is every[j * 256 + i].
     let strided = bf.reshape((256, 256)).unwrap().t().unwrap();
@@ -606,14 +611,7 @@ fn bf16_conversions_give_the_bits_of_half_for_every_bf16_and_for_edge_and_random
         .map(|&x| bf16::from_f32(x).to_bits())
         .collect();
     let f = Tensor::new(values.as_slice(), &dev).unwrap();
-    let rounded = |t: &Tensor| -> Vec<u16> {
-        let b = t.to_dtype(DType::BF16).unwrap().flatten_all().unwrap();
-        b.to_vec1::<bf16>()
-            .unwrap()
-            .iter()
-            .map(|x| x.to_bits())
-            .collect()
-    };
+    let rounded = |t: &Tensor| converted_bits(t, DType::BF16, |x: &bf16| x.to_bits());
     assert_eq!(rounded(&f), want, "contiguous");
     let n = values.len() / 2;
     let pairs = f
