@@ -244,7 +244,7 @@ impl CustomOp1 for Normalize {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let x = contiguous_f32(s, l, self.name())?;
-        let n = l.shape().dims().last().copied().unwrap_or(1).max(1);
+        let n = row_len(l);
         let inv_n = (1.0 / n as f64) as f32;
         let (centre, eps) = (self.centre, self.eps as f32);
         let mut out = vec![0f32; x.len()];
@@ -332,6 +332,20 @@ wide_fn! {
     }
 }
 
+/// The length of the rows a row-wise op runs over: the last dimension (at least 1).
+fn row_len(l: &Layout) -> usize {
+    l.shape().dims().last().copied().unwrap_or(1).max(1)
+}
+
+/// `scale`, or an error naming `op` unless it is positive and finite (the softmax's row
+/// maximum must be the scaled row maximum).
+fn positive_scale(op: &str, scale: f32) -> Result<f32> {
+    if !(scale > 0.0 && scale.is_finite()) {
+        candle_core::bail!("{op}: scale {scale} must be positive");
+    }
+    Ok(scale)
+}
+
 /// Softmax over the last dimension of `x · scale`, f32, `scale > 0`. The scaled scores are
 /// the same f32 products `x · scale` that a separate multiply gives (and, `scale` being
 /// positive, their row maximum is the scaled row maximum).
@@ -347,11 +361,8 @@ impl CustomOp1 for SoftmaxLast {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let x = contiguous_f32(s, l, self.name())?;
-        let scale = self.scale;
-        if !(scale > 0.0 && scale.is_finite()) {
-            candle_core::bail!("{}: scale {scale} must be positive", self.name());
-        }
-        let n = l.shape().dims().last().copied().unwrap_or(1).max(1);
+        let scale = positive_scale(self.name(), self.scale)?;
+        let n = row_len(l);
         let mut out = vec![0f32; x.len()];
         out.par_chunks_mut(n)
             .zip(x.par_chunks(n))
@@ -388,12 +399,9 @@ impl CustomOp1 for ScaledSoftmaxBf16 {
         let (CpuStorage::BF16(data), Some((start, end))) = (s, l.contiguous_offsets()) else {
             candle_core::bail!("{}: only contiguous bf16 is handled", self.name());
         };
-        let scale = self.scale;
-        if !(scale > 0.0 && scale.is_finite()) {
-            candle_core::bail!("{}: scale {scale} must be positive", self.name());
-        }
+        let scale = positive_scale(self.name(), self.scale)?;
         let x = &data[start..end];
-        let n = l.shape().dims().last().copied().unwrap_or(1).max(1);
+        let n = row_len(l);
         let mut out = vec![bf16::ZERO; x.len()];
         out.par_chunks_mut(n)
             .zip(x.par_chunks(n))

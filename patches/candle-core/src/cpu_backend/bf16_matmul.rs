@@ -25,7 +25,7 @@
 mod pairs;
 
 pub use pairs::use_bf16_instructions;
-use super::bf16_convert::round;
+use super::bf16_convert::{round, widen};
 use super::{Map2, MatMul};
 use crate::{Layout, Result};
 use half::bf16;
@@ -69,12 +69,6 @@ impl View<'_> {
             cs: self.rs,
         }
     }
-}
-
-/// bf16 → f32, exact (bf16 is the upper half of an f32).
-#[inline(always)]
-fn widen(x: bf16) -> f32 {
-    f32::from_bits(u32::from(x.to_bits()) << 16)
 }
 
 /// `lhs · rhs` of bf16 operands, `(b, m, k) · (b, k, n)` → `(b, m, n)` (module doc).
@@ -191,7 +185,8 @@ unsafe fn dot_task_avx2(
 }
 
 /// [`dot`] of a widened `a` and `b`, widening `a` in registers: the same operations on the
-/// same values in the same order, so the same bits.
+/// same values in the same order, so the same bits (the shift leaves a signalling NaN
+/// signalling where [`widen`] makes it quiet; the product makes it quiet either way).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn dot_bf16_avx2(a: &[bf16], b: &[f32]) -> f32 {
