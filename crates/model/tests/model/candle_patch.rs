@@ -275,6 +275,116 @@ fn matmuls_sum_k_in_the_same_blocks_on_every_cpu() {
     }
 }
 
+/// An f32 product's element in the order `f32_matmul.rs` documents (gemm's AVX2 microkernel's):
+/// k in ⌈k / 512⌉ blocks of ⌈k / ⌈k / 512⌉⌉, each summed from +0 with one fused multiply-add per
+/// term in order, the blocks added in order.
+fn fma_order_sum(a: &[f32], b: &[f32]) -> f32 {
+    let kc = k_block(a.len());
+    let mut total: Option<f32> = None;
+    for k0 in (0..a.len()).step_by(kc) {
+        let end = (k0 + kc).min(a.len());
+        let acc = (k0..end).fold(0f32, |acc, t| a[t].mul_add(b[t], acc));
+        total = Some(total.map_or(acc, |s| s + acc));
+    }
+    total.unwrap_or(0.0)
+}
+
+#[test]
+fn f32_products_give_the_bits_of_gemms_avx2_order_with_and_without_the_avx512_path() {
+    // Where the CPU has AVX-512 F, f32 products with k > 2, at least 12 rows and 12 columns and
+    // more than 256 elements run on the patch's AVX-512 tiles
+    // (`a · b` or `(bᵀ · aᵀ)ᵀ`, 16- or 32-column tiles: all occur below); the others, and every
+    // product with the path turned off, run on gemm's AVX2 kernels. Both must give the documented
+    // order's bits. Column 0 of the right operand tells the order apart from exact or pairwise
+    // sums (2²⁴, 1, 1, −2²⁴ and zeros against a row of ones: 0 in order, 2 exactly), and the spread values'
+    // products are not exact in f32, so a multiply-then-add differs from the fused order.
+    let dev = Device::Cpu;
+    let has = std::arch::is_x86_feature_detected!("avx512f");
+    // (batch, m, k, n, left operand stored transposed, right operand stored transposed)
+    for &(batch, m, k, n, a_t, b_t) in &[
+        (1, 300, 512, 16, false, true), // a step's logits, W · hᵀ: a · b, 16-column tiles
+        (2, 100, 513, 33, true, false), // a · b, 32-column tiles; blocks of 257 and 256, strided
+        (1, 12, 3, 300, false, false),  // k = 3, (bᵀ · aᵀ)ᵀ with 16-column tiles
+        (1, 40, 1025, 70, false, true), // (bᵀ · aᵀ)ᵀ, 32-column tiles; blocks of 342, 342, 341
+        (1, 30, 600, 300, true, true),  // (bᵀ · aᵀ)ᵀ, several tiles and passes of columns
+        (1, 11, 64, 200, false, false), // 11 rows: gemm
+        (1, 12, 50, 24, false, true),   // the smallest: 12 rows, 288 elements, (bᵀ · aᵀ)ᵀ
+    ] {
+        let spread = |len: usize, seed: u64| -> Vec<f32> {
+            values(len, seed)
+                .iter()
+                .enumerate()
+                .map(|(i, v)| v * 2f32.powi((i % 7) as i32 - 3) * (1.0 + 1e-3 * (i % 11) as f32))
+                .collect()
+        };
+        let mut a32 = spread(batch * m * k, 41);
+        a32[..k].iter_mut().for_each(|x| *x = 1.0);
+        let mut b32 = spread(batch * k * n, 42);
+        for t in 0..k {
+            b32[t * n] = [2f32.powi(24), 1.0, 1.0, -(2f32.powi(24))]
+                .get(t)
+                .copied()
+                .unwrap_or(0.0);
+        }
+        let stored = |v: Vec<f32>, (r, c): (usize, usize), transposed: bool| {
+            let t = Tensor::from_vec(v, (batch, r, c), &dev).unwrap();
+            if transposed {
+                t.transpose(1, 2)
+                    .unwrap()
+                    .contiguous()
+                    .unwrap()
+                    .transpose(1, 2)
+                    .unwrap()
+            } else {
+                t
+            }
+        };
+        let a = stored(a32.clone(), (m, k), a_t);
+        let b = stored(b32.clone(), (k, n), b_t);
+        let want: Vec<f32> = (0..batch * m * n)
+            .map(|e| {
+                let (s, i, j) = (e / (m * n), e / n % m, e % n);
+                let row = &a32[(s * m + i) * k..][..k];
+                let col: Vec<f32> = (0..k).map(|t| b32[(s * k + t) * n + j]).collect();
+                fma_order_sum(row, &col)
+            })
+            .collect();
+        let unfused: Vec<f32> = (0..m * n)
+            .map(|e| {
+                (0..k)
+                    .map(|t| a32[e / n * k + t] * b32[t * n + e % n])
+                    .sum()
+            })
+            .collect();
+        assert_ne!(
+            bits(&want[..m * n]),
+            bits(&unfused),
+            "({m}, {k}, {n}): the fused order differs from multiply-then-add"
+        );
+        if k >= 4 {
+            assert_eq!(
+                want[0], 0.0,
+                "({m}, {k}, {n}): element 0 is 0 in order, 2 exactly"
+            );
+        }
+        for avx512 in [true, false] {
+            candle_core::cpu_backend::use_avx512_f32_products(avx512);
+            let got = flat(&a.matmul(&b).unwrap());
+            candle_core::cpu_backend::use_avx512_f32_products(true);
+            let path = if avx512 && has {
+                "the AVX-512 path"
+            } else {
+                "gemm"
+            };
+            assert_eq!(
+                bits(&got),
+                bits(&want),
+                "({batch}, {m}, {k}, {n}) transposed ({a_t}, {b_t}) on {path}"
+            );
+        }
+    }
+}
+
 /// Every element of `t`, widened to f32, in row-major order.
 fn flat(t: &Tensor) -> Vec<f32> {
     t.to_dtype(DType::F32)

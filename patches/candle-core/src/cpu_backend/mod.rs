@@ -13,6 +13,8 @@ pub use utils::{
 };
 mod bf16_matmul;
 pub use bf16_matmul::use_bf16_instructions;
+mod f32_matmul;
+pub use f32_matmul::use_avx512_f32_products;
 mod bf16_convert;
 pub use bf16_convert::{round as round_to_bf16, widen as widen_bf16};
 mod conv2d;
@@ -3134,6 +3136,13 @@ impl BackendStorage for CpuStorage {
         // operand widened to f32 either (`bf16_matmul`).
         if let (Self::BF16(lhs_v), Self::BF16(rhs_v)) = (self, rhs) {
             return bf16_matmul::matmul(bmnk, lhs_v, lhs_l, rhs_v, rhs_l).map(Self::BF16);
+        }
+        // FocusDrive patch (patches/candle-core/PATCH.md): f32 products on AVX-512 with the bits of
+        // gemm's AVX2 kernels (`f32_matmul`), where the CPU has it.
+        if let (Self::F32(lhs_v), Self::F32(rhs_v)) = (self, rhs) {
+            if let Some(out) = f32_matmul::matmul(bmnk, lhs_v, lhs_l, rhs_v, rhs_l)? {
+                return Ok(Self::F32(out));
+            }
         }
         MatMul(bmnk).map(self, lhs_l, rhs, rhs_l)
     }
