@@ -97,10 +97,14 @@ def run(name, config_path, w, h, n_text, args):
         timed(1)
     prefill = min(timed(1) for _ in range(args.repeats))
     full = min(timed(args.decode + 1) for _ in range(args.repeats))
-    decode = max(full - prefill, 1e-9)
+    # The decode time is the difference of two runs: not measured when it is within their noise.
+    if full > prefill:
+        decode = f"{args.decode / (full - prefill):.1f} tok/s"
+    else:
+        decode = "not measured (within the prefill's noise)"
     print(
         f"{name} {args.dtype}: prompt {len(ids)} tokens ({n_image} image), prefill {len(ids) / prefill:.1f} tok/s "
-        f"({prefill * 1e3:.1f} ms), decode {args.decode / decode:.1f} tok/s, peak RSS {peak_mib():.0f} MiB"
+        f"({prefill * 1e3:.1f} ms), decode {decode}, peak RSS {peak_mib():.0f} MiB"
     )
 
 

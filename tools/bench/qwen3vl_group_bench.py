@@ -48,7 +48,8 @@ def main():
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     print(f"threads: {torch.get_num_threads()}, torch {torch.__version__}")
-    model, inputs, ids, _ = build(os.path.join(ROOT, "tools/bench/qwen3vl-mid.json"), 512, 288, 24)
+    config = os.path.join(ROOT, "tools/bench/qwen3vl-mid.json")
+    model, inputs, ids, _ = build(config, 512, 288, 24, torch.float32)
     torch.manual_seed(0)
     sample(model, inputs, 2, 4)  # warm-up
     t0 = time.perf_counter()

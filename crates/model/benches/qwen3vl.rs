@@ -55,15 +55,19 @@ fn run(name: &str, cfg: &Config, size: (usize, usize), n_text: usize, s: &Settin
     let full = (0..s.repeats)
         .map(|_| time(s.decode + 1))
         .fold(f64::INFINITY, f64::min);
-    let decode = (full - prefill).max(1e-9);
+    // The decode time is the difference of two runs: not measured when it is within their noise.
+    let decode = if full > prefill {
+        format!("{:.1} tok/s", s.decode as f64 / (full - prefill))
+    } else {
+        "not measured (within the prefill's noise)".to_string()
+    };
     println!(
-        "{name} {}: prompt {} tokens ({} image), prefill {:.1} tok/s ({:.1} ms), decode {:.1} tok/s, peak RSS {:.0} MiB",
+        "{name} {}: prompt {} tokens ({} image), prefill {:.1} tok/s ({:.1} ms), decode {decode}, peak RSS {:.0} MiB",
         s.dtype.as_str(),
         ids.len(),
         grid.merged_tokens(v.spatial_merge_size),
         ids.len() as f64 / prefill,
         prefill * 1e3,
-        s.decode as f64 / decode,
         peak_rss_mib()
     );
 }
