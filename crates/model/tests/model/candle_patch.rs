@@ -292,23 +292,24 @@ fn fma_order_sum(a: &[f32], b: &[f32]) -> f32 {
 #[test]
 fn f32_products_give_the_bits_of_gemms_avx2_order_with_and_without_the_avx512_path() {
     // Where the CPU has AVX-512 F, f32 products with k > 2, at least 12 rows and 12 columns and
-    // more than 256 elements run on the patch's AVX-512 tiles
-    // (`a · b` or `(bᵀ · aᵀ)ᵀ`, 16- or 32-column tiles: all occur below); the others, and every
-    // product with the path turned off, run on gemm's AVX2 kernels. Both must give the documented
-    // order's bits. Column 0 of the right operand tells the order apart from exact or pairwise
-    // sums (2²⁴, 1, 1, −2²⁴ and zeros against a row of ones: 0 in order, 2 exactly), and the spread values'
-    // products are not exact in f32, so a multiply-then-add differs from the fused order.
+    // more than 256 elements run on the patch's AVX-512 tiles (`a · b` or `(bᵀ · aᵀ)ᵀ`, 16- or
+    // 32-column tiles: all occur below); the others, and every product with the path turned off,
+    // run on gemm's AVX2 kernels. Both must give the documented order's bits. Column 0 of the
+    // right operand tells the order apart from exact or pairwise sums (2²⁴, 1, 1, −2²⁴ and zeros
+    // against a row of ones: 0 in order, 2 exactly), and the spread values' products are not
+    // exact in f32, so a multiply-then-add differs from the fused order.
     let dev = Device::Cpu;
     let has = std::arch::is_x86_feature_detected!("avx512f");
     // (batch, m, k, n, left operand stored transposed, right operand stored transposed)
     for &(batch, m, k, n, a_t, b_t) in &[
         (1, 300, 512, 16, false, true), // a step's logits, W · hᵀ: a · b, 16-column tiles
-        (2, 100, 513, 33, true, false), // a · b, 32-column tiles; blocks of 257 and 256, strided
-        (1, 12, 3, 300, false, false),  // k = 3, (bᵀ · aᵀ)ᵀ with 16-column tiles
+        (2, 100, 513, 33, true, false), // a · b, 32-column tiles; blocks 257 + 256; 8⅓ groups
+        (1, 12, 3, 300, false, false),  // k = 3: a · b, one group of rows
+        (1, 300, 600, 300, true, true), // a · b, two passes of columns (256 + 44), both strided
+        (1, 14, 64, 300, false, false), // (bᵀ · aᵀ)ᵀ, 16-column tiles
         (1, 40, 1025, 70, false, true), // (bᵀ · aᵀ)ᵀ, 32-column tiles; blocks of 342, 342, 341
-        (1, 30, 600, 300, true, true),  // (bᵀ · aᵀ)ᵀ, several tiles and passes of columns
-        (1, 11, 64, 200, false, false), // 11 rows: gemm
         (1, 12, 50, 24, false, true),   // the smallest: 12 rows, 288 elements, (bᵀ · aᵀ)ᵀ
+        (1, 11, 64, 200, false, false), // 11 rows: gemm
     ] {
         let spread = |len: usize, seed: u64| -> Vec<f32> {
             values(len, seed)

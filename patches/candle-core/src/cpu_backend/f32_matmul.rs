@@ -82,8 +82,9 @@ pub(super) fn matmul(
     let (ls, rs) = (lhs_l.stride(), rhs_l.stride());
     let rank = ls.len();
     let mut dst = uninit(b * m * n);
-    let split = Split::for_product(m, n, k);
-    split.chunks(&mut dst, m * n, |step, out| {
+    // The batches (attention's heads) in parallel too, when together they are work enough.
+    let split = Split::for_work(m * n * k);
+    Split::for_work(b * m * n * k).chunks(&mut dst, m * n, |step, out| {
         let a = View {
             data: &lhs[lhs_l.start_offset() + step * a_skip..],
             rs: ls[rank - 2],
@@ -142,11 +143,11 @@ enum Split {
 }
 
 impl Split {
-    /// Parallel with more than one thread and at least gemm's own threshold of work (gemm runs
-    /// products of m·n·k < 48·48·256 on one thread): a smaller product costs less than handing
-    /// it to the pool from a thread outside it.
-    fn for_product(m: usize, n: usize, k: usize) -> Self {
-        if rayon::current_num_threads() > 1 && m * n * k >= 48 * 48 * 256 {
+    /// Parallel with more than one thread and at least gemm's own threshold of work, in
+    /// multiply-adds (gemm runs products of m·n·k < 48·48·256 on one thread): less work costs
+    /// less than handing it to the pool from a thread outside it.
+    fn for_work(multiply_adds: usize) -> Self {
+        if rayon::current_num_threads() > 1 && multiply_adds >= 48 * 48 * 256 {
             Self::Parallel
         } else {
             Self::Serial
