@@ -275,6 +275,33 @@ fn matmuls_sum_k_in_the_same_blocks_on_every_cpu() {
     }
 }
 
+/// `t` as stored: as it is, or (`transposed`) with its last two dimensions laid out column-major
+/// (a transposed copy viewed back, so the values are the same and the strides swapped).
+fn stored(t: Tensor, transposed: bool) -> Tensor {
+    if transposed {
+        t.t().unwrap().contiguous().unwrap().t().unwrap()
+    } else {
+        t
+    }
+}
+
+/// `a · b` with a CPU path switched on (`switch(true)`) and then off, the path left on after;
+/// each result with the name of the path it ran on (`on` where the CPU has it, else `off`).
+fn on_both_paths(
+    a: &Tensor,
+    b: &Tensor,
+    switch: fn(bool),
+    (has, on, off): (bool, &str, &str),
+) -> [(String, Vec<f32>); 2] {
+    [true, false].map(|enabled| {
+        switch(enabled);
+        let got = flat(&a.matmul(b).unwrap());
+        switch(true);
+        let path = if enabled && has { on } else { off };
+        (path.to_string(), got)
+    })
+}
+
 /// An f32 product's element in the order `f32_matmul.rs` documents (gemm's AVX2 microkernel's):
 /// k in ⌈k / 512⌉ blocks of ⌈k / ⌈k / 512⌉⌉, each summed from +0 with one fused multiply-add per
 /// term in order, the blocks added in order.
@@ -327,21 +354,14 @@ fn f32_products_give_the_bits_of_gemms_avx2_order_with_and_without_the_avx512_pa
                 .copied()
                 .unwrap_or(0.0);
         }
-        let stored = |v: Vec<f32>, (r, c): (usize, usize), transposed: bool| {
-            let t = Tensor::from_vec(v, (batch, r, c), &dev).unwrap();
-            if transposed {
-                t.transpose(1, 2)
-                    .unwrap()
-                    .contiguous()
-                    .unwrap()
-                    .transpose(1, 2)
-                    .unwrap()
-            } else {
-                t
-            }
-        };
-        let a = stored(a32.clone(), (m, k), a_t);
-        let b = stored(b32.clone(), (k, n), b_t);
+        let a = stored(
+            Tensor::from_vec(a32.clone(), (batch, m, k), &dev).unwrap(),
+            a_t,
+        );
+        let b = stored(
+            Tensor::from_vec(b32.clone(), (batch, k, n), &dev).unwrap(),
+            b_t,
+        );
         let want: Vec<f32> = (0..batch * m * n)
             .map(|e| {
                 let (s, i, j) = (e / (m * n), e / n % m, e % n);
@@ -368,15 +388,9 @@ fn f32_products_give_the_bits_of_gemms_avx2_order_with_and_without_the_avx512_pa
                 "({m}, {k}, {n}): element 0 is 0 in order, 2 exactly"
             );
         }
-        for avx512 in [true, false] {
-            candle_core::cpu_backend::use_avx512_f32_products(avx512);
-            let got = flat(&a.matmul(&b).unwrap());
-            candle_core::cpu_backend::use_avx512_f32_products(true);
-            let path = if avx512 && has {
-                "the AVX-512 path"
-            } else {
-                "gemm"
-            };
+        let paths = (has, "the AVX-512 path", "gemm");
+        let switch = candle_core::cpu_backend::use_avx512_f32_products;
+        for (path, got) in on_both_paths(&a, &b, switch, paths) {
             assert_eq!(
                 bits(&got),
                 bits(&want),
@@ -610,19 +624,14 @@ fn a_bf16_panel_product_sums_its_pairs_in_the_documented_order_with_and_without_
             b32[t * n] = *x;
         }
         b32[n + 1] = -1e-39;
-        let stored = |v: Vec<f32>, (r, c): (usize, usize), transposed: bool| {
-            let t = Tensor::from_vec(v, (r, c), &dev)
+        let bf16 = |v: Vec<f32>, shape: (usize, usize)| {
+            Tensor::from_vec(v, shape, &dev)
                 .unwrap()
                 .to_dtype(DType::BF16)
-                .unwrap();
-            if transposed {
-                t.t().unwrap().contiguous().unwrap().t().unwrap()
-            } else {
-                t
-            }
+                .unwrap()
         };
-        let a = stored(a32, (m, k), a_t);
-        let b = stored(b32, (k, n), b_t);
+        let a = stored(bf16(a32, (m, k)), a_t);
+        let b = stored(bf16(b32, (k, n)), b_t);
         let (af, bf) = (flat(&a), flat(&b));
         let want: Vec<f32> = (0..m * n)
             .map(|e| {
@@ -640,15 +649,9 @@ fn a_bf16_panel_product_sums_its_pairs_in_the_documented_order_with_and_without_
             );
         }
         let want = rounded_to_bf16(&want);
-        for instructions in [true, false] {
-            candle_core::cpu_backend::use_bf16_instructions(instructions);
-            let got = flat(&a.matmul(&b).unwrap());
-            candle_core::cpu_backend::use_bf16_instructions(true);
-            let path = if instructions && has {
-                "vdpbf16ps"
-            } else {
-                "the portable path"
-            };
+        let paths = (has, "vdpbf16ps", "the portable path");
+        let switch = candle_core::cpu_backend::use_bf16_instructions;
+        for (path, got) in on_both_paths(&a, &b, switch, paths) {
             assert_eq!(
                 bits(&got),
                 bits(&want),
