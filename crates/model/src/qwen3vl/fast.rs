@@ -248,10 +248,7 @@ impl CustomOp1 for Normalize {
         let inv_n = (1.0 / n as f64) as f32;
         let (centre, eps) = (self.centre, self.eps as f32);
         let mut out = vec![0f32; x.len()];
-        out.par_chunks_mut(n)
-            .zip(x.par_chunks(n))
-            .with_min_len(min_units(n))
-            .for_each(|(o, x)| normalize_row(o, x, centre, inv_n, eps));
+        par_rows(&mut out, x, n).for_each(|(o, x)| normalize_row(o, x, centre, inv_n, eps));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
 
@@ -337,6 +334,18 @@ fn row_len(l: &Layout) -> usize {
     l.shape().dims().last().copied().unwrap_or(1).max(1)
 }
 
+/// The rows of `n` elements of `out` and `x`, paired, in parallel jobs of at least
+/// [`PAR_GRAIN`] elements.
+fn par_rows<'a, O: Send, I: Sync>(
+    out: &'a mut [O],
+    x: &'a [I],
+    n: usize,
+) -> impl IndexedParallelIterator<Item = (&'a mut [O], &'a [I])> {
+    out.par_chunks_mut(n)
+        .zip(x.par_chunks(n))
+        .with_min_len(min_units(n))
+}
+
 /// `scale`, or an error naming `op` unless it is positive and finite (the softmax's row
 /// maximum must be the scaled row maximum).
 fn positive_scale(op: &str, scale: f32) -> Result<f32> {
@@ -364,10 +373,7 @@ impl CustomOp1 for SoftmaxLast {
         let scale = positive_scale(self.name(), self.scale)?;
         let n = row_len(l);
         let mut out = vec![0f32; x.len()];
-        out.par_chunks_mut(n)
-            .zip(x.par_chunks(n))
-            .with_min_len(min_units(n))
-            .for_each(|(o, x)| softmax_row(o, x, scale));
+        par_rows(&mut out, x, n).for_each(|(o, x)| softmax_row(o, x, scale));
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
 
@@ -403,17 +409,14 @@ impl CustomOp1 for ScaledSoftmaxBf16 {
         let x = &data[start..end];
         let n = row_len(l);
         let mut out = vec![bf16::ZERO; x.len()];
-        out.par_chunks_mut(n)
-            .zip(x.par_chunks(n))
-            .with_min_len(min_units(n))
-            .for_each_init(
-                || (vec![0f32; n], vec![0f32; n]),
-                |(scaled, probs), (o, x)| {
-                    scaled_bf16_row(scaled, x, scale);
-                    softmax_row(probs, scaled, 1.0);
-                    round_row(o, probs);
-                },
-            );
+        par_rows(&mut out, x, n).for_each_init(
+            || (vec![0f32; n], vec![0f32; n]),
+            |(scaled, probs), (o, x)| {
+                scaled_bf16_row(scaled, x, scale);
+                softmax_row(probs, scaled, 1.0);
+                round_row(o, probs);
+            },
+        );
         Ok((CpuStorage::BF16(out), l.shape().clone()))
     }
 }

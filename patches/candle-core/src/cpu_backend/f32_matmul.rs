@@ -255,31 +255,24 @@ fn rows_times_tiles(rows: &Rows, r0: usize, tiles: &Tiles, out: &mut [f32]) {
     let (k, n) = (rows.k, tiles.cols);
     let count = out.len() / n;
     let groups = count.div_ceil(MR);
+    // A last group past the operand's last row reads a copy of its rows, zero-padded, made once.
+    let last = r0 + (groups - 1) * MR;
+    let padded: Option<Vec<f32>> = (last + MR > rows.count).then(|| {
+        let v = rows.view;
+        let at = |r: usize, t: usize| if r < rows.count { v.data[r * v.rs + t * v.cs] } else { 0.0 };
+        (last..last + MR).flat_map(|r| (0..k).map(move |t| at(r, t))).collect()
+    });
     for c0 in (0..n).step_by(COLUMNS_PER_PASS) {
         let w = COLUMNS_PER_PASS.min(n - c0);
         for (bi, (k0, kb)) in blocks(k).enumerate() {
             for g in 0..groups {
                 let live = MR.min(count - g * MR);
                 let first_row = r0 + g * MR;
-                // A group past the operand's last row reads a copy of its rows, zero-padded.
-                let padded: Vec<f32>;
-                let (a, start) = if first_row + MR <= rows.count {
-                    (rows.view, first_row * rows.view.rs + k0 * rows.view.cs)
-                } else {
-                    let v = rows.view;
-                    padded = (0..MR)
-                        .flat_map(|i| {
-                            let r = first_row + i;
-                            (k0..k0 + kb).map(move |t| {
-                                if r < rows.count {
-                                    v.data[r * v.rs + t * v.cs]
-                                } else {
-                                    0.0
-                                }
-                            })
-                        })
-                        .collect();
-                    (View { data: &padded, rs: kb, cs: 1 }, 0)
+                let (a, start) = match &padded {
+                    Some(rows_copy) if first_row == last => {
+                        (View { data: rows_copy, rs: k, cs: 1 }, k0)
+                    }
+                    _ => (rows.view, first_row * rows.view.rs + k0 * rows.view.cs),
                 };
                 for c in (0..w).step_by(tiles.width) {
                     let cols = tiles.width.min(w - c);
